@@ -1,0 +1,52 @@
+# FK calibration workbook. `make help` lists the targets.
+PYTHON ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+DATASET ?=
+SHARED ?= ../shared
+
+.DEFAULT_GOAL := help
+.PHONY: help venv report report-real test lint format bench lab lock clean
+
+help: ## List every target with one line each
+	@awk 'BEGIN {FS = ":.*## "} /^[a-zA-Z_-]+:.*## / {printf "  %-12s %s\n", $$1, $$2}' $(MAKEFILE_LIST)
+
+$(STAMP): requirements.lock pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.lock
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps -e .
+	$(BIN)/python -m ipykernel install --sys-prefix --name python3 --display-name "Python 3 (calib)" >/dev/null
+	touch $(STAMP)
+
+venv: $(STAMP) ## Create .venv and install the pinned dependencies and the package (editable)
+
+report: $(STAMP) ## Run the pipeline on the default dataset (or DATASET=path) into reports/
+	$(BIN)/calib report $(if $(DATASET),--dataset $(DATASET)) --out reports
+
+test: $(STAMP) lint ## Run ruff and the test suite
+	$(BIN)/python -m pytest
+
+lint: $(STAMP) ## Ruff lint and format check
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+format: $(STAMP) ## Apply ruff's formatting and safe fixes
+	$(BIN)/ruff check --fix .
+	$(BIN)/ruff format .
+
+bench: $(STAMP) ## Run the benchmarks; results in reports/bench/
+	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
+
+lab: $(STAMP) ## Start JupyterLab on the project's environment
+	$(BIN)/jupyter lab --notebook-dir=notebooks
+
+lock: ## Re-resolve the dependencies of pyproject.toml into requirements.lock
+	rm -rf /tmp/calib-lock && $(PYTHON) -m venv /tmp/calib-lock
+	/tmp/calib-lock/bin/pip install --quiet . '.[dev]' && /tmp/calib-lock/bin/pip uninstall -y --quiet calib_lib
+	(echo "# Pinned lock file for pip: every direct and indirect dependency (Python 3.11)."; \
+	 echo "# Regenerate with: make lock"; /tmp/calib-lock/bin/pip freeze --exclude-editable) > requirements.lock
+
+clean: ## Remove generated outputs (reports, interim/processed data, caches); never data/raw
+	rm -rf reports/* data/interim/* data/processed/* .pytest_cache .ruff_cache
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +

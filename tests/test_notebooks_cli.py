@@ -1,0 +1,54 @@
+"""The derivation notebook under papermill, and the calib command's basics."""
+
+import json
+import subprocess
+import sys
+
+import nbformat
+import pytest
+
+from calib_lib import __version__, config, pipeline
+from calib_lib.cli import main
+
+
+def test_every_notebook_has_a_parameters_cell_and_no_outputs():
+    notebooks = sorted(config.NOTEBOOKS_DIR.glob("*.ipynb"))
+    assert notebooks
+    for path in notebooks:
+        nb = nbformat.read(path, as_version=4)
+        tags = [c.metadata.get("tags", []) for c in nb.cells]
+        assert any("parameters" in t for t in tags), path.name
+        assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), path.name
+
+
+def test_derivation_notebook_runs_under_papermill(tmp_path):
+    out = pipeline.run_kinematics_report("ur10e", tmp_path)
+    assert out == tmp_path / "kinematics-ur10e"
+    executed = nbformat.read(out / "notebooks" / "00_derive_kinematics.ipynb", as_version=4)
+    text = json.dumps([c.get("outputs", []) for c in executed.cells])
+    assert "robot: ur10e" in text
+    assert "Phi is 2000 x 40" in text
+    assert "two regressors run together" in text
+    html = (out / "report.html").read_text()
+    assert "Symbolic forward kinematics" in html and "def " not in html  # code hidden
+    assert not list(tmp_path.glob(".kinematics-*"))  # no temporary folder left
+
+
+def test_version_and_help(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0
+    assert capsys.readouterr().out.strip() == f"calib {__version__}"
+    result = subprocess.run(
+        [sys.executable, "-m", "calib_lib.cli", "--help"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert "report" in result.stdout
+
+
+def test_user_error_is_one_line_with_exit_status_2(capsys):
+    assert main(["report", "--robot", "no-such-robot", "--out", "unused"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: no-such-robot: unknown robot") and err.count("\n") == 1
