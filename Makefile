@@ -3,8 +3,6 @@ PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-DATASET ?=
-SHARED ?= ../shared
 
 .DEFAULT_GOAL := help
 .PHONY: help venv report report-real test lint format bench lab lock clean
@@ -21,8 +19,8 @@ $(STAMP): requirements.lock pyproject.toml
 
 venv: $(STAMP) ## Create .venv and install the pinned dependencies and the package (editable)
 
-report: $(STAMP) ## Run the pipeline on the default dataset (or DATASET=path) into reports/
-	$(BIN)/calib report $(if $(DATASET),--dataset $(DATASET)) --out reports
+report: $(STAMP) ## Run the report notebooks with papermill into reports/
+	$(BIN)/calib report --out reports
 
 test: $(STAMP) lint ## Run ruff and the test suite
 	$(BIN)/python -m pytest
