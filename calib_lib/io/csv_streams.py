@@ -1,0 +1,72 @@
+"""Generic CSV streams: joints ``time,q1..q6`` and tracker ``time,x,y,z``.
+
+Time in s (robot/PC clock for joints, tracker clock for the tracker), angles in
+the declared angle_unit, positions in the declared length_unit. Extra columns
+are ignored. Writers write full float precision (shortest round-trip repr).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from calib_lib.io.files import write_text
+from calib_lib.io.records import JointStream, TrackerStream
+from calib_lib.io.table import Table, numbered_columns, read_table, require_columns
+from calib_lib.io.validate import joint_stream, tracker_stream, unit_factor, writer_arrays
+
+XYZ = ["x", "y", "z"]
+
+
+def columns_array(table: Table, names: list[str]) -> np.ndarray:
+    """Numeric columns side by side, (N, len(names)), each cell validated."""
+    return np.column_stack([table.numeric(name) for name in names])
+
+
+def locators(table: Table, names: list[str]):
+    """(cell locator, row locator) naming file lines and the given columns."""
+    return (lambda row, col: table.where(row, names[col]), lambda row: f"line {table.lines[row]}")
+
+
+def read_joints_csv(path: Path, angle_unit: str, n_joints: int) -> JointStream:
+    """Joints from a ``time,q1..qn`` CSV, angles in angle_unit, -> s and rad."""
+    table = read_table(path, delimiter=",")
+    require_columns(table, ["time"])
+    names = numbered_columns(table, "q", 1, n_joints)
+    cell, row = locators(table, names)
+    return joint_stream(
+        table.path, table.numeric("time"), columns_array(table, names), angle_unit, cell, row
+    )
+
+
+def read_tracker_csv(path: Path, length_unit: str) -> TrackerStream:
+    """Tracker positions from a ``time,x,y,z`` CSV, in length_unit, -> s and m."""
+    table = read_table(path, delimiter=",")
+    require_columns(table, ["time", *XYZ])
+    _, row = locators(table, XYZ)
+    return tracker_stream(
+        table.path, table.numeric("time"), columns_array(table, XYZ), length_unit, row
+    )
+
+
+def frame_text(columns: dict[str, np.ndarray], sep: str = ",") -> str:
+    """Delimited text of float columns at full precision, with a header line."""
+    return pd.DataFrame(columns).to_csv(sep=sep, index=False, lineterminator="\n")
+
+
+def write_joints_csv(path: Path, t, q, angle_unit: str, n_joints: int) -> Path:
+    """Write t (N,) s and q (N, n) rad as ``time,q1..qn`` in angle_unit."""
+    t, q = writer_arrays(path, t, q, n_joints, "q")
+    q = q / unit_factor(path, angle_unit, "angle")
+    return write_text(
+        path, frame_text({"time": t} | {f"q{i + 1}": q[:, i] for i in range(n_joints)})
+    )
+
+
+def write_tracker_csv(path: Path, t, xyz, length_unit: str) -> Path:
+    """Write t (N,) s and xyz (N, 3) m as ``time,x,y,z`` in length_unit."""
+    t, xyz = writer_arrays(path, t, xyz, 3, "xyz")
+    xyz = xyz / unit_factor(path, length_unit, "length")
+    return write_text(path, frame_text({"time": t} | dict(zip(XYZ, xyz.T, strict=True))))

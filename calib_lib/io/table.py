@@ -1,0 +1,165 @@
+"""Text tables with file line numbers, so every error can name its line and column.
+
+Line numbers count every line of the file from 1, header and comments included.
+Cells are kept as stripped text until a caller asks for a numeric column.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from calib_lib.errors import DatasetError
+
+WHITESPACE = None  # delimiter value meaning "runs of spaces or tabs"
+
+
+def read_lines(path: Path) -> list[str]:
+    """The file's lines; DatasetError when it is missing, a folder, binary or empty."""
+    if not path.exists():
+        raise DatasetError(path, "file not found")
+    if not path.is_file():
+        raise DatasetError(path, "not a file")
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as err:
+        raise DatasetError(path, f"not a text file (byte {err.start} is not UTF-8)") from None
+    if not text.strip():
+        raise DatasetError(path, "empty file")
+    return text.splitlines()
+
+
+def detect_delimiter(line: str) -> str | None:
+    """',' or ';' when the line holds one, else WHITESPACE."""
+    for candidate in (",", ";"):
+        if candidate in line:
+            return candidate
+    return WHITESPACE
+
+
+def split_line(line: str, delimiter: str | None) -> list[str]:
+    """Stripped fields of one line."""
+    if delimiter is WHITESPACE:
+        return line.split()
+    return [field.strip() for field in line.split(delimiter)]
+
+
+@dataclass(frozen=True)
+class Table:
+    """Text cells (a DataFrame of str) and the file line of each row."""
+
+    path: Path
+    frame: pd.DataFrame
+    lines: np.ndarray
+
+    @property
+    def columns(self) -> list[str]:
+        return list(self.frame.columns)
+
+    def where(self, row: int, column: str) -> str:
+        return f"line {self.lines[row]}, column {column!r}"
+
+    def numeric(self, column: str) -> np.ndarray:
+        """Column as finite floats; DatasetError naming the first bad cell."""
+        cells = self.frame[column]
+        values = pd.to_numeric(cells, errors="coerce").to_numpy(dtype=float)
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            more = f" (and {bad.size - 1} more in this column)" if bad.size > 1 else ""
+            raise DatasetError(
+                self.path,
+                f"{self.where(bad[0], column)}: {describe_bad_cell(cells.iloc[bad[0]])}{more}",
+            )
+        return values
+
+
+def describe_bad_cell(text: str) -> str:
+    word = text.lower().lstrip("+-")
+    if not text:
+        return "empty cell (truncated row?)"
+    if word == "nan":
+        return "NaN"
+    if word in ("inf", "infinity"):
+        return "infinite value"
+    return f"not a number ({text!r})"
+
+
+def make_table(
+    path: Path, header: list[str], rows: list[tuple[int, str]], delimiter: str | None
+) -> Table:
+    """Table from (line number, text) rows; every row must have len(header) fields."""
+    width = len(header)
+    for number, line in rows:
+        count = len(split_line(line, delimiter))
+        if count != width:
+            raise DatasetError(
+                path,
+                f"line {number}: {count} fields, the header has {width} "
+                "(truncated or malformed row)",
+            )
+    text = "\n".join(line.strip() for _, line in rows)
+    frame = pd.read_csv(
+        io.StringIO(text),
+        sep=r"\s+" if delimiter is WHITESPACE else delimiter,
+        header=None,
+        names=header,
+        dtype=str,
+        keep_default_na=False,
+        na_filter=False,
+        quoting=csv.QUOTE_NONE,
+    )
+    frame = frame.apply(lambda column: column.str.strip())
+    return Table(path, frame, np.array([number for number, _ in rows], dtype=int))
+
+
+def read_table(path: Path, delimiter: str | None | bool = True) -> Table:
+    """A delimited file whose first non-blank line is the header (names lowercased).
+
+    ``delimiter=True`` detects it from the header line.
+    """
+    path = Path(path)
+    rows = [(i, line) for i, line in enumerate(read_lines(path), start=1) if line.strip()]
+    (header_line, header_text), rows = rows[0], rows[1:]
+    if delimiter is True:
+        delimiter = detect_delimiter(header_text)
+    header = [normalize_name(name) for name in split_line(header_text, delimiter)]
+    duplicates = sorted({name for name in header if header.count(name) > 1})
+    if duplicates:
+        raise DatasetError(path, f"line {header_line}: column {duplicates[0]!r} appears twice")
+    if not rows:
+        raise DatasetError(path, "no data rows (header only)")
+    return make_table(path, header, rows, delimiter)
+
+
+def normalize_name(name: str) -> str:
+    return re.sub(r"\s+", " ", name.strip().strip('"').lower())
+
+
+def require_columns(table: Table, names) -> None:
+    """DatasetError naming the first missing column."""
+    for name in names:
+        if name not in table.frame.columns:
+            raise DatasetError(
+                table.path, f"missing column {name!r} (header: {', '.join(table.columns)})"
+            )
+
+
+def numbered_columns(table: Table, prefix: str, first: int, count: int) -> list[str]:
+    """Names prefix+first .. prefix+(first+count-1); DatasetError for another joint count."""
+    pattern = re.compile(re.escape(prefix) + r"(\d+)$")
+    found = [c for c in table.columns if pattern.match(c)]
+    wanted = [f"{prefix}{i}" for i in range(first, first + count)]
+    if len(found) != count:
+        raise DatasetError(
+            table.path,
+            f"{len(found)} joint columns ({', '.join(found) or 'none'})"
+            f", expected {count} ({wanted[0]}..{wanted[-1]})",
+        )
+    require_columns(table, wanted)
+    return wanted

@@ -1,0 +1,157 @@
+"""General checks shared by all readers: units, time order, plausible ranges.
+
+Rules (documented in data/README.md):
+
+- time: more than 1% of consecutive steps going backwards (file order) means a
+  corrupt file; otherwise rows are sorted by time and a row whose time equals
+  the previous row's is dropped (counted).
+- angles: after conversion to rad, any |q| > 7 rad (2 pi plus margin, a UR
+  joint turns +-2 pi) is impossible: with angle_unit rad the file is in
+  degrees. With angle_unit deg, every |value| <= 2 pi (so all joints within
+  +-6.3 degrees) means the file is in rad.
+- lengths: the largest side of the positions' bounding box is below 10 mm
+  with length_unit mm (the file is in m), or above 100 m with length_unit m
+  (the file is in mm). Checked when there are at least 2 positions.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from calib_lib.errors import DatasetError
+from calib_lib.io.records import JointStream, TrackerStream, frozen_array
+
+ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
+LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
+MAX_ANGLE_RAD = 7.0
+MIN_SPAN_MM = 10.0
+MAX_SPAN_M = 100.0
+MAX_BACKWARD_FRACTION = 0.01
+
+Locate = Callable[[int, int], str]  # (row, column index) -> "line 5, column 'q2'"
+
+
+def unit_factor(path: Path, unit: str, kind: str) -> float:
+    """Factor from the file's unit to SI; kind is 'angle' or 'length'."""
+    units = ANGLE_UNITS if kind == "angle" else LENGTH_UNITS
+    if unit not in units:
+        raise DatasetError(path, f"unknown {kind}_unit {unit!r}; expected {' or '.join(units)}")
+    return units[unit]
+
+
+def check_angles(path: Path, q_file: np.ndarray, unit: str, locate: Locate) -> np.ndarray:
+    """Angles in the file's unit -> rad, after the range rules above."""
+    q = q_file * unit_factor(path, unit, "angle")
+    too_big = np.argwhere(np.abs(q) > MAX_ANGLE_RAD)
+    if too_big.size:
+        row, col = too_big[0]
+        value = q_file[row, col]
+        hint = "are the angles in degrees?" if unit == "rad" else "beyond any joint range"
+        raise DatasetError(
+            path,
+            f"{locate(row, col)}: angle {value:g} {unit} exceeds "
+            f"{MAX_ANGLE_RAD:g} rad; {hint} (declared angle_unit: {unit})",
+        )
+    if unit == "deg" and q_file.size and np.all(np.abs(q_file) <= 2 * math.pi):
+        raise DatasetError(
+            path,
+            f"all angles lie within +-{2 * math.pi:.2f} deg; are they in "
+            "rad? (declared angle_unit: deg)",
+        )
+    return q
+
+
+def check_lengths(path: Path, xyz_file: np.ndarray, unit: str) -> np.ndarray:
+    """Positions in the file's unit -> m, after the span rules above."""
+    xyz = xyz_file * unit_factor(path, unit, "length")
+    if len(xyz) < 2:
+        return xyz
+    span = float(np.ptp(xyz, axis=0).max())
+    if unit == "mm" and span < MIN_SPAN_MM * 1e-3:
+        raise DatasetError(
+            path,
+            f"positions span only {span * 1e3:.3g} mm; are they in m? (declared length_unit: mm)",
+        )
+    if unit == "m" and span > MAX_SPAN_M:
+        raise DatasetError(
+            path, f"positions span {span:.3g} m; are they in mm? (declared length_unit: m)"
+        )
+    return xyz
+
+
+def time_order(path: Path, t: np.ndarray, locate_row: Callable[[int], str]):
+    """Row order that sorts t and drops repeated times: (index, dropped count, notes)."""
+    if len(t) < 2:
+        raise DatasetError(path, f"a stream needs at least 2 samples, this one has {len(t)}")
+    backward = np.flatnonzero(np.diff(t) < 0)
+    steps = len(t) - 1
+    if backward.size > MAX_BACKWARD_FRACTION * steps:
+        raise DatasetError(
+            path,
+            f"time runs backwards in {backward.size} of {steps} steps "
+            f"({100 * backward.size / steps:.1f}% > 1%), first at "
+            f"{locate_row(backward[0] + 1)}; the file is corrupt",
+        )
+    notes = []
+    order = np.argsort(t, kind="stable")
+    if backward.size:
+        notes.append(f"sorted by time: {backward.size} of {steps} steps went backwards")
+    repeated = np.concatenate([[False], t[order][1:] == t[order][:-1]])
+    dropped = int(repeated.sum())
+    if dropped:
+        notes.append(f"dropped {dropped} rows whose time repeats the previous row")
+    if len(t) - dropped < 2:
+        raise DatasetError(path, f"all {len(t)} samples have the same time {t[0]:g} s")
+    return order[~repeated], dropped, tuple(notes)
+
+
+def writer_arrays(path: Path, t, values, width: int, name: str):
+    """Writer input as finite float arrays t (N,) and values (N, width)."""
+    t = np.asarray(t, dtype=float)
+    values = np.asarray(values, dtype=float)
+    if t.ndim != 1:
+        raise DatasetError(path, f"t: expected shape (N,), got {t.shape}")
+    if values.shape != (len(t), width):
+        raise DatasetError(
+            path, f"{name}: expected shape ({len(t)}, {width}) to match t, got {values.shape}"
+        )
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(values))):
+        raise DatasetError(path, f"t or {name}: contains NaN or inf")
+    return t, values
+
+
+def joint_stream(
+    path: Path,
+    t: np.ndarray,
+    q_file: np.ndarray,
+    unit: str,
+    locate: Locate,
+    locate_row: Callable[[int], str],
+    notes=(),
+) -> JointStream:
+    """A JointStream from file values, checked, converted to rad and sorted by time."""
+    q = check_angles(path, q_file, unit, locate)
+    order, dropped, time_notes = time_order(path, t, locate_row)
+    return JointStream(
+        frozen_array(t[order]), frozen_array(q[order]), Path(path), dropped, (*notes, *time_notes)
+    )
+
+
+def tracker_stream(
+    path: Path,
+    t: np.ndarray,
+    xyz_file: np.ndarray,
+    unit: str,
+    locate_row: Callable[[int], str],
+    notes=(),
+) -> TrackerStream:
+    """A TrackerStream from file values, checked, converted to m and sorted by time."""
+    xyz = check_lengths(path, xyz_file, unit)
+    order, dropped, time_notes = time_order(path, t, locate_row)
+    return TrackerStream(
+        frozen_array(t[order]), frozen_array(xyz[order]), Path(path), dropped, (*notes, *time_notes)
+    )
