@@ -1,0 +1,140 @@
+"""Simulation settings and the named scenarios.
+
+``SimConfig`` holds every setting (SI units); a scenario is a set of
+defaults, and ``simulate(scenario, seed, **overrides)`` replaces any of them.
+
+- ``paper``: the paper's experiment (Sections 2 and 3.2): 38 waypoints in
+  600 s, 10 Hz tracker (6000 samples), tracker axes aligned with the robot's
+  x and y, typical AT960 noise, geometric errors sized to Table 3's
+  uncalibrated MAE, dwells of 0.54 s so that about 209 samples are static
+  (true tool speed < 2 mm/s);
+- ``quick``: 10 waypoints in 75 s with 1 s dwells (about 10 static samples
+  each), geometric errors sized like ``paper`` on its own waypoints, an
+  arbitrary tracker frame: small and fast, for tests;
+- ``factory``: like ``paper``, but the true geometry of a real UR5 (the
+  factory calibration in ../shared/reference/ur-factory-calibrations.yaml)
+  and an arbitrary tracker frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields, replace
+
+from calib_lib.simulate.streams import NOISE_MODELS, TRACKER_FRAMES
+from calib_lib.simulate.truth import GEOMETRIES
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Settings of one simulation (s, m, rad unless said otherwise).
+
+    Attributes:
+        waypoints: number of waypoints of the program.
+        duration: program length, start of the first dwell to the end of the
+            last; also the span of the tracker recording.
+        dwell: stop at each waypoint.
+        accel: acceleration of the linear moves (m/s^2); the cruise speed
+            follows from the duration.
+        geometry: true geometry, one of ``truth.GEOMETRIES``.
+        tracker_frame: ``aligned`` or ``arbitrary`` (see ``streams.tracker_setup``).
+        noise: tracker noise model, ``typical`` or ``mpe``.
+        offset_s: tracker clock offset; None draws it from the seed
+            (0.5-5 s, either sign).
+        drift_ppm: tracker clock drift.
+        dropout: fraction of tracker samples lost in beam breaks.
+        outliers: fraction of tracker samples turned into gross outliers.
+        compliance: joint stiffness (N m/rad) of the gravity-compliance model;
+            0 turns it off.
+        thermal: final warming (K) of the thermal-growth model; 0 turns it off.
+        repeatability: 1-sigma per axis (m) of the robot's position error per
+            visit of a waypoint (blended along the moves).
+        encoder_noise: 1-sigma (rad) of the white noise on each joint reading.
+        tracker_rate: tracker samples per second (tracker clock).
+        robot_t0: robot-clock time (s) of the program start; the default is
+            epoch-like (2023-11-14, as ROS stamps), the joint stream starting
+            ``margin`` earlier.
+        margin: joint stream recorded before and after the program (s).
+        robot: nominal model (built-in name) the controller uses.
+        tool: tool point in the flange frame (m), the retroreflector.
+    """
+
+    waypoints: int = 38
+    duration: float = 600.0
+    dwell: float = 0.54
+    accel: float = 0.8
+    geometry: str = "paper"
+    tracker_frame: str = "aligned"
+    noise: str = "typical"
+    offset_s: float | None = None
+    drift_ppm: float = 0.0
+    dropout: float = 0.0
+    outliers: float = 0.0
+    compliance: float = 0.0
+    thermal: float = 0.0
+    repeatability: float = 12e-6
+    encoder_noise: float = 5e-6
+    tracker_rate: float = 10.0
+    robot_t0: float = 1_700_000_000.0
+    margin: float = 1.0
+    robot: str = "ur5"
+    tool: tuple[float, float, float] = (0.0, 0.0, 0.1695)
+
+    def __post_init__(self):
+        object.__setattr__(self, "tool", tuple(float(v) for v in self.tool))
+        checks = [
+            (self.waypoints >= 2, "waypoints must be at least 2"),
+            (
+                self.duration > 0 and self.dwell >= 0 and self.accel > 0,
+                "duration and accel must be positive, dwell not negative",
+            ),
+            (self.geometry in GEOMETRIES, f"geometry must be one of {', '.join(GEOMETRIES)}"),
+            (
+                self.tracker_frame in TRACKER_FRAMES,
+                f"tracker_frame must be one of {', '.join(TRACKER_FRAMES)}",
+            ),
+            (self.noise in NOISE_MODELS, f"noise must be one of {', '.join(NOISE_MODELS)}"),
+            (
+                0 <= self.dropout < 1 and 0 <= self.outliers < 1,
+                "dropout and outliers are fractions in [0, 1)",
+            ),
+            (
+                self.compliance >= 0 and self.repeatability >= 0 and self.encoder_noise >= 0,
+                "compliance, repeatability and encoder_noise cannot be negative",
+            ),
+            (self.tracker_rate > 0 and self.margin >= 0, "tracker_rate must be positive"),
+            (abs(self.drift_ppm) < 1e4, "drift_ppm must be below 1e4 in size"),
+            (len(self.tool) == 3, "tool needs 3 coordinates"),
+        ]
+        for ok, message in checks:
+            if not ok:
+                raise ValueError(f"simulation settings: {message}")
+
+    def to_dict(self) -> dict:
+        out = asdict(self)
+        out["tool"] = list(self.tool)
+        return out
+
+
+SCENARIOS: dict[str, dict] = {
+    "paper": {},
+    "quick": {"waypoints": 10, "duration": 75.0, "dwell": 1.0, "tracker_frame": "arbitrary"},
+    "factory": {"geometry": "factory", "tracker_frame": "arbitrary"},
+}
+
+
+def scenario_names() -> list[str]:
+    return list(SCENARIOS)
+
+
+def scenario_config(scenario: str, **overrides) -> SimConfig:
+    """The scenario's settings with ``overrides`` (names of SimConfig fields) applied."""
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario {scenario!r}; choose one of {', '.join(SCENARIOS)}")
+    names = {f.name for f in fields(SimConfig)}
+    unknown = sorted(set(overrides) - names)
+    if unknown:
+        raise ValueError(
+            f"unknown simulation setting {unknown[0]!r}; settings are {', '.join(sorted(names))}"
+        )
+    given = {k: v for k, v in overrides.items() if v is not None}  # None: keep the default
+    return replace(SimConfig(**SCENARIOS[scenario]), **given)

@@ -1,0 +1,200 @@
+"""The true robot: geometry and non-geometric effects.
+
+The true geometry is a parameter vector of the parametric chain of
+``calib_lib.kinematics`` (``param_names``: theta, d, a, alpha and Hayati's
+beta per joint, then the tool point), evaluated by ``kinematics.fk_params``,
+so errors a plain DH table cannot hold (beta of the parallel joints 2 and 3)
+are possible. Geometries:
+
+- ``nominal``: the controller's model itself (nominal UR5 + tool);
+- ``random``: nominal + errors drawn from the seed with the sizes of
+  ``ERROR_SIGMA`` (1 sigma: joint offsets, twists and beta of the parallel
+  joints 2 and 3 2e-4 rad, lengths 150 um, tool point 100 um);
+- ``paper``: a random error direction (as ``random``) resized, by a least-
+  squares fit over a few random error vectors, so that the nominal model with
+  a best-fit rigid registration over the program's waypoints shows the
+  paper's uncalibrated MAE per axis (Table 3: 94.6, 67.9, 53.3 um in x, y, z,
+  tracker noise and repeatability included in quadrature). Each seed gives
+  another error vector with about the same figures (under 4 waypoints: as
+  ``random``);
+- ``factory``: nominal + the UR5 factory calibration deltas of
+  ../shared/reference/ur-factory-calibrations.yaml (a real robot, millimetre
+  errors vs nominal; the huge d deltas of joints 2-4 cancel in the FK).
+
+Non-geometric effects (off by default):
+
+- joint compliance: joints 2 and 3 deflect under the gravity torque of a
+  lumped-mass model of the arm (UR5 link masses, the 170 g reflector at the
+  wrist), delta_q = tau / k with one stiffness k (N m/rad) for both;
+- thermal growth: every length of the arm grows uniformly by
+  alpha_T * dT(t), dT(t) = dT_final (1 - exp(-t / 900 s)) during the program
+  (aluminium, alpha_T = 23e-6 / K); a uniform growth scales the tool position
+  about the base origin exactly.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import yaml
+from scipy.optimize import least_squares
+
+from calib_lib import config, kinematics
+from calib_lib.errors import DatasetError
+from calib_lib.geometry import kabsch
+from calib_lib.robots import Robot
+
+PAPER_MAE_UNCALIBRATED = (94.6e-6, 67.9e-6, 53.3e-6)  # Table 3, m
+#: 1-sigma of the random geometric errors (rad, m): sizes of a real UR5's factory
+#: calibration (lengths 0.1-0.4 mm, twists 0.3-3 mrad) scaled down to an arm
+#: that keeps a few tens of um after a rigid registration
+ERROR_SIGMA = {"theta": 2e-4, "d": 150e-6, "a": 150e-6, "alpha": 2e-4, "beta": 2e-4, "tool": 100e-6}
+GEOMETRIES = ("paper", "random", "factory", "nominal")
+#: UR5 link masses (kg) of the published dynamics: upper arm, forearm; the
+#: wrist (links 4-6) plus the 170 g reflector lumped at the wrist centre
+LINK_MASS = {"upper_arm": 8.393, "forearm": 2.275, "wrist": 1.219 + 1.219 + 0.1879 + 0.170}
+GRAVITY = 9.80665
+THERMAL_ALPHA = 23e-6
+THERMAL_TIME_CONSTANT = 900.0
+FACTORY_FILE = ("reference", "ur-factory-calibrations.yaml")
+
+
+def registered_mae(nominal, measured) -> np.ndarray:
+    """MAE per axis (3,) of measured - best rigid registration of nominal."""
+    rot, t = kabsch(nominal, measured)
+    return np.mean(np.abs(measured - (nominal @ rot.T + t)), axis=0)
+
+
+def error_mask(n_joints: int = 6) -> np.ndarray:
+    """Which parameters carry errors, with their sigma: (5n + 3,) in rad and m."""
+    sigma = np.zeros((n_joints, 5))
+    sigma[:, 0] = ERROR_SIGMA["theta"]
+    sigma[:, 1] = ERROR_SIGMA["d"]
+    sigma[:, 2] = ERROR_SIGMA["a"]
+    sigma[:, 3] = ERROR_SIGMA["alpha"]
+    sigma[1:3, 4] = ERROR_SIGMA["beta"]  # beta: only for the parallel joints 2, 3
+    sigma[-1, 2:4] = 0.0  # a6, alpha6: redundant with the tool point
+    return np.concatenate([sigma.ravel(), np.full(3, ERROR_SIGMA["tool"])])
+
+
+def random_deltas(rng: np.random.Generator, n_joints: int = 6) -> np.ndarray:
+    """Parameter errors (5n + 3,) drawn with the sizes of ``error_mask``."""
+    sigma = error_mask(n_joints)
+    return sigma * rng.standard_normal(sigma.size)
+
+
+def paper_deltas(
+    rng: np.random.Generator,
+    q_static,
+    nominal_params,
+    extra_sigma: float = 0.0,
+    target=PAPER_MAE_UNCALIBRATED,
+    n_basis: int = 6,
+) -> np.ndarray:
+    """Errors sized so that nominal + registration shows ``target`` MAE per axis.
+
+    Args:
+        rng: generator of the random error vectors.
+        q_static: (M, 6) joints of the static poses (the waypoints).
+        nominal_params: the nominal parameter vector.
+        extra_sigma: 1-sigma per axis (m) of the other errors of a static
+            sample (noise, repeatability); the geometric target is reduced in
+            quadrature by its MAE, sigma sqrt(2/pi).
+        target: MAE per axis (3,) in m.
+        n_basis: number of random error vectors combined.
+    """
+    target = np.asarray(target, dtype=float)
+    if len(q_static) < 4:  # a rigid registration fits 3 points or fewer (almost) exactly
+        return random_deltas(rng)
+    geometric = np.sqrt(
+        np.maximum(target**2 - (extra_sigma * math.sqrt(2 / math.pi)) ** 2, (0.5 * target) ** 2)
+    )
+    basis = np.stack([random_deltas(rng) for _ in range(n_basis)], axis=1)
+    p_nom = kinematics.fk_params(q_static, nominal_params)
+
+    def mae(c):
+        return registered_mae(p_nom, kinematics.fk_params(q_static, nominal_params + basis @ c))
+
+    start = np.zeros(n_basis)
+    start[0] = 1.0
+    start[0] = float(np.mean(geometric) / np.mean(mae(start)))
+
+    def residual(c):
+        return np.concatenate([(mae(c) - geometric) / geometric, 0.05 * (c - start) / start[0]])
+
+    fit = least_squares(residual, start, method="lm", xtol=1e-12, ftol=1e-12)
+    return basis @ fit.x
+
+
+def factory_deltas(robot: str = "ur5") -> tuple[np.ndarray, str]:
+    """The first factory calibration of ``robot`` in the shared YAML, as parameter deltas.
+
+    Raises:
+        DatasetError: the YAML is missing or holds no calibration of ``robot``.
+    """
+    path = config.shared_path(*FACTORY_FILE)
+    expected = config.SHARED_DIR.joinpath(*FACTORY_FILE)
+    if path is None:
+        raise DatasetError(
+            expected,
+            "not found: the 'factory' scenario takes the true geometry "
+            "of a real robot from this file (set CALIB_SHARED to the shared "
+            "folder, or choose another --geometry)",
+        )
+    spec = yaml.safe_load(path.read_text())
+    for entry in (spec or {}).get("calibrations", []):
+        if entry.get("robot") == robot:
+            deltas = np.zeros((6, 5))
+            for column, key in enumerate(("delta_theta", "delta_d", "delta_a", "delta_alpha")):
+                values = entry.get(key)
+                if not isinstance(values, list) or len(values) != 6:
+                    raise DatasetError(path, f"calibration of {robot}: {key} needs 6 numbers")
+                deltas[:, column] = values
+            return np.concatenate([deltas.ravel(), np.zeros(3)]), str(entry.get("source", ""))
+    raise DatasetError(path, f"no calibration of a {robot} in 'calibrations'")
+
+
+def dh_table(params) -> list[dict]:
+    """Rows {joint, theta_offset, d, a, alpha, beta} of a parameter vector (rad, m)."""
+    rows = np.asarray(params, dtype=float)[:-3].reshape(-1, 5)
+    return [
+        {
+            "joint": i + 1,
+            "theta_offset": float(r[0]),
+            "d": float(r[1]),
+            "a": float(r[2]),
+            "alpha": float(r[3]),
+            "beta": float(r[4]),
+        }
+        for i, r in enumerate(rows)
+    ]
+
+
+def compliance_deflection(robot: Robot, q, stiffness: float) -> np.ndarray:
+    """Joint deflections (N, 6) rad of joints 2 and 3 under gravity; zero if stiffness <= 0.
+
+    Lumped masses: the upper arm at the middle of a2, the forearm at the
+    middle of a3, the wrist at the wrist-1 centre; the base stands upright.
+    The gravity potential is U = g sum m z with z_elbow = d1 + a2 sin(theta2),
+    z_wrist = z_elbow + a3 sin(theta2 + theta3), and delta_q = -dU/dq / k.
+    """
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    out = np.zeros_like(q)
+    if stiffness <= 0:
+        return out
+    a2, a3 = robot.a[1], robot.a[2]
+    th2 = q[:, 1] + robot.theta_offset[1]
+    th23 = th2 + q[:, 2] + robot.theta_offset[2]
+    m2, m3, mw = LINK_MASS["upper_arm"], LINK_MASS["forearm"], LINK_MASS["wrist"]
+    du3 = GRAVITY * (0.5 * m3 + mw) * a3 * np.cos(th23)
+    du2 = GRAVITY * (0.5 * m2 + m3 + mw) * a2 * np.cos(th2) + du3
+    out[:, 1] = -du2 / stiffness
+    out[:, 2] = -du3 / stiffness
+    return out
+
+
+def thermal_strain(tau, delta_t: float) -> np.ndarray:
+    """Uniform length strain (N,) at program times tau (s) for a final warming of delta_t K."""
+    tau = np.maximum(np.asarray(tau, dtype=float), 0.0)
+    return THERMAL_ALPHA * delta_t * (1.0 - np.exp(-tau / THERMAL_TIME_CONSTANT))
