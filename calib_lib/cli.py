@@ -29,6 +29,119 @@ def _add_report(sub) -> None:
     p.set_defaults(func=_report)
 
 
+def _sync(args) -> None:
+    from calib_lib import io, sync
+
+    dataset = io.load_dataset(args.dataset)
+    if dataset.kind != "timeseries":
+        raise DatasetError(
+            dataset.folder / "dataset.yaml",
+            "calib sync needs a timeseries "
+            f"dataset (joints and tracker streams); this one is {dataset.kind}",
+        )
+    settings = sync.SyncSettings(
+        speed_threshold_mm_s=args.threshold,
+        min_static=args.min_static,
+        estimate_drift=not args.no_drift,
+        average_dwells=args.average_dwells,
+    )
+    for stream in (dataset.joints, dataset.tracker):
+        for note in stream.notes:
+            print(f"{stream.path.name}: {note}")
+    result = sync.synchronize(dataset.joints, dataset.tracker, dataset.robot, settings)
+    out = sync.save(result, dataset, args.out)
+    c = result.counts
+    print(
+        f"offset {result.clock.offset_s:.4f} s, drift {result.clock.drift_ppm:.2f} ppm, "
+        f"peak ratio {result.clock.peak_ratio:.2f}; {c['matched']} of {c['tracker_read']} "
+        f"tracker samples matched ({c['dropped']} dropped), {c['static']} static in "
+        f"{result.groups} groups -> {out}"
+    )
+
+
+def _add_sync(sub) -> None:
+    p = sub.add_parser("sync", help="synchronise a recording and extract its static points")
+    p.add_argument("dataset", help="timeseries dataset folder")
+    p.add_argument("--out", required=True, help="output folder; writes OUT/<name>/")
+    p.add_argument("--threshold", type=float, default=2.0, help="static speed (mm/s)")
+    p.add_argument("--min-static", type=int, default=0, help="fewer static points is an error")
+    p.add_argument("--no-drift", action="store_true", help="fit the clock offset only")
+    p.add_argument("--average-dwells", action="store_true", help="one mean sample per dwell")
+    p.set_defaults(func=_sync)
+
+
+def _simulate(args) -> None:
+    from calib_lib import simulate
+
+    overrides = {
+        "waypoints": args.waypoints,
+        "duration": args.duration,
+        "dwell": args.dwell,
+        "offset_s": args.offset,
+        "drift_ppm": args.drift_ppm,
+        "dropout": args.dropout,
+        "outliers": args.outliers,
+        "noise": args.noise,
+        "tracker_frame": args.tracker_frame,
+        "geometry": args.geometry,
+        "compliance": args.compliance,
+        "thermal": args.thermal,
+        "repeatability": None if args.repeatability_um is None else args.repeatability_um * 1e-6,
+    }
+    rec = simulate.simulate(args.scenario, args.seed, name=args.name, **overrides)
+    try:
+        folder = simulate.write_recording(
+            rec,
+            Path(args.out),
+            args.joints_format,
+            args.tracker_format,
+            angle_unit=args.angle_unit,
+            length_unit=args.length_unit,
+            overwrite=args.overwrite,
+        )
+    except FileExistsError as err:
+        raise ValueError(str(err)) from None
+    print(
+        f"{len(rec.joint_t)} joint and {len(rec.tracker_t)} tracker samples, "
+        f"{rec.static_count()} static, {len(rec.program.waypoints)} waypoints -> {folder} "
+        f"(truth: {simulate.truth_path(args.out, rec.name)})"
+    )
+
+
+def _add_simulate(sub) -> None:
+    # choices spelled out so that building the parser does not import the simulator
+    p = sub.add_parser("simulate", help="simulate a robot + laser-tracker recording")
+    p.add_argument("--scenario", default="paper", choices=["paper", "quick", "factory"])
+    p.add_argument("--seed", type=int, default=0, help="seed of every random draw")
+    p.add_argument("--out", required=True, help="writes OUT/<name>/ and OUT/<name>.truth.yaml")
+    p.add_argument("--name", help="dataset name (default sim-<scenario>-seed<seed>)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
+    p.add_argument("--waypoints", type=int, help="number of waypoints")
+    p.add_argument("--duration", type=float, help="program and tracker recording length (s)")
+    p.add_argument("--dwell", type=float, help="stop at each waypoint (s)")
+    p.add_argument("--offset", type=float, help="tracker clock offset (s; default from seed)")
+    p.add_argument("--drift-ppm", type=float, help="tracker clock drift (ppm)")
+    p.add_argument("--joints-format", default="csv", choices=["csv", "rtde", "rosbag1", "rosbag2"])
+    p.add_argument("--tracker-format", default="csv", choices=["csv", "sa"])
+    p.add_argument("--angle-unit", default="rad", choices=["rad", "deg"], help="csv joints")
+    p.add_argument("--length-unit", default="mm", choices=["mm", "m"], help="tracker file")
+    p.add_argument("--dropout", type=float, help="fraction of tracker samples lost in bursts")
+    p.add_argument("--outliers", type=float, help="fraction of gross tracker outliers")
+    p.add_argument("--noise", choices=["typical", "mpe"], help="AT960 noise model")
+    p.add_argument("--tracker-frame", choices=["aligned", "arbitrary"])
+    p.add_argument("--geometry", choices=["paper", "random", "factory", "nominal"])
+    p.add_argument(
+        "--compliance",
+        type=float,
+        nargs="?",
+        const=2e5,
+        help="joint stiffness (N m/rad) of the gravity compliance (bare flag: 2e5)",
+    )
+    p.add_argument("--thermal", type=float, help="final warming of the links (K)")
+    p.add_argument("--repeatability-um", type=float, help="1-sigma per axis per visit (um)")
+    p.set_defaults(func=_simulate)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="calib",
@@ -37,7 +150,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"calib {__version__}")
     parser.add_argument("--debug", action="store_true", help="show full tracebacks on errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for add in (_add_report,):
+    for add in (
+        _add_report,
+        _add_sync,
+        _add_simulate,
+    ):
         add(sub)
     return parser
 

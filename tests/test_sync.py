@@ -1,0 +1,216 @@
+"""Synchronisation and static points on simulated recordings, truth from truth.yaml."""
+
+import hashlib
+import json
+
+import nbformat
+import numpy as np
+import pytest
+import yaml
+
+from calib_lib import io, sync
+from calib_lib.cli import main
+from calib_lib.simulate import simulate, truth_path, write_recording
+
+
+def _recorded(
+    tmp_path, scenario="paper", seed=0, joints_format="csv", tracker_format="csv", **overrides
+):
+    """(recording, dataset read from disk, truth.yaml clock) of one simulated run."""
+    rec = simulate(scenario, seed=seed, **overrides)
+    folder = write_recording(
+        rec, tmp_path, joints_format=joints_format, tracker_format=tracker_format
+    )
+    truth = yaml.safe_load(truth_path(tmp_path, rec.name).read_text())["clock"]
+    return rec, io.load_dataset(folder), truth
+
+
+def _true_rule_count(rec):
+    """Static count by the same rule on the simulator's true tool speed."""
+    settings = sync.SyncSettings()
+    static, _ = sync.static_runs(
+        rec.tracker_t,
+        rec.tracker_speed,
+        settings.speed_threshold_mm_s * 1e-3,
+        settings.trim_samples,
+        settings.min_run,
+    )
+    return int(static.sum())
+
+
+@pytest.mark.parametrize(
+    "seed, offset_s, drift_ppm",
+    [
+        (1, -60.0, 50.0),
+        (2, 59.7, -50.0),
+        (3, 0.35, 25.0),
+        (4, -12.3456, 0.0),
+    ],
+)
+def test_clock_offset_and_drift_recovered(tmp_path, seed, offset_s, drift_ppm):
+    rec, data, truth = _recorded(
+        tmp_path, seed=seed, offset_s=offset_s, drift_ppm=drift_ppm, dropout=0.05
+    )
+    assert len(data.tracker.t) < 0.96 * 6000  # 5% of the tracker samples lost in bursts
+    result = sync.synchronize(data.joints, data.tracker, data.robot)
+    assert result.clock.t_ref_s == pytest.approx(truth["t_ref_s"], abs=1e-6)
+    assert abs(result.clock.offset_s - truth["offset_s"]) < 2e-3
+    assert abs(result.clock.drift_ppm - truth["drift_ppm"]) < 5.0
+    assert result.clock.peak_ratio > 1.5
+    assert abs(result.counts["static"] - _true_rule_count(rec)) <= 0.1 * _true_rule_count(rec)
+
+
+def test_paper_scenario_defaults(tmp_path):
+    rec, data, truth = _recorded(tmp_path)
+    result = sync.synchronize(data.joints, data.tracker, data.robot)
+    assert 170 <= result.counts["static"] <= 250
+    assert abs(result.counts["static"] - _true_rule_count(rec)) <= 0.1 * _true_rule_count(rec)
+    assert result.groups == 38  # one group per waypoint dwell
+    assert result.counts["matched"] == 6000 and result.counts["dropped"] == 0
+    # the static samples are the ones the simulator knows to be (nearly) at rest
+    assert np.mean(rec.tracker_speed[result.static] < 2e-3) > 0.97
+    # joints resampled at the tracker times are the true angles there
+    assert np.abs(result.q - rec.tracker_q[result.static]).max() < 1e-4
+
+
+@pytest.mark.parametrize(
+    "joints_format, tracker_format, seed, overrides",
+    [
+        ("rtde", "csv", 5, {"waypoints": 12}),
+        ("rosbag1", "sa", 6, {"offset_s": 20.0, "drift_ppm": -30.0}),
+        ("rosbag2", "csv", 7, {"waypoints": 8, "duration": 60.0}),
+        ("csv", "sa", 8, {"tracker_frame": "aligned", "offset_s": -45.0}),
+    ],
+)
+def test_every_format_and_other_programs(tmp_path, joints_format, tracker_format, seed, overrides):
+    rec, data, truth = _recorded(
+        tmp_path, "quick", seed, joints_format, tracker_format, **overrides
+    )
+    result = sync.synchronize(data.joints, data.tracker, data.robot)
+    assert abs(result.clock.offset_s - truth["offset_s"]) < 2e-3
+    assert abs(result.clock.drift_ppm - truth["drift_ppm"]) < 5.0
+    expected = _true_rule_count(rec)
+    assert expected > 30 and abs(result.counts["static"] - expected) <= 0.1 * expected
+    assert result.groups == len(rec.dwell_times)
+
+
+def test_partial_overlap_drops_and_counts(tmp_path):
+    rec, data, truth = _recorded(tmp_path, offset_s=5.0)
+    keep = data.joints.t < data.joints.t[0] + 400.0  # the joint log stopped early
+    joints = io.JointStream(data.joints.t[keep], data.joints.q[keep], data.joints.path)
+    result = sync.synchronize(joints, data.tracker, data.robot)
+    assert abs(result.clock.offset_s - truth["offset_s"]) < 2e-3
+    robot_t = result.clock.robot_time(data.tracker.t)
+    outside = int(np.sum(robot_t > joints.t[-1]))
+    assert outside > 1000
+    assert result.counts["dropped"] == outside
+    assert result.counts["matched"] + result.counts["dropped"] == len(data.tracker.t)
+
+
+def test_gap_in_the_joint_stream_is_not_bridged(tmp_path):
+    _, data, _ = _recorded(tmp_path, "quick", 2)
+    t = data.joints.t
+    gap = (t > t[0] + 30.0) & (t < t[0] + 32.0)  # two seconds of joint samples lost
+    joints = io.JointStream(t[~gap], data.joints.q[~gap], data.joints.path)
+    result = sync.synchronize(joints, data.tracker, data.robot)
+    robot_t = result.clock.robot_time(data.tracker.t)
+    in_gap = (robot_t > t[0] + 30.0 + 0.01) & (robot_t < t[0] + 32.0 - 0.01)
+    assert result.counts["dropped"] >= in_gap.sum() >= 19
+
+
+def test_angles_across_pi_are_resampled_without_a_jump():
+    t = np.arange(0.0, 1.0, 0.008)
+    q = np.zeros((len(t), 6))
+    angle = np.pi - 0.05 + 0.1 * t  # the joint turns through +pi, reported wrapped
+    q[:, 0] = np.angle(np.exp(1j * angle))
+    at = np.array([0.3, 0.5004, 0.7])  # 0.5004 lies between the samples either side of pi
+    q_at, valid = sync.resample_joints(t, q, at, max_gap_s=0.05)
+    assert valid.all()
+    true = np.pi - 0.05 + 0.1 * at
+    assert np.abs(np.angle(np.exp(1j * (q_at[:, 0] - true)))).max() < 1e-12
+    assert np.all(np.abs(q_at[:, 0]) > 3.0)  # never interpolated through 0
+
+
+def test_unrelated_streams_have_no_clear_peak(tmp_path):
+    _, data, _ = _recorded(tmp_path, "quick", 3)
+    _, other, _ = _recorded(tmp_path / "other", "quick", 4)
+    with pytest.raises(
+        io.DatasetError, match=r"no clear correlation peak.*peak ratio \d.*different runs"
+    ):
+        sync.synchronize(data.joints, other.tracker, data.robot)
+
+
+def test_streams_that_do_not_overlap(tmp_path):
+    _, data, _ = _recorded(tmp_path, "quick", 3)
+    t = data.tracker.t
+    late = t > t[0] + 60.0  # only the last 15 s: too short to overlap the robot's run
+    tracker = io.TrackerStream(t[late], data.tracker.xyz[late], data.tracker.path)
+    joints_t = data.joints.t
+    early = joints_t < joints_t[0] + 40.0
+    joints = io.JointStream(joints_t[early], data.joints.q[early], data.joints.path)
+    with pytest.raises(io.DatasetError, match="do not overlap in time"):
+        sync.synchronize(joints, tracker, data.robot)
+
+
+def test_too_few_static_points_says_how_many(tmp_path):
+    _, data, _ = _recorded(tmp_path, "quick", 1)
+    with pytest.raises(io.DatasetError, match=r"found \d+ static points .* 5000 are needed"):
+        sync.synchronize(data.joints, data.tracker, data.robot, sync.SyncSettings(min_static=5000))
+
+
+def test_average_dwells_gives_one_sample_per_group(tmp_path):
+    _, data, _ = _recorded(tmp_path, "quick", 1)
+    full = sync.synchronize(data.joints, data.tracker, data.robot)
+    mean = sync.synchronize(
+        data.joints, data.tracker, data.robot, sync.SyncSettings(average_dwells=True)
+    )
+    assert len(mean.time) == full.groups == mean.counts["static"]
+    first = full.group == 0
+    assert np.allclose(mean.xyz[0], full.xyz[first].mean(axis=0), atol=1e-15)
+
+
+def _hashes(folder):
+    return {
+        p.name: hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
+
+
+def test_calib_sync_writes_a_static_dataset_and_leaves_raw_untouched(tmp_path, capsys):
+    _, data, truth = _recorded(tmp_path / "raw", "quick", 1, drift_ppm=10.0)
+    before = _hashes(data.folder)
+    assert main(["sync", str(data.folder), "--out", str(tmp_path / "interim")]) == 0
+    assert "static in 10 groups" in capsys.readouterr().out
+    assert _hashes(data.folder) == before
+    out = tmp_path / "interim" / data.name
+    summary = json.loads((out / "sync.json").read_text())
+    assert set(summary) >= {"offset_s", "drift_ppm", "t_ref_s", "peak_ratio", "counts", "groups"}
+    assert set(summary["counts"]) == {"joints_read", "tracker_read", "matched", "dropped", "static"}
+    assert abs(summary["offset_s"] - truth["offset_s"]) < 2e-3
+    static = io.load_dataset(out)
+    assert static.kind == "static" and static.name == data.name
+    assert static.source == "simulated" and static.robot.tool == data.robot.tool
+    assert len(static.poses.q) == summary["counts"]["static"]
+    assert np.array_equal(np.unique(static.poses.group), np.arange(summary["groups"]))
+    header = (out / "poses.csv").read_text().splitlines()[0]
+    assert header.split(",")[:1] == ["time"] or "time" in header.split(",")
+
+
+def test_calib_sync_error_is_one_line(tmp_path, capsys):
+    _, data, _ = _recorded(tmp_path, "quick", 1)
+    code = main(["sync", str(data.folder), "--out", str(tmp_path / "o"), "--min-static", "9999"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "9999 are needed" in err
+
+
+def test_sync_notebook_runs_under_papermill(tmp_path):
+    from calib_lib import pipeline
+
+    _, data, _ = _recorded(tmp_path / "raw", "quick", 1)
+    params = {"dataset": str(data.folder), "output_dir": str(tmp_path / "interim")}
+    executed = pipeline.execute_notebook("01_synchronize", tmp_path / "nb", params)
+    text = json.dumps([c.get("outputs", []) for c in nbformat.read(executed, 4).cells])
+    assert "static samples in 10 groups" in text
+    assert text.count("image/png") == 3  # correlation, speeds, static timeline
+    assert (tmp_path / "interim" / data.name / "sync.json").is_file()
