@@ -3,6 +3,7 @@ PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+DATASET ?=
 
 .DEFAULT_GOAL := help
 .PHONY: help venv report report-real test lint format bench lab lock clean
@@ -19,8 +20,11 @@ $(STAMP): requirements.lock pyproject.toml
 
 venv: $(STAMP) ## Create .venv and install the pinned dependencies and the package (editable)
 
-report: $(STAMP) ## Run the report notebooks with papermill into reports/
-	$(BIN)/calib report --out reports
+report: $(STAMP) ## Pipeline on the default simulated dataset (or DATASET=folder) into reports/<name>/
+	$(BIN)/calib report $(if $(DATASET),--dataset "$(DATASET)") --out reports
+
+report-real: $(STAMP) ## Pipeline on the real UR5 dataset of ../shared (converted into data/raw/)
+	$(BIN)/calib report --real --out reports
 
 test: $(STAMP) lint ## Run ruff and the test suite
 	$(BIN)/python -m pytest

@@ -19,6 +19,7 @@ dependencies:
   - pyyaml=6.0
   - scikit-learn=1.9
   - tqdm=4.70
+  - threadpoolctl=3.8
   - pytest=9.2
   - ruff=0.17
   - pip

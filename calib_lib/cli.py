@@ -15,18 +15,150 @@ from calib_lib import __version__
 from calib_lib.errors import DatasetError
 
 
-def _report(args) -> None:
+def _default_dataset() -> Path:
+    """The default dataset (paper scenario, seed 0), simulated into data/raw/ if missing."""
+    from calib_lib import config
+    from calib_lib.simulate import simulate, write_recording
+
+    folder = config.RAW_DIR / "sim-paper-seed0"
+    if not (folder / "dataset.yaml").is_file():
+        print(f"simulating the default dataset into {folder}")
+        write_recording(simulate("paper", seed=0), config.RAW_DIR, overwrite=True)
+    return folder
+
+
+def _real_dataset() -> Path:
+    """The real UR5 dataset of ../shared, converted into data/raw/ if missing."""
+    from calib_lib import config, io
+
+    source = config.shared_path(
+        "datasets", "ur5-jacobi2025", "3D_UR5_uncalibrated_grid_cleaned.csv"
+    )
+    if source is None:
+        raise DatasetError(
+            config.SHARED_DIR / "datasets" / "ur5-jacobi2025",
+            "the real UR5 dataset is not there (set CALIB_SHARED)",
+        )
+    folder = config.RAW_DIR / "ur5-jacobi2025"
+    if not (folder / "dataset.yaml").is_file():
+        print(f"converting {source} into {folder}")
+        io.convert_jacobi(source, folder)
+    return folder
+
+
+def _run_options(p) -> None:
+    p.add_argument("--out", default="reports", help="output folder; writes OUT/<name>/")
+    p.add_argument("--seed", type=int, default=0, help="seed of the shuffled folds")
+    p.add_argument(
+        "--search",
+        choices=("shuffled", "grouped"),
+        default="shuffled",
+        help="MLS-SVR hyperparameter search of the paper protocol",
+    )
+    p.add_argument("--cv", type=int, default=10, help="folds of the searches")
+    p.add_argument("--threshold", type=float, default=2.0, help="static speed (mm/s)")
+    p.add_argument(
+        "--protocol",
+        default="",
+        choices=("", "leave-one-group-out", "group-kfold", "split"),
+        help="held-out protocol (default: by dataset kind)",
+    )
+
+
+def _run_pipeline(dataset, args) -> None:
     from calib_lib import pipeline
 
-    out = pipeline.run_kinematics_report(args.robot, Path(args.out))
-    print(f"report written to {out}")
+    out = pipeline.run(
+        dataset,
+        args.out,
+        seed=args.seed,
+        search=args.search,
+        cv=args.cv,
+        threshold_mm_s=args.threshold,
+        protocol=args.protocol,
+    )
+    print(f"report written to {out / 'report.html'}")
+
+
+def _run(args) -> None:
+    _run_pipeline(args.dataset, args)
+
+
+def _report(args) -> None:
+    if args.robot:
+        from calib_lib import pipeline
+
+        out = pipeline.run_kinematics_report(args.robot, Path(args.out))
+        print(f"report written to {out}")
+        return
+    dataset = args.dataset or (_real_dataset() if args.real else _default_dataset())
+    _run_pipeline(dataset, args)
+
+
+def _add_run(sub) -> None:
+    p = sub.add_parser("run", help="the whole pipeline (notebooks 00-03) on one dataset")
+    p.add_argument("dataset", help="dataset folder (timeseries or static)")
+    _run_options(p)
+    p.set_defaults(func=_run)
 
 
 def _add_report(sub) -> None:
-    p = sub.add_parser("report", help="run the report notebooks with papermill")
-    p.add_argument("--robot", default="ur5-paper", help="robot for the derivation notebook")
-    p.add_argument("--out", default="reports", help="output folder (default: reports)")
+    p = sub.add_parser("report", help="calib run on the default, a given or the real dataset")
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--dataset", help="dataset folder (default: the paper scenario, seed 0)")
+    which.add_argument(
+        "--real",
+        action="store_true",
+        help="the real UR5 dataset of ../shared/datasets/ur5-jacobi2025",
+    )
+    which.add_argument("--robot", help="only the derivation notebook, for this robot")
+    _run_options(p)
     p.set_defaults(func=_report)
+
+
+def _fit(args) -> None:
+    from calib_lib import io, models, report
+
+    dataset = io.load_dataset(args.dataset)
+    samples = report.samples_of(dataset)
+    samples = samples.subset(report.fitting_rows(samples))
+    options = {}
+    if args.method == "mlssvr":
+        options = {"search": args.search, "cv": args.cv, "seed": args.seed}
+    model = models.fit(args.method, samples, dataset.robot, **options)
+    path = models.save(model, args.out)
+    print(
+        f"{args.method} model of {dataset.name} fitted to {len(samples)} static samples -> {path}"
+    )
+
+
+def _add_fit(sub) -> None:
+    p = sub.add_parser("fit", help="fit one calibration model to a dataset")
+    p.add_argument("dataset", help="dataset folder; a recording is synchronised first")
+    p.add_argument("--method", choices=("nominal", "mlssvr"), required=True)
+    p.add_argument("--out", required=True, help="model JSON file to write")
+    p.add_argument("--search", choices=("shuffled", "grouped"), default="shuffled")
+    p.add_argument("--cv", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=_fit)
+
+
+def _predict(args) -> None:
+    from calib_lib import io, models
+
+    model = models.load(args.model)
+    q = io.read_joint_angles(args.joints, args.angle_unit, model.robot.n_joints)
+    path = io.write_positions(args.out, model.predict(q), "mm")
+    print(f"{len(q)} positions (mm, {model.method} model frame) -> {path}")
+
+
+def _add_predict(sub) -> None:
+    p = sub.add_parser("predict", help="tool positions of a fitted model for joint angles")
+    p.add_argument("model", help="model JSON of calib fit")
+    p.add_argument("--joints", required=True, help="CSV with columns q1..q6 (time optional)")
+    p.add_argument("--angle-unit", choices=("rad", "deg"), default="rad")
+    p.add_argument("--out", required=True, help="CSV to write: x,y,z in mm, one row per input")
+    p.set_defaults(func=_predict)
 
 
 def _sync(args) -> None:
@@ -49,7 +181,7 @@ def _sync(args) -> None:
         for note in stream.notes:
             print(f"{stream.path.name}: {note}")
     result = sync.synchronize(dataset.joints, dataset.tracker, dataset.robot, settings)
-    out = sync.save(result, dataset, args.out)
+    out = sync.save(result, dataset, Path(args.out) / dataset.name)
     c = result.counts
     print(
         f"offset {result.clock.offset_s:.4f} s, drift {result.clock.drift_ppm:.2f} ppm, "
@@ -151,7 +283,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show full tracebacks on errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for add in (
+        _add_run,
         _add_report,
+        _add_fit,
+        _add_predict,
         _add_sync,
         _add_simulate,
     ):

@@ -1,7 +1,11 @@
-"""Run the workbook's notebooks with papermill and export them as HTML.
+"""Run the workbook's notebooks with papermill and assemble the report.
 
-Every run writes into a temporary folder beside its destination and renames
-it at the end, so an interrupted or failed run never looks finished.
+``run(dataset, out)`` executes, for one dataset, the derivation notebook
+(00), the synchronisation (01, recordings only), the MLS-SVR fit (02) and the
+figures and Table 3 (03) into ``<out>/<name>/``, then joins them into one
+self-contained ``report.html`` (code hidden, figures embedded). Every run
+writes into a temporary folder beside its destination and renames it at the
+end, so an interrupted or failed run never looks finished.
 """
 
 from __future__ import annotations
@@ -14,33 +18,58 @@ import nbformat
 import papermill
 from nbconvert import HTMLExporter
 
-from calib_lib import config
+from calib_lib import config, io
+from calib_lib.errors import DatasetError
+from calib_lib.report import source_line
 from calib_lib.robots import load_robot
 
 KERNEL = "python3"
+DERIVE, SYNC, FIT, FIGURES = (
+    "00_derive_kinematics",
+    "01_synchronize",
+    "02_fit_mlssvr",
+    "03_figures_table3",
+)
 
 
 def execute_notebook(name: str, out_dir: Path, parameters: dict, progress: bool = False) -> Path:
-    """Execute notebooks/<name>.ipynb with parameters into out_dir; returns its path."""
+    """Execute notebooks/<name>.ipynb with parameters into out_dir; returns its path.
+
+    A DatasetError raised inside the notebook is raised again here, with its
+    message, so that the caller sees the file and the problem, not a kernel trace.
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     output = out_dir / f"{name}.ipynb"
-    papermill.execute_notebook(
-        str(config.NOTEBOOKS_DIR / f"{name}.ipynb"),
-        str(output),
-        parameters=parameters,
-        kernel_name=KERNEL,
-        cwd=str(config.NOTEBOOKS_DIR),
-        progress_bar=progress,
-    )
+    try:
+        papermill.execute_notebook(
+            str(config.NOTEBOOKS_DIR / f"{name}.ipynb"),
+            str(output),
+            parameters=parameters,
+            kernel_name=KERNEL,
+            cwd=str(config.NOTEBOOKS_DIR),
+            progress_bar=progress,
+        )
+    except papermill.PapermillExecutionError as err:
+        if err.ename == "DatasetError":
+            path, _, message = err.evalue.partition(": ")
+            raise DatasetError(path, message) from None
+        raise
     return output
 
 
-def export_html(notebook: Path, html: Path) -> Path:
-    """A self-contained HTML page of an executed notebook, code cells hidden."""
+def export_html(notebooks: list[Path], html: Path, title: str, preface: str = "") -> Path:
+    """One self-contained HTML page of executed notebooks, code cells hidden."""
+    merged = nbformat.v4.new_notebook()
+    if preface:
+        merged.cells.append(nbformat.v4.new_markdown_cell(preface))
+    for path in notebooks:
+        merged.cells.extend(nbformat.read(path, as_version=4).cells)
+    merged.metadata = nbformat.read(notebooks[0], as_version=4).metadata
+    merged.metadata["title"] = title
     exporter = HTMLExporter(
         exclude_input=True, exclude_input_prompt=True, exclude_output_prompt=True
     )
-    body, _ = exporter.from_notebook_node(nbformat.read(notebook, as_version=4))
+    body, _ = exporter.from_notebook_node(merged)
     html.write_text(body, encoding="utf-8")
     return html
 
@@ -52,14 +81,70 @@ def _publish(tmp: Path, final: Path) -> None:
     tmp.rename(final)
 
 
+def _staging(final: Path) -> Path:
+    final.parent.mkdir(parents=True, exist_ok=True)
+    return Path(tempfile.mkdtemp(prefix=f".{final.name}-", dir=final.parent))
+
+
 def run_kinematics_report(robot: str, out: Path) -> Path:
     """Notebook 00 for a robot into <out>/kinematics-<robot>/ (notebook + report.html)."""
     final = Path(out) / f"kinematics-{load_robot(robot).name}"
-    final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}-", dir=final.parent))
+    tmp = _staging(final)
     try:
-        notebook = execute_notebook("00_derive_kinematics", tmp / "notebooks", {"robot": robot})
-        export_html(notebook, tmp / "report.html")
+        notebook = execute_notebook(DERIVE, tmp / "notebooks", {"robot": robot})
+        export_html([notebook], tmp / "report.html", f"Kinematics of {robot}")
+        _publish(tmp, final)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return final
+
+
+def _robot_parameter(dataset) -> str:
+    """The dataset's robot as notebook 00 takes it: a built-in name or an absolute path."""
+    robot = str(dataset.spec["robot"])
+    path = Path(robot)
+    if not path.is_absolute() and (dataset.folder / path).is_file():
+        return str((dataset.folder / path).resolve())
+    return robot
+
+
+def run(
+    dataset_path,
+    out,
+    seed: int = 0,
+    search: str = "shuffled",
+    cv: int = 10,
+    threshold_mm_s: float = 2.0,
+    protocol: str = "",
+    progress: bool = False,
+) -> Path:
+    """The whole pipeline for one dataset into <out>/<name>/; returns that folder."""
+    dataset = io.load_dataset(dataset_path)
+    final = Path(out).resolve() / dataset.name
+    tmp = _staging(final)
+    folder = str(dataset.folder.resolve())
+    common = {"dataset": folder, "output_dir": str(tmp)}
+    steps = [(DERIVE, {"robot": _robot_parameter(dataset)})]
+    if dataset.kind == "timeseries":
+        steps.append((SYNC, {**common, "threshold_mm_s": threshold_mm_s}))
+    steps += [
+        (FIT, {**common, "search": search, "cv": cv, "seed": seed}),
+        (FIGURES, {**common, "protocol": protocol, "cv": cv, "seed": seed}),
+    ]
+    try:
+        executed = [
+            execute_notebook(name, tmp / "notebooks", params, progress) for name, params in steps
+        ]
+        preface = (
+            f"# FK calibration report: {dataset.name}\n\n**{source_line(dataset)}**\n\n"
+            f"Dataset folder: `{folder}`. Notebooks: " + ", ".join(name for name, _ in steps) + "."
+        )
+        export_html(
+            [*executed[1:], executed[0]],
+            tmp / "report.html",
+            f"FK calibration: {dataset.name}",
+            preface,
+        )
         _publish(tmp, final)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -89,3 +89,68 @@ def static_timeline(tracker, result: sync.SyncResult):
     ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
     return fig
+
+
+AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
+
+
+def axis_positions(measured, uncalibrated, calibrated, axis: str, figure: int):
+    """Figures 6-8: one coordinate of the static points (mm) against sample index."""
+    k = AXIS_INDEX[axis]
+    fig, ax = plt.subplots(figsize=(10, 3.8))
+    index = np.arange(len(measured))
+    ax.plot(index, measured[:, k] * 1e3, "k.-", lw=0.8, ms=4, label="laser tracker")
+    ax.plot(index, uncalibrated[:, k] * 1e3, "C3x", ms=4, label="uncalibrated FK")
+    ax.plot(index, calibrated[:, k] * 1e3, "C0+", ms=5, label="calibrated FK")
+    ax.set_xlabel("static sample index")
+    ax.set_ylabel(f"{axis} (mm)")
+    ax.set_title(f"Figure {figure}: robot positions, {axis}-axis")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def axis_errors(measured, uncalibrated, calibrated, axis: str, figure: int):
+    """Figures 9-11: position error along one axis (um) against sample index."""
+    k = AXIS_INDEX[axis]
+    fig, ax = plt.subplots(figsize=(10, 3.8))
+    index = np.arange(len(measured))
+    ax.plot(
+        index,
+        (uncalibrated[:, k] - measured[:, k]) * 1e6,
+        "C3.-",
+        lw=0.8,
+        ms=3,
+        label="uncalibrated FK",
+    )
+    ax.plot(
+        index,
+        (calibrated[:, k] - measured[:, k]) * 1e6,
+        "C0.-",
+        lw=0.8,
+        ms=3,
+        label="calibrated FK",
+    )
+    ax.axhline(0.0, color="0.5", lw=0.6)
+    ax.set_xlabel("static sample index")
+    ax.set_ylabel(f"error in {axis} (um)")
+    ax.set_title(f"Figure {figure}: position error, {axis}-axis")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def grid_mse(table):
+    """Cross-validated MSE of the (gamma, lambda) grid as a heat map (log10 of um^2)."""
+    pivot = table.pivot_table(index="log2_gamma", columns="log2_lam", values="mse")
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    image = ax.imshow(
+        np.log10(pivot.to_numpy() * 1e12), origin="lower", aspect="auto", cmap="viridis"
+    )
+    ax.set_xticks(range(pivot.shape[1]), [f"{v:g}" for v in pivot.columns])
+    ax.set_yticks(range(pivot.shape[0]), [f"{v:g}" for v in pivot.index])
+    ax.set_xlabel("log2 lambda")
+    ax.set_ylabel("log2 gamma")
+    fig.colorbar(image, ax=ax, label="log10 CV MSE (um^2)")
+    fig.tight_layout()
+    return fig

@@ -278,3 +278,31 @@ def apply_calibration_conf(robot: Robot, path: str | Path) -> Robot:
         name=f"{robot.name}-calibrated",
         source=f"{robot.source}; factory calibration {Path(path).name}",
     )
+
+
+def robot_to_dict(robot: Robot) -> dict:
+    """A JSON-ready description of the robot (m and rad), for model files."""
+    return {
+        "name": robot.name,
+        "joint_names": list(robot.joint_names),
+        "d": list(robot.d),
+        "a": list(robot.a),
+        "alpha": list(robot.alpha),
+        "theta_offset": list(robot.theta_offset),
+        "tool": list(robot.tool),
+        "source": robot.source,
+    }
+
+
+def robot_from_dict(spec: dict) -> Robot:
+    """The robot of ``robot_to_dict``."""
+    return Robot(
+        spec["name"],
+        tuple(spec["d"]),
+        tuple(spec["a"]),
+        tuple(spec["alpha"]),
+        tuple(spec["theta_offset"]),
+        tuple(spec["joint_names"]),
+        tuple(spec["tool"]),
+        spec.get("source", ""),
+    )

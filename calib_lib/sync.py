@@ -440,18 +440,18 @@ def synchronize(joints, tracker, robot, settings: SyncSettings = SyncSettings())
     return SyncResult(clock, time, q_s, xyz, grp, counts, settings, speed, static)
 
 
-def save(result: SyncResult, dataset, out_dir) -> Path:
-    """Write the static dataset of a synchronised recording into out_dir/<name>/.
+def save(result: SyncResult, dataset, folder) -> Path:
+    """Write the static dataset of a synchronised recording as ``folder``.
 
     The folder holds poses.csv (time on the tracker clock in s, q1..q6 in rad,
-    x, y, z in mm, group), dataset.yaml (kind static) and sync.json. It is
-    written under a temporary name and renamed when complete.
+    x, y, z in mm, group), dataset.yaml (kind static, the recording's name) and
+    sync.json. It is written under a temporary name and renamed when complete.
     """
     from calib_lib import io
 
-    final = Path(out_dir) / dataset.name
+    final = Path(folder)
     final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{dataset.name}-", dir=final.parent))
+    tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}-", dir=final.parent))
     try:
         io.write_poses(
             tmp / "poses.csv",

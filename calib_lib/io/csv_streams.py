@@ -15,7 +15,13 @@ import pandas as pd
 from calib_lib.io.files import write_text
 from calib_lib.io.records import JointStream, TrackerStream
 from calib_lib.io.table import Table, numbered_columns, read_table, require_columns
-from calib_lib.io.validate import joint_stream, tracker_stream, unit_factor, writer_arrays
+from calib_lib.io.validate import (
+    check_angles,
+    joint_stream,
+    tracker_stream,
+    unit_factor,
+    writer_arrays,
+)
 
 XYZ = ["x", "y", "z"]
 
@@ -70,3 +76,23 @@ def write_tracker_csv(path: Path, t, xyz, length_unit: str) -> Path:
     t, xyz = writer_arrays(path, t, xyz, 3, "xyz")
     xyz = xyz / unit_factor(path, length_unit, "length")
     return write_text(path, frame_text({"time": t} | dict(zip(XYZ, xyz.T, strict=True))))
+
+
+def read_joint_angles(path, angle_unit: str = "rad", n_joints: int = 6) -> np.ndarray:
+    """Joint angles (N, n) in rad from a CSV with columns q1..qn, in file order.
+
+    A time column, and any other, is allowed and ignored; rows keep their order.
+    """
+    table = read_table(Path(path), delimiter=",")
+    names = numbered_columns(table, "q", 1, n_joints)
+    cell, _ = locators(table, names)
+    return check_angles(table.path, columns_array(table, names), angle_unit, cell)
+
+
+def write_positions(path, xyz, length_unit: str = "mm", decimals: int = 6) -> Path:
+    """Write positions xyz (N, 3) in m as ``x,y,z`` in length_unit, fixed decimals."""
+    xyz = np.asarray(xyz, dtype=float) / unit_factor(Path(path), length_unit, "length")
+    text = pd.DataFrame(xyz, columns=XYZ).to_csv(
+        index=False, lineterminator="\n", float_format=f"%.{decimals}f"
+    )
+    return write_text(path, text)

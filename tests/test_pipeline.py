@@ -1,0 +1,219 @@
+"""The whole pipeline through papermill on small simulated data, and calib fit / predict."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from calib_lib import io, metrics, models, pipeline
+from calib_lib.cli import main
+from calib_lib.errors import DatasetError
+from calib_lib.models import StaticSamples
+from calib_lib.simulate import simulate, truth_path, write_recording
+
+AXES_KEYS = {"x", "y", "z", "mean"}
+STAT_KEYS = {"mae_um", "mean3d_um", "rms_um", "p95_um", "max_um", "n"}
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    """A quick simulated recording and the pipeline's output for it."""
+    root = tmp_path_factory.mktemp("pipeline")
+    folder = write_recording(simulate("quick", seed=11), root / "raw")
+    out = pipeline.run(folder, root / "reports", cv=5)
+    return folder, out, root
+
+
+def test_pipeline_writes_every_output(quick_run):
+    folder, out, root = quick_run
+    assert out == root / "reports" / folder.name
+    for name in (
+        "report.html",
+        "metrics.json",
+        "table3.csv",
+        "table3.md",
+        "models/nominal.json",
+        "models/mlssvr.json",
+        "tables/hyperparameters.csv",
+        "tables/coefficients.csv",
+        "static/poses.csv",
+        "static/sync.json",
+    ):
+        assert (out / name).is_file(), name
+    assert sorted(p.name for p in (out / "figures").iterdir()) == [
+        f"fig{n:02d}.png" for n in range(6, 12)
+    ]
+    assert sorted(p.stem for p in (out / "notebooks").iterdir()) == [
+        "00_derive_kinematics",
+        "01_synchronize",
+        "02_fit_mlssvr",
+        "03_figures_table3",
+    ]
+    assert not [p for p in out.parent.iterdir() if p.name.startswith(".")]
+
+
+def test_metrics_keys_and_values(quick_run):
+    folder, out, root = quick_run
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["dataset"] == folder.name and m["data"] == "simulated" and m["robot"] == "ur5"
+    truth = yaml.safe_load(truth_path(root / "raw", folder.name).read_text())["clock"]
+    assert abs(m["sync"]["offset_s"] - truth["offset_s"]) < 2e-3
+    assert m["sync"]["static_count"] == len(io.load_dataset(out / "static").poses.q)
+    for column in ("uncalibrated", "calibrated"):
+        assert set(m["table3"][column]) == {"mae_um", "sigma_um"}
+        assert set(m["table3"][column]["mae_um"]) == AXES_KEYS
+    assert set(m["holdout"]) == {"nominal", "mlssvr"}
+    for stats in m["holdout"].values():
+        assert set(stats) == STAT_KEYS and set(stats["mae_um"]) == AXES_KEYS
+    unc, cal = m["table3"]["uncalibrated"]["mae_um"], m["table3"]["calibrated"]["mae_um"]
+    assert cal["mean"] < 0.4 * unc["mean"]
+    assert unc["mean"] == pytest.approx(np.mean([unc[a] for a in "xyz"]))
+
+
+def test_table3_and_report_say_which_data(quick_run):
+    _, out, _ = quick_run
+    table = pd.read_csv(out / "table3.csv", index_col=[0, 1])
+    assert list(table.columns) == [
+        "calibrated_um",
+        "uncalibrated_um",
+        "paper_calibrated_um",
+        "paper_uncalibrated_um",
+    ]
+    assert table.loc[("MAE", "Mean"), "paper_uncalibrated_um"] == 71.9
+    assert "SIMULATED data" in (out / "table3.md").read_text()
+    html = (out / "report.html").read_text()
+    assert "SIMULATED data (not a measurement)" in html
+    assert html.count("data:image/png;base64") >= 9  # figures 6-11 and more, embedded
+    assert "import numpy" not in html  # code hidden
+
+
+def test_static_dataset_skips_synchronisation(quick_run, tmp_path):
+    _, out, _ = quick_run
+    static = pipeline.run(out / "static", tmp_path, cv=5, protocol="group-kfold")
+    notebooks = sorted(p.stem for p in (static / "notebooks").iterdir())
+    assert "01_synchronize" not in notebooks and len(notebooks) == 3
+    m = json.loads((static / "metrics.json").read_text())
+    assert "sync" not in m and m["holdout_protocol"] == "group-kfold"
+
+
+def test_failed_run_leaves_no_output(quick_run, tmp_path):
+    folder, _, root = quick_run
+    other = write_recording(simulate("quick", seed=12), tmp_path / "other")
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    spec = yaml.safe_load((folder / "dataset.yaml").read_text())
+    spec["joints"]["file"] = str(folder / spec["joints"]["file"])
+    spec["tracker"]["file"] = str(other / spec["tracker"]["file"])  # another run's tracker
+    (broken / "dataset.yaml").write_text(yaml.safe_dump(spec))
+    with pytest.raises(DatasetError, match="no clear correlation peak"):
+        pipeline.run(broken, tmp_path / "reports")
+    assert not (tmp_path / "reports").exists() or not list((tmp_path / "reports").iterdir())
+
+
+def test_fit_and_predict_round_trip(quick_run, tmp_path, capsys):
+    _, out, _ = quick_run
+    static = io.load_dataset(out / "static")
+    samples = StaticSamples.from_poses(static.poses)
+    for method in ("nominal", "mlssvr"):
+        model_file = tmp_path / f"{method}.json"
+        assert (
+            main(
+                [
+                    "fit",
+                    str(out / "static"),
+                    "--method",
+                    method,
+                    "--out",
+                    str(model_file),
+                    "--cv",
+                    "5",
+                ]
+            )
+            == 0
+        )
+        model = models.load(model_file)
+        joints = tmp_path / "joints.csv"
+        pd.DataFrame(np.degrees(samples.q), columns=[f"q{i}" for i in range(1, 7)]).to_csv(
+            joints, index=False
+        )
+        predictions = tmp_path / f"{method}.csv"
+        assert (
+            main(
+                [
+                    "predict",
+                    str(model_file),
+                    "--joints",
+                    str(joints),
+                    "--angle-unit",
+                    "deg",
+                    "--out",
+                    str(predictions),
+                ]
+            )
+            == 0
+        )
+        lines = predictions.read_text().splitlines()
+        assert lines[0] == "x,y,z" and len(lines) == len(samples) + 1
+        assert len(lines[1].split(",")[0].split(".")[1]) >= 6
+        written = pd.read_csv(predictions).to_numpy() * 1e-3
+        assert np.abs(written - model.predict(samples.q)).max() < 1e-9
+        error = metrics.axis_stats(written, samples.xyz)["mae_um"]["mean"]
+        assert error < (30.0 if method == "mlssvr" else 200.0)
+    capsys.readouterr()
+
+
+def test_fit_a_recording_synchronises_it(quick_run, tmp_path, capsys):
+    folder, _, _ = quick_run
+    assert main(["fit", str(folder), "--method", "nominal", "--out", str(tmp_path / "m.json")]) == 0
+    assert "fitted to" in capsys.readouterr().out
+    assert models.load(tmp_path / "m.json").method == "nominal"
+
+
+def test_split_column_fits_only_train_rows(quick_run, tmp_path, capsys):
+    _, out, _ = quick_run
+    static = io.load_dataset(out / "static")
+    poses = static.poses
+    split = np.where(poses.group % 3 == 0, "test", "train")
+    target = tmp_path / "split"
+    target.mkdir()
+    io.write_poses(target / "poses.csv", poses.q, poses.xyz, group=poses.group, split=split)
+    spec = dict(static.spec)
+    io.write_dataset_yaml(target, spec)
+    assert main(["fit", str(target), "--method", "nominal", "--out", str(tmp_path / "n.json")]) == 0
+    assert f"fitted to {int((split == 'train').sum())} static samples" in capsys.readouterr().out
+
+
+def test_predict_errors_name_the_file(tmp_path, capsys):
+    assert (
+        main(
+            [
+                "predict",
+                str(tmp_path / "missing.json"),
+                "--joints",
+                "x.csv",
+                "--out",
+                str(tmp_path / "p.csv"),
+            ]
+        )
+        == 2
+    )
+    assert "missing.json: model file not found" in capsys.readouterr().err
+
+
+def test_table3_sigma_mean_is_quadratic():
+    """The paper's per-axis sigma reproduce its Mean row as a quadratic mean."""
+    paper = metrics.PAPER_TABLE3
+    for column in ("calibrated", "uncalibrated"):
+        sigma = paper[column]["sigma_um"]
+        quadratic = np.sqrt(np.mean([sigma[a] ** 2 for a in "xyz"]))
+        assert quadratic == pytest.approx(sigma["mean"], abs=0.15)
+    errors = np.array([[3.0, -4.0, 0.0], [-3.0, 4.0, 12.0]]) * 1e-6
+    stats = metrics.axis_stats(errors, np.zeros((2, 3)))
+    assert stats["mae_um"] == pytest.approx({"x": 3.0, "y": 4.0, "z": 6.0, "mean": 13 / 3})
+    assert stats["sigma_um"]["z"] == pytest.approx(np.sqrt(72.0))
+    assert stats["sigma_um"]["mean"] == pytest.approx(np.sqrt((9 + 16 + 72) / 3))
+    full = metrics.error_stats(errors, np.zeros((2, 3)))
+    assert full["mean3d_um"] == pytest.approx((5.0 + 13.0) / 2)
+    assert full["max_um"] == pytest.approx(13.0)
