@@ -10,6 +10,7 @@ end, so an interrupted or failed run never looks finished.
 
 from __future__ import annotations
 
+import json
 import shutil
 import tempfile
 from pathlib import Path
@@ -18,7 +19,7 @@ import nbformat
 import papermill
 from nbconvert import HTMLExporter
 
-from calib_lib import config, io
+from calib_lib import config, io, provenance
 from calib_lib.errors import DatasetError
 from calib_lib.report import source_line
 from calib_lib.robots import load_robot
@@ -57,13 +58,17 @@ def execute_notebook(name: str, out_dir: Path, parameters: dict, progress: bool 
     return output
 
 
-def export_html(notebooks: list[Path], html: Path, title: str, preface: str = "") -> Path:
+def export_html(
+    notebooks: list[Path], html: Path, title: str, preface: str = "", epilogue: str = ""
+) -> Path:
     """One self-contained HTML page of executed notebooks, code cells hidden."""
     merged = nbformat.v4.new_notebook()
     if preface:
         merged.cells.append(nbformat.v4.new_markdown_cell(preface))
     for path in notebooks:
         merged.cells.extend(nbformat.read(path, as_version=4).cells)
+    if epilogue:
+        merged.cells.append(nbformat.v4.new_markdown_cell(epilogue))
     merged.metadata = nbformat.read(notebooks[0], as_version=4).metadata
     merged.metadata["title"] = title
     exporter = HTMLExporter(
@@ -120,6 +125,14 @@ def run(
 ) -> Path:
     """The whole pipeline for one dataset into <out>/<name>/; returns that folder."""
     dataset = io.load_dataset(dataset_path)
+    parameters = {
+        "seed": seed,
+        "search": search,
+        "cv": cv,
+        "threshold_mm_s": threshold_mm_s,
+        "protocol": protocol,
+    }
+    record = provenance.record(dataset, parameters)
     final = Path(out).resolve() / dataset.name
     tmp = _staging(final)
     folder = str(dataset.folder.resolve())
@@ -135,6 +148,10 @@ def run(
         executed = [
             execute_notebook(name, tmp / "notebooks", params, progress) for name, params in steps
         ]
+        metrics_file = tmp / "metrics.json"
+        content = json.loads(metrics_file.read_text())
+        content["provenance"] = record
+        metrics_file.write_text(json.dumps(content, indent=2, sort_keys=True) + "\n")
         preface = (
             f"# FK calibration report: {dataset.name}\n\n**{source_line(dataset)}**\n\n"
             f"Dataset folder: `{folder}`. Notebooks: " + ", ".join(name for name, _ in steps) + "."
@@ -144,8 +161,31 @@ def run(
             tmp / "report.html",
             f"FK calibration: {dataset.name}",
             preface,
+            _provenance_markdown(record),
         )
         _publish(tmp, final)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return final
+
+
+def _provenance_markdown(record: dict) -> str:
+    """The provenance section at the end of the report."""
+    git = record["git"]
+    commit = git["commit"] or "unknown (not a git checkout)"
+    lines = [
+        "## Provenance",
+        "",
+        f"Workbook {record['workbook_version']}, commit `{commit}`"
+        + (" with local changes" if git["dirty"] else "")
+        + ".",
+        "",
+        "Packages: " + ", ".join(f"{k} {v}" for k, v in record["packages"].items()) + ".",
+        "",
+        "Parameters: " + ", ".join(f"`{k}={v!r}`" for k, v in record["parameters"].items()) + ".",
+        "",
+        "| input file | sha256 |",
+        "|---|---|",
+    ]
+    lines += [f"| `{name}` | `{digest}` |" for name, digest in record["inputs_sha256"].items()]
+    return "\n".join(lines)

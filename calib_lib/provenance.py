@@ -1,0 +1,100 @@
+"""Where a result comes from: workbook version and commit, packages, parameters, inputs.
+
+Every report and metrics.json carries this under ``provenance``, so that a
+number can be traced to the code, the settings and the exact bytes of every
+input file (sha256).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import platform
+import subprocess
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+from calib_lib import __version__, config
+
+PACKAGES = (
+    "numpy",
+    "scipy",
+    "pandas",
+    "matplotlib",
+    "sympy",
+    "scikit-learn",
+    "papermill",
+    "nbconvert",
+    "rosbags",
+    "pyyaml",
+)
+
+
+def file_sha256(path) -> str:
+    """sha256 of a file's bytes (hex)."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def input_hashes(dataset) -> dict[str, str]:
+    """sha256 of every file a dataset was read from, by path relative to its folder."""
+    hashes = {}
+    for path in sorted(set(dataset.input_files)):
+        for file in sorted(Path(path).rglob("*")) if Path(path).is_dir() else [Path(path)]:
+            if file.is_file():
+                try:
+                    name = str(file.resolve().relative_to(dataset.folder.resolve()))
+                except ValueError:
+                    name = str(file.resolve())
+                hashes[name] = file_sha256(file)
+    return hashes
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of Python and the main packages."""
+    versions = {"python": platform.python_version()}
+    for name in PACKAGES:
+        try:
+            versions[name] = version(name)
+        except PackageNotFoundError:
+            versions[name] = "not installed"
+    return versions
+
+
+def git_commit() -> dict:
+    """The workbook's git commit and whether its tracked files had changes (or None)."""
+
+    def git(*args):
+        return subprocess.run(
+            ["git", "-C", str(config.PROJECT_ROOT), *args],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+
+    try:
+        head = git("rev-parse", "HEAD")
+        if head.returncode != 0:
+            return {"commit": None, "dirty": None}
+        dirty = (
+            git(
+                "status", "--porcelain", "--untracked-files=no", "--", "calib_lib", "notebooks"
+            ).stdout.strip()
+            != ""
+        )
+        return {"commit": head.stdout.strip(), "dirty": dirty}
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": None, "dirty": None}
+
+
+def record(dataset, parameters: dict) -> dict:
+    """The provenance of one run on one dataset."""
+    return {
+        "workbook_version": __version__,
+        "git": git_commit(),
+        "packages": package_versions(),
+        "parameters": dict(parameters),
+        "inputs_sha256": input_hashes(dataset),
+    }
