@@ -113,6 +113,44 @@ def _robot_parameter(dataset) -> str:
     return robot
 
 
+def preflight(
+    dataset, threshold_mm_s: float = 2.0, protocol: str = "", cv: int = 10, seed: int = 0
+) -> int:
+    """Check in-process, before any kernel starts, that the pipeline can run; returns N static.
+
+    Synchronises a recording, then checks that there are at least as many static
+    points as regressors of the calibration, that they are spread in space, and
+    that the held-out protocol's folds can be formed. Raises DatasetError
+    naming the file at fault.
+    """
+    from calib_lib import kinematics, sync, validation
+    from calib_lib.models import StaticSamples
+    from calib_lib.models.nominal import check_spread
+
+    needed = len(kinematics.regressor_names(dataset.robot))
+    if dataset.kind == "timeseries":
+        source = dataset.tracker.path
+        settings = sync.SyncSettings(speed_threshold_mm_s=threshold_mm_s, min_static=needed)
+        result = sync.synchronize(dataset.joints, dataset.tracker, dataset.robot, settings)
+        samples = StaticSamples(result.q, result.xyz, result.group, None, result.time)
+    else:
+        source = dataset.poses.path
+        samples = StaticSamples.from_poses(dataset.poses)
+        if len(samples) < needed:
+            raise DatasetError(
+                source,
+                f"{len(samples)} static poses, fewer than the {needed} "
+                "regressors of the calibration; measure more poses",
+            )
+    check_spread(kinematics.fk(dataset.robot, samples.q), source)
+    chosen = protocol or validation.default_protocol(samples, dataset.kind == "timeseries")
+    try:
+        validation.folds_for(samples, chosen, k=cv, seed=seed)
+    except ValueError as err:
+        raise DatasetError(source, f"held-out protocol {chosen!r}: {err}") from None
+    return len(samples)
+
+
 def run(
     dataset_path,
     out,
@@ -125,6 +163,7 @@ def run(
 ) -> Path:
     """The whole pipeline for one dataset into <out>/<name>/; returns that folder."""
     dataset = io.load_dataset(dataset_path)
+    preflight(dataset, threshold_mm_s, protocol, cv, seed)
     parameters = {
         "seed": seed,
         "search": search,

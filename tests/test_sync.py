@@ -208,9 +208,9 @@ def test_sync_notebook_runs_under_papermill(tmp_path):
     from calib_lib import pipeline
 
     _, data, _ = _recorded(tmp_path / "raw", "quick", 1)
-    params = {"dataset": str(data.folder), "output_dir": str(tmp_path / "interim")}
+    params = {"dataset": str(data.folder), "output_dir": str(tmp_path / "run")}
     executed = pipeline.execute_notebook("01_synchronize", tmp_path / "nb", params)
     text = json.dumps([c.get("outputs", []) for c in nbformat.read(executed, 4).cells])
     assert "static samples in 10 groups" in text
     assert text.count("image/png") == 3  # correlation, speeds, static timeline
-    assert (tmp_path / "interim" / data.name / "sync.json").is_file()
+    assert (tmp_path / "run" / "static" / "sync.json").is_file()
