@@ -217,3 +217,18 @@ def test_table3_sigma_mean_is_quadratic():
     full = metrics.error_stats(errors, np.zeros((2, 3)))
     assert full["mean3d_um"] == pytest.approx((5.0 + 13.0) / 2)
     assert full["max_um"] == pytest.approx(13.0)
+
+
+def test_same_inputs_and_seed_give_the_same_bytes(quick_run, tmp_path):
+    """Determinism: Table 3, metrics.json (it holds no times) and every figure, byte by byte."""
+    folder, out, _ = quick_run
+    again = pipeline.run(folder, tmp_path, cv=5)
+    files = ["table3.csv", "table3.md", "metrics.json"] + [
+        f"figures/fig{n:02d}.png" for n in range(6, 12)
+    ]
+    for name in files:
+        assert (again / name).read_bytes() == (out / name).read_bytes(), name
+    provenance = json.loads((again / "metrics.json").read_text())["provenance"]
+    assert set(provenance) == {"workbook_version", "git", "packages", "parameters", "inputs_sha256"}
+    assert set(provenance["inputs_sha256"]) == {"dataset.yaml", "joints.csv", "tracker.csv"}
+    assert provenance["parameters"]["cv"] == 5

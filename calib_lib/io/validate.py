@@ -9,9 +9,12 @@ Rules (documented in data/README.md):
   joint turns +-2 pi) is impossible: with angle_unit rad the file is in
   degrees. With angle_unit deg, every |value| <= 2 pi (so all joints within
   +-6.3 degrees) means the file is in rad.
-- lengths: the largest side of the positions' bounding box is below 10 mm
-  with length_unit mm (the file is in m), or above 100 m with length_unit m
-  (the file is in mm). Checked when there are at least 2 positions.
+- lengths: with length_unit mm, the largest side of the positions' bounding
+  box is below 10 mm and every coordinate lies within 20 mm of the origin
+  (metres read as mm: a robot's workspace, seen from a tracker up to 20 m
+  away); with length_unit m, the box is above 100 m (the file is in mm).
+  Checked when there are at least 2 positions. Points that all sit at one
+  place far from the origin pass here; the calibration rejects them later.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
 MAX_ANGLE_RAD = 7.0
 MIN_SPAN_MM = 10.0
+MAX_COORD_MM = 20.0
 MAX_SPAN_M = 100.0
 MAX_BACKWARD_FRACTION = 0.01
 
@@ -71,7 +75,7 @@ def check_lengths(path: Path, xyz_file: np.ndarray, unit: str) -> np.ndarray:
     if len(xyz) < 2:
         return xyz
     span = float(np.ptp(xyz, axis=0).max())
-    if unit == "mm" and span < MIN_SPAN_MM * 1e-3:
+    if unit == "mm" and span < MIN_SPAN_MM * 1e-3 and np.abs(xyz).max() < MAX_COORD_MM * 1e-3:
         raise DatasetError(
             path,
             f"positions span only {span * 1e3:.3g} mm; are they in m? (declared length_unit: mm)",

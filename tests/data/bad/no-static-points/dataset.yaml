@@ -1,0 +1,16 @@
+name: no-static-points
+kind: timeseries
+robot: ur5
+tool_offset_m:
+- 0.0
+- 0.0
+- 0.1695
+joints:
+  file: ../_base_recording/joints_no_dwell.csv
+  format: csv
+  angle_unit: rad
+tracker:
+  file: ../_base_recording/tracker_no_dwell.csv
+  format: csv
+  length_unit: mm
+source: simulated

@@ -1,0 +1,15 @@
+name: rtde-missing-joint
+kind: timeseries
+robot: ur5
+tool_offset_m:
+- 0.0
+- 0.0
+- 0.1695
+joints:
+  file: joints.txt
+  format: rtde
+tracker:
+  file: ../_base_recording/tracker.csv
+  format: csv
+  length_unit: mm
+source: simulated

@@ -1,0 +1,16 @@
+name: sa-no-time-column
+kind: timeseries
+robot: ur5
+tool_offset_m:
+- 0.0
+- 0.0
+- 0.1695
+joints:
+  file: ../_base_recording/joints.csv
+  format: csv
+  angle_unit: rad
+tracker:
+  file: tracker.txt
+  format: sa
+  length_unit: mm
+source: simulated

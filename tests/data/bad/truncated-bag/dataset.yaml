@@ -1,0 +1,15 @@
+name: truncated-bag
+kind: timeseries
+robot: ur5
+tool_offset_m:
+- 0.0
+- 0.0
+- 0.1695
+joints:
+  file: joints.bag
+  format: rosbag1
+tracker:
+  file: ../_base_recording/tracker.csv
+  format: csv
+  length_unit: mm
+source: simulated
