@@ -238,20 +238,22 @@ def draw_waypoints(
     return np.array(points), np.array(configs)
 
 
-def plan(
-    robot: Robot, waypoints, waypoint_q, duration: float, dwell: float, accel: float
-) -> Program:
-    """Timing of the program: dwell, move, dwell, ..., dwell; ``duration`` s in all."""
+def plan(robot: Robot, waypoints, waypoint_q, duration: float, dwell, accel: float) -> Program:
+    """Timing of the program: dwell, move, dwell, ..., dwell; ``duration`` s in all.
+
+    ``dwell`` (s) is one value for every waypoint or one per waypoint.
+    """
     waypoints = np.asarray(waypoints, dtype=float)
     m = len(waypoints)
     if m < 2:
         raise ValueError(f"a program needs at least 2 waypoints, got {m}")
+    dwells = np.broadcast_to(np.asarray(dwell, dtype=float), (m,))
     lengths = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
-    speed = cruise_speed(lengths, duration - m * dwell, accel)
+    speed = cruise_speed(lengths, duration - dwells.sum(), accel)
     moves = move_time(lengths, speed, accel)
-    starts = np.concatenate([[0.0], np.cumsum(moves + dwell)])
+    starts = np.concatenate([[0.0], np.cumsum(moves + dwells[:-1])])
     dwell_start = starts
-    dwell_end = starts + dwell
+    dwell_end = starts + dwells
     return Program(
         waypoints, np.asarray(waypoint_q, dtype=float), dwell_start, dwell_end, speed, accel, robot
     )

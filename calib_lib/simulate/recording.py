@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calib_lib import kinematics
+from calib_lib import ik, kinematics
 from calib_lib.robots import Robot, load_robot
 from calib_lib.simulate import program as programs
 from calib_lib.simulate import streams, truth
@@ -130,6 +130,26 @@ def static_mask(recording: Recording, threshold: float = STATIC_SPEED) -> np.nda
     return recording.static_mask(threshold)
 
 
+def _with_stop(robot, waypoints, waypoint_q, cfg: SimConfig):
+    """(waypoints, joints, duration, dwells): a robot stop of cfg.stop s mid-program.
+
+    The stop is the midpoint of the middle move, reached and left like a
+    waypoint (the robot decelerates to rest, waits, and goes on).
+    """
+    dwells = np.full(len(waypoints), cfg.dwell)
+    if cfg.stop <= 0:
+        return waypoints, waypoint_q, cfg.duration, dwells
+    k = len(waypoints) // 2 - 1
+    middle = 0.5 * (waypoints[k] + waypoints[k + 1])
+    q_middle = ik.ik(robot, ik.tool_down_pose(middle), waypoint_q[k])
+    return (
+        np.insert(waypoints, k + 1, middle, axis=0),
+        np.insert(waypoint_q, k + 1, q_middle, axis=0),
+        cfg.duration,
+        np.insert(dwells, k + 1, cfg.stop),
+    )
+
+
 def _generators(seed: int) -> dict[str, np.random.Generator]:
     children = np.random.SeedSequence(seed).spawn(len(RNG_PARTS))
     return {
@@ -175,7 +195,7 @@ def simulate(
     nominal = kinematics.param_vector(robot)
 
     waypoints, waypoint_q = programs.draw_waypoints(rng["waypoints"], robot, cfg.waypoints)
-    program = programs.plan(robot, waypoints, waypoint_q, cfg.duration, cfg.dwell, cfg.accel)
+    program = programs.plan(robot, *_with_stop(robot, waypoints, waypoint_q, cfg), cfg.accel)
 
     work_azimuth = float(np.arctan2(waypoints[:, 1].mean(), waypoints[:, 0].mean()))
     head, rot, trans = streams.tracker_setup(rng["tracker_setup"], cfg.tracker_frame, work_azimuth)
@@ -188,7 +208,7 @@ def simulate(
     true_params, geometry_source = _true_params(
         cfg, rng["geometry"], nominal, waypoint_q, extra_sigma
     )
-    repeat = cfg.repeatability * rng["repeatability"].standard_normal((cfg.waypoints, 3))
+    repeat = cfg.repeatability * rng["repeatability"].standard_normal((len(program.waypoints), 3))
 
     def true_state(tau):
         q = program.joints(tau)

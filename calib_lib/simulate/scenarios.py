@@ -49,6 +49,7 @@ class SimConfig:
         repeatability: 1-sigma per axis (m) of the robot's position error per
             visit of a waypoint (blended along the moves).
         encoder_noise: 1-sigma (rad) of the white noise on each joint reading.
+        stop: a robot stop (s) in the middle of the middle move; 0: none.
         tracker_rate: tracker samples per second (tracker clock).
         robot_t0: robot-clock time (s) of the program start; the default is
             epoch-like (2023-11-14, as ROS stamps), the joint stream starting
@@ -73,6 +74,7 @@ class SimConfig:
     thermal: float = 0.0
     repeatability: float = 12e-6
     encoder_noise: float = 5e-6
+    stop: float = 0.0
     tracker_rate: float = 10.0
     robot_t0: float = 1_700_000_000.0
     margin: float = 1.0
@@ -98,8 +100,8 @@ class SimConfig:
                 "dropout and outliers are fractions in [0, 1)",
             ),
             (
-                self.compliance >= 0 and self.repeatability >= 0 and self.encoder_noise >= 0,
-                "compliance, repeatability and encoder_noise cannot be negative",
+                min(self.compliance, self.repeatability, self.encoder_noise, self.stop) >= 0,
+                "compliance, repeatability, encoder_noise and stop cannot be negative",
             ),
             (self.tracker_rate > 0 and self.margin >= 0, "tracker_rate must be positive"),
             (abs(self.drift_ppm) < 1e4, "drift_ppm must be below 1e4 in size"),

@@ -1,0 +1,110 @@
+"""Faults in otherwise good recordings: the pipeline copes and says what it found."""
+
+import json
+
+import nbformat
+import numpy as np
+import pytest
+import yaml
+
+from calib_lib import io, pipeline, sync
+from calib_lib.simulate import faults, simulate, truth_path, write_recording
+
+
+def _synchronised(tmp_path, rec, joint_fault=None):
+    """(dataset, sync result, truth clock) of a recording written, maybe damaged, and read."""
+    folder = write_recording(rec, tmp_path)
+    if joint_fault is not None:
+        t, q = joint_fault(rec.joint_t, rec.joint_q)
+        io.write_joints(folder / "joints.csv", t, q)
+    data = io.load_dataset(folder)
+    truth = yaml.safe_load(truth_path(tmp_path, rec.name).read_text())["clock"]
+    return data, sync.synchronize(data.joints, data.tracker, data.robot), truth
+
+
+@pytest.fixture(scope="module")
+def clean(tmp_path_factory):
+    return _synchronised(tmp_path_factory.mktemp("clean"), simulate("quick", seed=31))[1]
+
+
+def test_beam_breaks(tmp_path, clean):
+    rec = simulate("quick", seed=31, dropout=0.10)
+    data, result, truth = _synchronised(tmp_path, rec)
+    assert result.counts["tracker_read"] == pytest.approx(0.9 * 750, abs=2)
+    assert abs(result.clock.offset_s - truth["offset_s"]) < 2e-3
+    assert result.counts["static"] >= 0.8 * clean.counts["static"]
+
+
+def test_gross_blunders_stay_out_of_the_static_points(tmp_path, clean):
+    rec = simulate("quick", seed=31, outliers=0.02)
+    data, result, truth = _synchronised(tmp_path, rec)
+    assert rec.tracker_outlier.sum() == 15
+    blunders = set(np.round(rec.tracker_t[rec.tracker_outlier], 4))
+    assert not blunders & set(np.round(result.time, 4))
+    assert abs(result.clock.offset_s - truth["offset_s"]) < 2e-3
+    assert abs(result.counts["static"] - clean.counts["static"]) <= 0.1 * clean.counts["static"]
+
+
+def test_clock_drift_of_100_ppm(tmp_path):
+    data, result, truth = _synchronised(tmp_path, simulate("paper", seed=32, drift_ppm=100.0))
+    assert abs(result.clock.drift_ppm - 100.0) < 5.0
+    assert abs(result.clock.offset_s - truth["offset_s"]) < 2e-3
+    assert 170 <= result.counts["static"] <= 250
+
+
+def test_duplicated_and_out_of_order_joint_samples(tmp_path, clean):
+    rng = np.random.default_rng(3)
+
+    def damage(t, q):
+        return faults.swap_neighbours(rng, *faults.duplicate_samples(rng, t, q, 0.01), 0.005)
+
+    data, result, truth = _synchronised(tmp_path, simulate("quick", seed=31), damage)
+    notes = " ".join(data.joints.notes)
+    assert f"dropped {int(round(0.01 * 9389))} rows" in notes or "dropped" in notes
+    assert "sorted by time" in notes
+    assert data.joints.dropped_duplicates >= 90
+    assert abs(result.clock.offset_s - truth["offset_s"]) < 2e-3
+    assert result.counts["static"] == clean.counts["static"]
+    assert np.abs(result.q - clean.q).max() < 1e-9
+
+
+def test_angles_wrapping_across_pi(tmp_path, clean):
+    data, result, _ = _synchronised(
+        tmp_path, simulate("quick", seed=31), lambda t, q: (t, faults.wrap_joint(q))
+    )
+    assert np.ptp(data.joints.q[:, 5]) > 6.0  # the file's wrist 3 jumps by 2 pi
+    assert result.counts["static"] == clean.counts["static"]
+    assert np.abs(result.xyz - clean.xyz).max() == 0.0
+    turned = np.angle(np.exp(1j * (result.q[:, 5] - clean.q[:, 5])))
+    assert np.ptp(turned) < 1e-9  # the same angle up to the constant shift
+
+
+def test_robot_stop_in_the_middle(tmp_path, clean):
+    rec = simulate("quick", seed=31, stop=4.0)
+    data, result, _ = _synchronised(tmp_path, rec)
+    assert result.groups == clean.groups + 1  # the stop is a static group of its own
+    assert result.counts["static"] >= clean.counts["static"] + 30
+
+
+def test_pipeline_completes_on_a_faulty_recording_and_says_so(tmp_path):
+    rng = np.random.default_rng(4)
+    rec = simulate("quick", seed=33, dropout=0.10, outliers=0.02, drift_ppm=100.0, stop=3.0)
+    folder = write_recording(rec, tmp_path / "raw")
+    t, q = faults.duplicate_samples(rng, rec.joint_t, faults.wrap_joint(rec.joint_q), 0.01)
+    io.write_joints(folder / "joints.csv", *faults.swap_neighbours(rng, t, q, 0.005))
+    out = pipeline.run(folder, tmp_path / "reports", cv=5)
+    metrics = json.loads((out / "metrics.json").read_text())
+    span = rec.joint_t[-1] - rec.joint_t[0]  # 77 s: judge the clock by its time error
+    for elapsed in (0.0, span):
+        error = (
+            metrics["sync"]["offset_s"]
+            - rec.offset_s
+            + (metrics["sync"]["drift_ppm"] - 100.0) * 1e-6 * elapsed
+        )
+        assert abs(error) < 2e-3
+    executed = nbformat.read(out / "notebooks" / "01_synchronize.ipynb", as_version=4)
+    text = json.dumps([c.get("outputs", []) for c in executed.cells])
+    assert "dropped" in text and "sorted by time" in text
+    table3 = metrics["table3"]
+    assert table3["calibrated"]["mae_um"]["mean"] < table3["uncalibrated"]["mae_um"]["mean"]
+    assert all(np.isfinite(s["mean3d_um"]) for s in metrics["holdout"].values())
