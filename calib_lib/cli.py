@@ -125,18 +125,58 @@ def _fit(args) -> None:
     options = {}
     if args.method == "mlssvr":
         options = {"search": args.search, "cv": args.cv, "seed": args.seed}
+    elif args.method in ("geometric", "hybrid"):
+        options = {"robust": args.robust or False, "compliance": args.compliance}
+        if args.method == "hybrid":
+            options["seed"] = args.seed
     model = models.fit(args.method, samples, dataset.robot, **options)
     path = models.save(model, args.out)
     print(
         f"{args.method} model of {dataset.name} fitted to {len(samples)} static samples -> {path}"
     )
+    _fit_extras(model, args)
+
+
+def _fit_extras(model, args) -> None:
+    """Outliers of a robust fit and the exports of a geometric or hybrid model."""
+    geometric = getattr(model, "geometric", model)
+    if args.method in ("geometric", "hybrid"):
+        fixed = [n for n, f in zip(geometric.names, geometric.free, strict=True) if not f]
+        print(f"{int(geometric.free.sum())} parameters identified; fixed: {', '.join(fixed)}")
+        if geometric.robust:
+            print(f"{len(geometric.outliers)} outliers flagged: rows {geometric.outliers.tolist()}")
+    if args.exports:
+        if args.method not in ("geometric", "hybrid"):
+            raise ValueError("--exports: only geometric and hybrid models have parameters")
+        from calib_lib import exports
+
+        files = exports.write_all(model, args.exports)
+        print("exports: " + ", ".join(str(f) for f in files.values()))
 
 
 def _add_fit(sub) -> None:
     p = sub.add_parser("fit", help="fit one calibration model to a dataset")
     p.add_argument("dataset", help="dataset folder; a recording is synchronised first")
-    p.add_argument("--method", choices=("nominal", "mlssvr"), required=True)
+    p.add_argument("--method", choices=("nominal", "mlssvr", "geometric", "hybrid"), required=True)
     p.add_argument("--out", required=True, help="model JSON file to write")
+    p.add_argument(
+        "--robust",
+        nargs="?",
+        const="soft_l1",
+        choices=("soft_l1", "huber"),
+        help="geometric/hybrid: robust loss and outlier flagging (bare flag: soft_l1)",
+    )
+    p.add_argument(
+        "--compliance",
+        action="store_true",
+        help="geometric/hybrid: also fit the gravity compliance of joints 2 and 3",
+    )
+    p.add_argument(
+        "--exports",
+        metavar="DIR",
+        help="geometric/hybrid: write parameters.json, ur_deltas.json, calibration.conf "
+        "and kinematics.yaml (ROS ur_description style) into DIR",
+    )
     p.add_argument("--search", choices=("shuffled", "grouped"), default="shuffled")
     p.add_argument("--cv", type=int, default=10)
     p.add_argument("--seed", type=int, default=0)
@@ -219,6 +259,7 @@ def _simulate(args) -> None:
         "compliance": args.compliance,
         "thermal": args.thermal,
         "repeatability": None if args.repeatability_um is None else args.repeatability_um * 1e-6,
+        "stop": args.stop,
     }
     rec = simulate.simulate(args.scenario, args.seed, name=args.name, **overrides)
     try:
@@ -271,7 +312,136 @@ def _add_simulate(sub) -> None:
     )
     p.add_argument("--thermal", type=float, help="final warming of the links (K)")
     p.add_argument("--repeatability-um", type=float, help="1-sigma per axis per visit (um)")
+    p.add_argument("--stop", type=float, help="a robot stop (s) in the middle of the program")
     p.set_defaults(func=_simulate)
+
+
+def _batch(args) -> None:
+    from calib_lib import batch
+
+    result = batch.run_batch(
+        args.datasets,
+        args.out,
+        glob=args.glob,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        force=args.force,
+        progress=not args.no_progress,
+        seed=args.seed,
+        search=args.search,
+        cv=args.cv,
+        threshold_mm_s=args.threshold,
+        protocol=args.protocol,
+    )
+    for r in result.failed:
+        print(f"failed: {r['dataset']}: {r['error']}", file=sys.stderr)
+    c = result.counts
+    print(
+        f"{len(result.rows)} dataset(s): {c['ok']} ok, {c['skipped']} skipped (up to date), "
+        f"{c['failed']} failed in {result.elapsed_s:.0f} s -> {result.summary_html}"
+    )
+    if result.exit_status:
+        raise SystemExit(result.exit_status)  # 1: some dataset failed
+
+
+def _add_batch(sub) -> None:
+    p = sub.add_parser("batch", help="calib run on many datasets, with a summary")
+    p.add_argument("datasets", nargs="*", metavar="DATASET", help="dataset folders")
+    p.add_argument(
+        "--glob",
+        action="append",
+        default=[],
+        metavar="PATTERN",
+        help="also the dataset folders matching a quoted pattern, e.g. 'data/raw/*' (repeatable)",
+    )
+    p.add_argument("--workers", type=int, help="datasets at a time (default: number of cores)")
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on Dask: 'local' (a LocalCluster of --workers processes) or the address "
+        "of a running scheduler, tcp://host:8786 (needs pip install calib_lib[dask])",
+    )
+    p.add_argument("--force", action="store_true", help="run up-to-date datasets again")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _run_options(p)
+    p.set_defaults(func=_batch)
+
+
+def _simulate_fleet(args) -> None:
+    from calib_lib.simulate.fleet import simulate_fleet
+
+    try:
+        folders = simulate_fleet(args.n, args.seed, args.out, args.scenario, args.overwrite)
+    except FileExistsError as err:
+        raise ValueError(str(err)) from None
+    print(f"{len(folders)} simulated robots ({args.scenario}) -> {Path(args.out)}:")
+    for folder in folders:
+        print(f"  {folder.name}")
+
+
+def _add_simulate_fleet(sub) -> None:
+    p = sub.add_parser("simulate-fleet", help="simulate K varied robots, for trying calib batch")
+    p.add_argument("--n", type=int, required=True, help="number of robots K")
+    p.add_argument("--seed", type=int, default=0, help="seed of the fleet")
+    p.add_argument("--out", required=True, help="writes OUT/fleet-<seed>-<k>/ and truth files")
+    p.add_argument("--scenario", default="quick", choices=["quick", "paper"])
+    p.add_argument("--overwrite", action="store_true", help="replace existing datasets")
+    p.set_defaults(func=_simulate_fleet)
+
+
+def _plan(args) -> None:
+    import json
+
+    import numpy as np
+
+    from calib_lib import planning
+    from calib_lib.io.files import write_text
+    from calib_lib.robots import load_robot
+
+    robot = load_robot(args.robot)
+    if args.tool is not None:
+        robot = robot.with_tool(args.tool)
+    candidates = planning.candidate_poses(
+        robot,
+        args.candidates,
+        args.seed,
+        args.orientation,
+        max_tilt=np.radians(args.max_tilt_deg),
+    )
+    chosen = planning.plan(robot, candidates, args.n, compliance=args.compliance)
+    out = Path(args.out)
+    write_text(out / "program.csv", planning.joint_csv(chosen.q))
+    write_text(out / "program.script", planning.urscript(robot, chosen.q, style=args.style))
+    summary = {
+        "robot": robot.name,
+        "tool_m": list(robot.tool),
+        "poses": args.n,
+        "candidates": args.candidates,
+        "orientation": args.orientation,
+        "rank": chosen.rank,
+        "identifiable_parameters": list(chosen.parameters),
+        "observability": chosen.observability,
+    }
+    write_text(out / "plan.json", json.dumps(summary, indent=1) + "\n")
+    print(
+        f"{args.n} of {args.candidates} {args.orientation} poses, {chosen.rank} identifiable "
+        f"parameters, O1 {chosen.observability['O1']:.4g} -> {out}/program.csv, program.script"
+    )
+
+
+def _add_plan(sub) -> None:
+    p = sub.add_parser("plan", help="choose calibration poses that make the model identifiable")
+    p.add_argument("--robot", default="ur5", help="built-in robot name or robot YAML")
+    p.add_argument("--tool", type=float, nargs=3, metavar=("X", "Y", "Z"), help="tool point (m)")
+    p.add_argument("--n", type=int, default=38, help="number of poses to choose")
+    p.add_argument("--candidates", type=int, default=1000, help="random candidate poses")
+    p.add_argument("--orientation", choices=("general", "tool-down"), default="general")
+    p.add_argument("--max-tilt-deg", type=float, default=45.0, help="general: tilt from down")
+    p.add_argument("--compliance", action="store_true", help="also plan for c2, c3")
+    p.add_argument("--style", choices=("movel", "movej"), default="movel", help="URScript moves")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, help="folder for program.csv, program.script, plan.json")
+    p.set_defaults(func=_plan)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -289,6 +459,9 @@ def build_parser() -> argparse.ArgumentParser:
         _add_predict,
         _add_sync,
         _add_simulate,
+        _add_plan,
+        _add_batch,
+        _add_simulate_fleet,
     ):
         add(sub)
     return parser

@@ -2,7 +2,9 @@
 
 ``run(dataset, out)`` executes, for one dataset, the derivation notebook
 (00), the synchronisation (01, recordings only), the MLS-SVR fit (02) and the
-figures and Table 3 (03) into ``<out>/<name>/``, then joins them into one
+figures and Table 3 (03) and the models beyond the paper (04: geometric,
+hybrid, identifiability, planning, compensation, pose-count study) into
+``<out>/<name>/``, then joins them into one
 self-contained ``report.html`` (code hidden, figures embedded). Every run
 writes into a temporary folder beside its destination and renames it at the
 end, so an interrupted or failed run never looks finished.
@@ -31,6 +33,7 @@ DERIVE, SYNC, FIT, FIGURES = (
     "02_fit_mlssvr",
     "03_figures_table3",
 )
+BEYOND = "04_beyond_the_paper"
 
 
 def execute_notebook(name: str, out_dir: Path, parameters: dict, progress: bool = False) -> Path:
@@ -160,9 +163,15 @@ def run(
     threshold_mm_s: float = 2.0,
     protocol: str = "",
     progress: bool = False,
+    pose_counts: list[int] | None = None,
 ) -> Path:
-    """The whole pipeline for one dataset into <out>/<name>/; returns that folder."""
+    """The whole pipeline for one dataset into <out>/<name>/; returns that folder.
+
+    ``pose_counts``: waypoint counts of notebook 04's pose-count study (None:
+    the notebook's quick default; ``pose_study.FULL_COUNTS`` for the full one).
+    """
     dataset = io.load_dataset(dataset_path)
+    beyond = {} if pose_counts is None else {"pose_counts": [int(n) for n in pose_counts]}
     preflight(dataset, threshold_mm_s, protocol, cv, seed)
     parameters = {
         "seed": seed,
@@ -182,6 +191,7 @@ def run(
     steps += [
         (FIT, {**common, "search": search, "cv": cv, "seed": seed}),
         (FIGURES, {**common, "protocol": protocol, "cv": cv, "seed": seed}),
+        (BEYOND, {**common, "protocol": protocol, "cv": cv, "seed": seed, **beyond}),
     ]
     try:
         executed = [

@@ -157,6 +157,19 @@ def write_metrics(folder, content: dict) -> Path:
     return path
 
 
+def add_to_metrics(output_dir, holdout: dict, extra: dict | None = None) -> Path:
+    """Read-modify-write metrics.json: more ``holdout`` entries and top-level keys.
+
+    Notebook 04 adds the held-out statistics of its models (same keys as the
+    others) to the metrics.json that notebook 03 wrote.
+    """
+    path = Path(output_dir) / "metrics.json"
+    content = json.loads(path.read_text())
+    content.setdefault("holdout", {}).update(holdout)
+    content.update(extra or {})
+    return write_metrics(output_dir, content)
+
+
 def model_path(output_dir, method: str) -> Path:
     return Path(output_dir) / "models" / f"{method}.json"
 

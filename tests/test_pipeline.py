@@ -50,6 +50,7 @@ def test_pipeline_writes_every_output(quick_run):
         "01_synchronize",
         "02_fit_mlssvr",
         "03_figures_table3",
+        "04_beyond_the_paper",
     ]
     assert not [p for p in out.parent.iterdir() if p.name.startswith(".")]
 
@@ -64,7 +65,7 @@ def test_metrics_keys_and_values(quick_run):
     for column in ("uncalibrated", "calibrated"):
         assert set(m["table3"][column]) == {"mae_um", "sigma_um"}
         assert set(m["table3"][column]["mae_um"]) == AXES_KEYS
-    assert set(m["holdout"]) == {"nominal", "mlssvr"}
+    assert set(m["holdout"]) == {"nominal", "mlssvr", "geometric", "hybrid"}
     for stats in m["holdout"].values():
         assert set(stats) == STAT_KEYS and set(stats["mae_um"]) == AXES_KEYS
     unc, cal = m["table3"]["uncalibrated"]["mae_um"], m["table3"]["calibrated"]["mae_um"]
@@ -93,7 +94,7 @@ def test_static_dataset_skips_synchronisation(quick_run, tmp_path):
     _, out, _ = quick_run
     static = pipeline.run(out / "static", tmp_path, cv=5, protocol="group-kfold")
     notebooks = sorted(p.stem for p in (static / "notebooks").iterdir())
-    assert "01_synchronize" not in notebooks and len(notebooks) == 3
+    assert "01_synchronize" not in notebooks and len(notebooks) == 4
     m = json.loads((static / "metrics.json").read_text())
     assert "sync" not in m and m["holdout_protocol"] == "group-kfold"
 

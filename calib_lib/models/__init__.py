@@ -2,7 +2,10 @@
 
 - ``nominal``: nominal FK with the dataset's tool offset plus the best-fit
   rigid transform from robot base to tracker (the "Uncalibrated" column);
-- ``mlssvr``: the paper's MLS-SVR on the FK regressors.
+- ``mlssvr``: the paper's MLS-SVR on the FK regressors;
+- ``geometric``: identifiable geometric parameters (chain, base transform,
+  tool point, optional joint compliance) by nonlinear least squares;
+- ``hybrid``: the geometric model plus an rbf MLS-SVR on its residuals.
 """
 
 from __future__ import annotations
@@ -12,10 +15,17 @@ from pathlib import Path
 
 from calib_lib.errors import DatasetError
 from calib_lib.models.base import StaticSamples
+from calib_lib.models.geometric import GeometricModel
+from calib_lib.models.hybrid import HybridModel
 from calib_lib.models.nominal import NominalModel
 from calib_lib.models.regression import RegressionModel
 
-METHODS = {"nominal": NominalModel, "mlssvr": RegressionModel}
+METHODS = {
+    "nominal": NominalModel,
+    "mlssvr": RegressionModel,
+    "geometric": GeometricModel,
+    "hybrid": HybridModel,
+}
 
 __all__ = ["METHODS", "StaticSamples", "fit", "from_dict", "load", "save"]
 

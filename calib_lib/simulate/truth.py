@@ -43,6 +43,9 @@ from scipy.optimize import least_squares
 from calib_lib import config, kinematics
 from calib_lib.errors import DatasetError
 from calib_lib.geometry import kabsch
+from calib_lib.gravity import GRAVITY as GRAVITY  # re-exported for the writer and tests
+from calib_lib.gravity import LINK_MASS as LINK_MASS
+from calib_lib.gravity import gravity_torque
 from calib_lib.robots import Robot
 
 PAPER_MAE_UNCALIBRATED = (94.6e-6, 67.9e-6, 53.3e-6)  # Table 3, m
@@ -51,10 +54,6 @@ PAPER_MAE_UNCALIBRATED = (94.6e-6, 67.9e-6, 53.3e-6)  # Table 3, m
 #: that keeps a few tens of um after a rigid registration
 ERROR_SIGMA = {"theta": 2e-4, "d": 150e-6, "a": 150e-6, "alpha": 2e-4, "beta": 2e-4, "tool": 100e-6}
 GEOMETRIES = ("paper", "random", "factory", "nominal")
-#: UR5 link masses (kg) of the published dynamics: upper arm, forearm; the
-#: wrist (links 4-6) plus the 170 g reflector lumped at the wrist centre
-LINK_MASS = {"upper_arm": 8.393, "forearm": 2.275, "wrist": 1.219 + 1.219 + 0.1879 + 0.170}
-GRAVITY = 9.80665
 THERMAL_ALPHA = 23e-6
 THERMAL_TIME_CONSTANT = 900.0
 FACTORY_FILE = ("reference", "ur-factory-calibrations.yaml")
@@ -174,24 +173,14 @@ def dh_table(params) -> list[dict]:
 def compliance_deflection(robot: Robot, q, stiffness: float) -> np.ndarray:
     """Joint deflections (N, 6) rad of joints 2 and 3 under gravity; zero if stiffness <= 0.
 
-    Lumped masses: the upper arm at the middle of a2, the forearm at the
-    middle of a3, the wrist at the wrist-1 centre; the base stands upright.
-    The gravity potential is U = g sum m z with z_elbow = d1 + a2 sin(theta2),
-    z_wrist = z_elbow + a3 sin(theta2 + theta3), and delta_q = -dU/dq / k.
+    delta_q = tau / k with tau the gravity torque of the lumped-mass model of
+    ``calib_lib.gravity`` (upper arm at the middle of a2, forearm at the
+    middle of a3, wrist at the wrist-1 centre, base upright).
     """
     q = np.atleast_2d(np.asarray(q, dtype=float))
-    out = np.zeros_like(q)
     if stiffness <= 0:
-        return out
-    a2, a3 = robot.a[1], robot.a[2]
-    th2 = q[:, 1] + robot.theta_offset[1]
-    th23 = th2 + q[:, 2] + robot.theta_offset[2]
-    m2, m3, mw = LINK_MASS["upper_arm"], LINK_MASS["forearm"], LINK_MASS["wrist"]
-    du3 = GRAVITY * (0.5 * m3 + mw) * a3 * np.cos(th23)
-    du2 = GRAVITY * (0.5 * m2 + m3 + mw) * a2 * np.cos(th2) + du3
-    out[:, 1] = -du2 / stiffness
-    out[:, 2] = -du3 / stiffness
-    return out
+        return np.zeros_like(q)
+    return gravity_torque(robot, q) / stiffness
 
 
 def thermal_strain(tau, delta_t: float) -> np.ndarray:

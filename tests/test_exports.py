@@ -1,0 +1,102 @@
+"""Every export of a geometric model reproduces its FK to 1e-9 m, by independent FK code."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import yaml
+from beyond_data import general_joints, measure, true_robot
+from conftest import chain_positions
+
+from calib_lib import exports, kinematics, models
+from calib_lib.robots import load_robot
+
+TOLERANCE = 1e-9  # m
+
+
+@pytest.fixture(scope="module")
+def fitted(tmp_path_factory):
+    """A geometric model fitted to general poses of a robot with beta errors, and its files."""
+    robot, true_model = true_robot(seed=21, scale=3.0)
+    samples = measure(true_model, general_joints(np.random.default_rng(22), 200))
+    model = models.fit("geometric", samples, robot)
+    folder = tmp_path_factory.mktemp("exports")
+    return model, exports.write_all(model, folder), general_joints(np.random.default_rng(23), 500)
+
+
+def rotation(axis, angle):
+    c, s = math.cos(angle), math.sin(angle)
+    m = {"x": [[1, 0, 0], [0, c, -s], [0, s, c]], "y": [[c, 0, s], [0, 1, 0], [-s, 0, c]]}
+    m["z"] = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
+    out = np.eye(4)
+    out[:3, :3] = m[axis]
+    return out
+
+
+def test_json_export_has_values_and_uncertainties(fitted):
+    model, files, q = fitted
+    spec = json.loads(files["parameters.json"].read_text())
+    params = spec["parameters"]
+    assert params["a2"]["identified"] and params["a2"]["std_error"] > 0
+    assert params["a2"]["unit"] == "m" and params["beta2"]["unit"] == "rad"
+    assert not params["theta6"]["identified"] and "fixed_because" in params["theta6"]
+    chain = np.array([params[n]["value"] for n in kinematics.param_names()])
+    frame = spec["tracker_from_base"]
+    positions = kinematics.fk_params(q, chain) @ np.array(frame["R"]).T + frame["t_m"]
+    assert np.abs(positions - model.predict(q)).max() < TOLERANCE
+    np.testing.assert_allclose(spec["tool_point_m"], chain[-3:])
+
+
+def test_ur_deltas_reproduce_the_fk_through_calibration_conf(fitted):
+    """calibration.conf read back by robots.load_robot; the plain DH FK of the test suite."""
+    model, files, q = fitted
+    deltas = json.loads(files["ur_deltas.json"].read_text())
+    robot = load_robot("ur5", calibration=files["calibration.conf"])
+    positions = chain_positions(
+        robot.d, robot.a, robot.alpha, robot.theta_offset, deltas["tool_point_m"], q
+    )
+    frame = deltas["tracker_from_base"]
+    positions = positions @ np.array(frame["R"]).T + frame["t_m"]
+    assert np.abs(positions - model.predict(q)).max() < TOLERANCE
+    # nearly parallel joints 2-3-4: the common normals run far away, as in UR's own files
+    assert abs(deltas["delta_d"][1]) > 1.0 and abs(deltas["delta_d"][2]) > 1.0
+    assert abs(deltas["delta_d"][0]) < 1e-3 and abs(deltas["delta_a"][0]) < 1e-3
+
+
+def test_ros_kinematics_yaml_reproduces_the_fk(fitted):
+    model, files, q = fitted
+    spec = yaml.safe_load(files["kinematics.yaml"].read_text())
+    links = ("shoulder", "upper_arm", "forearm", "wrist_1", "wrist_2", "wrist_3")
+    assert set(spec["kinematics"]) == {*links, "hash"}
+    extra = spec["calib_lib"]
+    positions = np.empty((len(q), 3))
+    for k, joints in enumerate(q):
+        chain = np.eye(4)
+        for name, angle in zip(links, joints, strict=True):
+            e = spec["kinematics"][name]
+            origin = rotation("z", e["yaw"]) @ rotation("y", e["pitch"]) @ rotation("x", e["roll"])
+            origin[:3, 3] = (e["x"], e["y"], e["z"])
+            chain = chain @ origin @ rotation("z", angle)
+        positions[k] = (chain @ np.append(extra["tool_point_in_wrist_3_m"], 1.0))[:3]
+    frame = extra["tracker_from_base"]
+    positions = positions @ np.array(frame["R"]).T + frame["t_m"]
+    assert np.abs(positions - model.predict(q)).max() < TOLERANCE
+
+
+def test_exports_of_the_nominal_robot_are_the_nominal_values():
+    """Exactly parallel axes (beta = 0): zero deltas; ur_description's published UR5 values."""
+    robot, true_model = true_robot(seed=24, scale=0.0)
+    true_model = type(true_model)(robot, true_model.params, np.eye(3), np.zeros(3))
+    samples = measure(true_model, general_joints(np.random.default_rng(25), 50), noise=0.0)
+    model = models.fit("geometric", samples, robot)
+    deltas = exports.ur_deltas(model)
+    for key in ("delta_theta", "delta_a", "delta_d", "delta_alpha"):
+        assert np.abs(deltas[key]).max() < 1e-9, key
+    kin = exports.ros_kinematics(model)["kinematics"]
+    assert kin["shoulder"]["z"] == pytest.approx(0.089159, abs=1e-9)
+    assert kin["upper_arm"]["roll"] == pytest.approx(math.pi / 2, abs=1e-9)
+    assert kin["forearm"]["x"] == pytest.approx(-0.425, abs=1e-9)
+    assert kin["wrist_1"]["z"] == pytest.approx(0.10915, abs=1e-9)
+    q = general_joints(np.random.default_rng(26), 100)
+    assert np.abs(exports.fk_from_deltas(robot, deltas, q) - model.predict(q)).max() < TOLERANCE

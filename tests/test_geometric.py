@@ -1,0 +1,245 @@
+"""The geometric and hybrid models against the simulator's truth and the real UR5 data."""
+
+import json
+
+import numpy as np
+import pytest
+from beyond_data import general_joints, measure, true_robot
+
+from calib_lib import config, io, metrics, models, noise_floor, planning, validation
+from calib_lib.cli import main
+from calib_lib.measurement import matrix_rotation_vector
+from calib_lib.models import StaticSamples
+from calib_lib.models.geometric import GeometricModel
+from calib_lib.simulate import program as sim_program
+from calib_lib.simulate import simulate
+from calib_lib.simulate.truth import FACTORY_FILE
+
+REAL_CSV = ("datasets", "ur5-jacobi2025", "3D_UR5_uncalibrated_grid_cleaned.csv")
+
+
+@pytest.fixture(scope="module", params=["paper", "factory"])
+def recording(request):
+    """(recording, its static samples by the pipeline's synchronisation, true model)."""
+    from calib_lib.pose_study import recording_samples
+
+    if request.param == "factory" and config.shared_path(*FACTORY_FILE) is None:
+        pytest.skip("the factory scenario needs ../shared/reference (CALIB_SHARED)")
+    rec = simulate(request.param, seed=0)
+    return rec, recording_samples(rec), noise_floor.from_recording(rec)
+
+
+def test_heldout_error_within_noise_floor(recording):
+    """Leave-one-waypoint-out MAE <= 1.25 x the true model's MAE on the same measurements."""
+    rec, samples, true_model = recording
+    folds = validation.folds_for(samples, "leave-one-group-out")
+    predicted = validation.heldout_predictions("geometric", samples, rec.robot, folds)
+    model_mae = metrics.error_stats(predicted, samples.xyz)["mae_um"]["mean"]
+    floor = metrics.error_stats(true_model.predict(samples.q), samples.xyz)["mae_um"]["mean"]
+    nominal = validation.heldout_predictions("nominal", samples, rec.robot, folds)
+    assert 8 < floor < 16  # the simulator's noise: tracker, repeatability, encoders
+    assert model_mae <= 1.25 * floor
+    assert metrics.error_stats(nominal, samples.xyz)["mae_um"]["mean"] > 5 * floor
+
+
+def test_positions_in_the_workspace_agree_with_the_truth(recording):
+    """1000 random tool-down poses of the program's workspace: within the noise floor."""
+    rec, samples, true_model = recording
+    workspace = sim_program.Workspace()
+    region = planning.Region(
+        workspace.radius, workspace.height, workspace.azimuth_centre, workspace.azimuth_half_width
+    )
+    q = planning.candidate_poses(rec.robot, 1000, seed=5, orientation="tool-down", region=region)
+    model = models.fit("geometric", samples, rec.robot)
+    difference = model.predict(q) - true_model.predict(q)
+    floor = metrics.error_stats(true_model.predict(samples.q), samples.xyz)
+    per_axis = np.abs(difference).mean(axis=0) * 1e6
+    assert np.all(per_axis <= [floor["mae_um"][a] for a in "xyz"])
+    assert np.linalg.norm(difference, axis=1).mean() * 1e6 <= floor["mean3d_um"]
+
+
+def test_tool_down_program_fixes_what_it_cannot_see(recording):
+    rec, samples, _ = recording
+    model = models.fit("geometric", samples, rec.robot)
+    fixed = {n for n, f in zip(model.names, model.free, strict=True) if not f}
+    # fixed tool orientation: the reflector offset acts as a base translation
+    assert {"t_x", "t_y", "t_z", "theta1", "d1", "theta6", "d2", "d3"} <= fixed
+    assert int(model.free.sum()) == 17
+    assert np.all(np.isfinite(model.std_errors[model.free]))
+    assert np.all(np.isnan(model.std_errors[~model.free]))
+
+
+def test_identifiable_combinations_match_the_truth():
+    """General poses: lengths a2, a3 and the fitted frame agree with the truth within 4 sigma."""
+    robot, true_model = true_robot(seed=3)
+    samples = measure(true_model, general_joints(np.random.default_rng(4), 300))
+    model = GeometricModel.fit(samples, robot)
+    table = model.parameters()
+    for name, index in (("a2", 7), ("a3", 12)):  # distances between parallel axes: physical
+        error = table.loc[name, "value"] - true_model.params[index]
+        assert abs(error) < 4 * table.loc[name, "std_error"], name
+        assert table.loc[name, "std_error"] < 5e-6
+    q = general_joints(np.random.default_rng(9), 1000)
+    difference = np.linalg.norm(model.predict(q) - true_model.predict(q), axis=1)
+    assert difference.mean() < 10e-6  # below the 10 um noise of a single measurement
+    assert model.sigma_m == pytest.approx(10e-6, rel=0.1)
+    # the base transform absorbs theta1 (a turn about the base z axis) and d1 (a shift along it)
+    rotation, translation = model.base_transform()
+    theta1, d1 = true_model.params[0], true_model.params[1] - robot.d[0]
+    c, s = np.cos(theta1), np.sin(theta1)
+    expected = true_model.rotation @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    assert np.abs(rotation - expected).max() < 2e-5 < np.abs(rotation - true_model.rotation).max()
+    shift = true_model.translation + true_model.rotation[:, 2] * d1
+    assert np.abs(translation - shift).max() < 20e-6
+
+
+@pytest.mark.parametrize("name", ["ur3e", "ur10e", "ur5e"])
+def test_other_robots_of_the_ur_family(name):
+    """Another arm and tool, an arbitrary tracker frame: new poses predicted within the noise."""
+    robot, true_model = true_robot(seed=15, tool=(0.01, -0.02, 0.12), name=name, scale=2.0)
+    samples = measure(true_model, general_joints(np.random.default_rng(16), 150))
+    model = models.fit("geometric", samples, robot)
+    assert int(model.free.sum()) == 27
+    q = general_joints(np.random.default_rng(17), 500)
+    nominal = models.fit("nominal", samples, robot)
+    error = np.linalg.norm(model.predict(q) - true_model.predict(q), axis=1).mean()
+    assert (
+        error
+        < 10e-6
+        < 0.1 * np.linalg.norm(nominal.predict(q) - true_model.predict(q), axis=1).mean()
+    )
+
+
+def test_standard_errors_match_the_scatter_of_repeated_fits():
+    """sigma^2 (J'J)^-1 against 40 fits of the same poses with fresh noise."""
+    robot, true_model = true_robot(seed=6)
+    q = general_joints(np.random.default_rng(7), 80)
+    fits = [GeometricModel.fit(measure(true_model, q, seed=s), robot) for s in range(40)]
+    values = np.array([f.values for f in fits])
+    # w of each fit is relative to its own start rotation R0: compare the rotations themselves
+    reference = fits[0].base_transform()[0]
+    values[:, 33:36] = [matrix_rotation_vector(f.base_transform()[0] @ reference.T) for f in fits]
+    free = fits[0].free
+    reported = np.mean([f.std_errors for f in fits], axis=0)[free]
+    scatter = values.std(axis=0, ddof=1)[free]
+    ratio = scatter / reported
+    assert np.median(ratio) == pytest.approx(1.0, abs=0.2)
+    assert np.all((ratio > 0.6) & (ratio < 1.5))
+
+
+def test_robust_fit_flags_tracker_blunders():
+    robot, true_model = true_robot(seed=8)
+    samples = measure(true_model, general_joints(np.random.default_rng(2), 200))
+    blunders = np.array([5, 50, 99, 150, 180])
+    xyz = samples.xyz.copy()
+    xyz[blunders] += np.random.default_rng(3).normal(0, 2e-3, (5, 3))
+    spoiled = StaticSamples(samples.q, xyz, samples.group)
+    robust = GeometricModel.fit(spoiled, robot, robust=True)
+    plain = GeometricModel.fit(spoiled, robot)
+    huber = GeometricModel.fit(spoiled, robot, robust="huber")
+    np.testing.assert_array_equal(robust.outliers, blunders)
+    np.testing.assert_array_equal(huber.outliers, blunders)
+    q = general_joints(np.random.default_rng(4), 500)
+    truth_p = true_model.predict(q)
+    robust_err = np.linalg.norm(robust.predict(q) - truth_p, axis=1).mean()
+    plain_err = np.linalg.norm(plain.predict(q) - truth_p, axis=1).mean()
+    assert robust_err < 10e-6 < plain_err
+    assert robust.n_fitted == 195 and robust.robust == "soft_l1"
+
+
+def test_compliance_option_recovers_the_joint_stiffness():
+    """Joints 2 and 3 deflect under gravity (k = 2e5 N m/rad): c2, c3 = 1/k within 3 sigma."""
+    robot, true_model = true_robot(seed=10, stiffness=2e5)
+    samples = measure(true_model, general_joints(np.random.default_rng(11), 300))
+    model = GeometricModel.fit(samples, robot, compliance=True)
+    errors = model.std_errors[-2:]
+    assert np.all(np.abs(model.compliances - 5e-6) < 3 * errors)
+    assert np.all(errors < 0.5e-6)
+    rigid = GeometricModel.fit(samples, robot)
+    assert rigid.sigma_m > 1.5 * model.sigma_m
+
+
+def test_model_files_round_trip(tmp_path):
+    robot, true_model = true_robot(seed=12)
+    samples = measure(true_model, general_joints(np.random.default_rng(13), 120))
+    q = general_joints(np.random.default_rng(14), 50)
+    for method, options in (("geometric", {"compliance": True}), ("hybrid", {})):
+        model = models.fit(method, samples, robot, **options)
+        path = models.save(model, tmp_path / f"{method}.json")
+        again = models.load(path)
+        assert again.method == method
+        np.testing.assert_array_equal(again.predict(q), model.predict(q))
+    spec = json.loads((tmp_path / "geometric.json").read_text())
+    assert spec["names"][-2:] == ["c2", "c3"] and len(spec["values"]) == 41
+
+
+@pytest.fixture(scope="module")
+def real(tmp_path_factory):
+    source = config.shared_path(*REAL_CSV)
+    if source is None:
+        pytest.skip("the real UR5 dataset needs ../shared/datasets (CALIB_SHARED)")
+    folder = io.convert_jacobi(source, tmp_path_factory.mktemp("real") / "ur5-jacobi2025")
+    dataset = io.load_dataset(folder)
+    return folder, dataset, StaticSamples.from_poses(dataset.poses)
+
+
+def test_real_ur5_heldout_error(real):
+    """10 random folds (seed 0): geometric near 0.10 mm, the best model at most 0.10 mm."""
+    _, dataset, samples = real
+    folds = validation.folds_for(samples, "group-kfold", 10, 0)
+    result = {}
+    for label, method, options in (
+        ("geometric", "geometric", {}),
+        ("compliance", "geometric", {"compliance": True}),
+        ("hybrid", "hybrid", {"compliance": True}),
+    ):
+        predicted = validation.heldout_predictions(method, samples, dataset.robot, folds, **options)
+        result[label] = metrics.error_stats(predicted, samples.xyz)["mean3d_um"]
+    assert 95 < result["geometric"] < 110
+    assert result["compliance"] < result["geometric"]
+    assert min(result.values()) <= 100
+    assert result["hybrid"] < 90
+
+
+def test_calib_fit_and_predict_on_held_back_joints(real, tmp_path, capsys):
+    """calib fit on 900 measured poses (train rows), calib predict on the 100 held back."""
+    folder, dataset, samples = real
+    split = np.where(np.arange(len(samples)) % 10 == 3, "test", "train")
+    static = tmp_path / "split"
+    poses = io.write_poses(
+        static / "poses.csv", samples.q, samples.xyz, split=split, angle_unit="deg"
+    )
+    spec = dict(dataset.spec)
+    spec["poses"] = {"file": poses.name, "angle_unit": "deg", "length_unit": "mm"}
+    io.write_dataset_yaml(static, spec)
+    model_file = tmp_path / "geometric.json"
+    assert (
+        main(["fit", str(static), "--method", "geometric", "--robust", "--out", str(model_file)])
+        == 0
+    )
+    assert (
+        main(
+            [
+                "fit",
+                str(static),
+                "--method",
+                "hybrid",
+                "--out",
+                str(tmp_path / "h.json"),
+                "--exports",
+                str(tmp_path / "exports"),
+            ]
+        )
+        == 0
+    )
+    test = split == "test"
+    joints = tmp_path / "joints.csv"
+    joints.write_text(planning.joint_csv(samples.q[test]))
+    out = tmp_path / "pred.csv"
+    assert main(["predict", str(model_file), "--joints", str(joints), "--out", str(out)]) == 0
+    predicted = np.loadtxt(out, delimiter=",", skiprows=1) / 1e3
+    error = np.linalg.norm(predicted - samples.xyz[test], axis=1).mean()
+    assert error < 0.12e-3
+    text = capsys.readouterr().out
+    assert "parameters identified; fixed: theta1, d1" in text and "outliers flagged" in text
+    assert (tmp_path / "exports" / "calibration.conf").is_file()

@@ -1,0 +1,133 @@
+"""Identifiability of a UR5 with position-only data: known unidentifiable directions and ranks."""
+
+import numpy as np
+import pytest
+from beyond_data import general_joints
+
+from calib_lib import identifiability, kinematics, measurement, planning
+from calib_lib.robots import load_robot
+
+ON_AXIS = load_robot("ur5").with_tool([0.0, 0.0, 0.1695])
+OFF_AXIS = load_robot("ur5").with_tool([0.05, -0.03, 0.15])
+#: structurally redundant with position data and the reflector on the joint-6 axis
+ON_AXIS_FIXED = {
+    "theta1",  # a turn about the base axis: the base transform's
+    "d1",  # a shift along the base axis: the base transform's
+    "beta1",  # joints 1-2 are perpendicular: DH (theta2, d2) hold it
+    "d2",  # joints 2-3-4 are parallel: only d2 + d3 + d4 acts
+    "d3",
+    "beta4",
+    "beta5",
+    "theta6",  # turning the reflector about its own axis moves nothing
+    "d6",  # joint-6 terms: the tool point holds them
+    "a6",
+    "alpha6",
+    "beta6",
+    "a5",  # the reflector on axis 6: the tool point's x, y take a5 and alpha5
+    "alpha5",
+}
+
+
+def jacobian(robot, q):
+    return planning.identification_jacobian(robot, q)
+
+
+def test_general_poses_with_the_reflector_on_axis_6():
+    q = general_joints(np.random.default_rng(0), 200)
+    jac, names = jacobian(ON_AXIS, q)
+    selection = identifiability.select(jac, names, measurement.priority(ON_AXIS))
+    assert set(selection.fixed_names) == ON_AXIS_FIXED
+    assert identifiability.analyse(jac, names).rank == 25 == int(selection.free.sum())
+    columns = identifiability.stacked(jac)
+    index = {n: k for k, n in enumerate(names)}
+    # independent checks of the reasons: the theta6 column is zero, and with the base at
+    # identity, theta1 and base_rz (d1 and base_z) have the same column
+    assert np.abs(columns[:, index["theta6"]]).max() < 1e-15
+    np.testing.assert_allclose(
+        columns[:, index["theta1"]], columns[:, index["base_rz"]], atol=1e-14
+    )
+    np.testing.assert_allclose(columns[:, index["d1"]], columns[:, index["base_z"]], atol=1e-14)
+    assert "base_rz" in selection.reasons["theta1"]
+
+
+def test_an_off_axis_reflector_identifies_27_parameters():
+    """4 R + 6 - 3 = 27 (Everett and Hollerbach) for six revolute joints and a point target."""
+    q = general_joints(np.random.default_rng(1), 200)
+    jac, names = jacobian(OFF_AXIS, q)
+    selection = identifiability.select(jac, names, measurement.priority(OFF_AXIS))
+    assert int(selection.free.sum()) == 27 == identifiability.analyse(jac, names).rank
+    assert set(selection.fixed_names) == ON_AXIS_FIXED - {"a5", "alpha5"}
+
+
+def test_tool_down_program_loses_the_tool_point_and_the_wrist():
+    """Tool-down poses, one tool orientation: rank 17; the reflector offset acts as a base shift."""
+    q = planning.candidate_poses(ON_AXIS, 200, seed=2, orientation="tool-down")
+    q = q + 5e-6 * np.random.default_rng(3).standard_normal(q.shape)  # encoder noise
+    jac, names = jacobian(ON_AXIS, q)
+    selection = identifiability.select(jac, names, measurement.priority(ON_AXIS))
+    fixed = set(selection.fixed_names)
+    assert int(selection.free.sum()) == 17 == identifiability.analyse(jac, names).rank
+    assert {"t_x", "t_y", "t_z", "theta5", "d5"} <= fixed and ON_AXIS_FIXED <= fixed
+    # the tool point's columns are those of a base translation: the flange never turns
+    index = {n: k for k, n in enumerate(names)}
+    a, _ = identifiability.column_scaled(jac)
+    base = a[:, [index["base_x"], index["base_y"], index["base_z"]]]
+    for name in ("t_x", "t_y", "t_z"):
+        residual = a[:, index[name]] - base @ np.linalg.lstsq(base, a[:, index[name]])[0]
+        assert np.linalg.norm(residual) < 1e-4
+
+
+def test_observability_indices_and_condition_from_the_singular_values():
+    q = general_joints(np.random.default_rng(4), 60)
+    jac, names = jacobian(OFF_AXIS, q)
+    selection = identifiability.select(jac, names, measurement.priority(OFF_AXIS))
+    result = identifiability.analyse(jac, names, selection.free)
+    a = identifiability.stacked(jac)[:, selection.free]
+    s = np.linalg.svd(a / np.linalg.norm(a, axis=0), compute_uv=False)
+    np.testing.assert_allclose(result.singular_values, s, rtol=1e-10)
+    assert result.indices["O1"] == pytest.approx(np.prod(s) ** (1 / len(s)) / np.sqrt(60))
+    assert result.indices["O2"] == pytest.approx(s[-1] / s[0])
+    assert result.indices["O3"] == pytest.approx(s[-1])
+    assert result.indices["O4"] == pytest.approx(s[-1] ** 2 / s[0])
+    assert result.condition == pytest.approx(s[0] / s[-1]) and result.rank == 27
+    full = identifiability.analyse(jac, names)
+    assert len(full.directions) == 39 - 27
+    assert full.condition_all > 1e12  # rank-deficient as a whole
+
+
+def test_standard_errors_of_a_linear_problem():
+    """sigma^2 (J'J)^-1 against the textbook formula on an ordinary linear regression."""
+    rng = np.random.default_rng(5)
+    design = rng.normal(size=(300, 4)) * [1.0, 10.0, 0.1, 3.0]
+    residual = rng.normal(0, 2.0, 300)
+    errors, sigma = identifiability.standard_errors(design, residual)
+    expected_sigma = np.sqrt(residual @ residual / (300 - 4))
+    assert sigma == pytest.approx(expected_sigma)
+    cov = expected_sigma**2 * np.linalg.inv(design.T @ design)
+    np.testing.assert_allclose(errors, np.sqrt(np.diag(cov)), rtol=1e-10)
+
+
+def test_compliance_columns_are_identifiable_with_general_poses():
+    q = general_joints(np.random.default_rng(6), 200)
+    jac, names = planning.identification_jacobian(ON_AXIS, q, compliance=True)
+    selection = identifiability.select(jac, names, measurement.priority(ON_AXIS, True))
+    assert {"c2", "c3"} <= set(selection.free_names)
+    assert int(selection.free.sum()) == 27
+
+
+def test_measurement_jacobian_matches_finite_differences():
+    rng = np.random.default_rng(7)
+    q = general_joints(rng, 15)
+    model = measurement.MeasurementModel(
+        OFF_AXIS, measurement.rotation_vector_matrix([0.3, -1, 2]), True
+    )
+    x = model.initial(q, rng.normal(size=(15, 3))) + 1e-3 * rng.normal(size=41)
+    x[-2:] = [4e-6, 6e-6]
+    jac = model.jacobian(q, x)
+    for j in range(41):
+        h = 1e-9 if j >= 39 else 1e-7
+        step = np.zeros(41)
+        step[j] = h
+        numeric = (model.predict(q, x + step) - model.predict(q, x - step)) / (2 * h)
+        np.testing.assert_allclose(jac[:, :, j], numeric, atol=2e-6 if j >= 39 else 1e-7)
+    assert kinematics.param_names() == model.names[:33]
