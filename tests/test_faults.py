@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import yaml
 
-from calib_lib import io, pipeline, sync
+from calib_lib import io, metrics, models, pipeline, sync, validation
 from calib_lib.simulate import faults, simulate, truth_path, write_recording
 
 
@@ -108,3 +108,29 @@ def test_pipeline_completes_on_a_faulty_recording_and_says_so(tmp_path):
     table3 = metrics["table3"]
     assert table3["calibrated"]["mae_um"]["mean"] < table3["uncalibrated"]["mae_um"]["mean"]
     assert all(np.isfinite(s["mean3d_um"]) for s in metrics["holdout"].values())
+
+
+def _geometric_heldout_mae(data, result, robust):
+    samples = models.StaticSamples(result.q, result.xyz, result.group)
+    folds = validation.leave_one_group_out(samples.group)
+    predicted = validation.heldout_predictions(
+        "geometric", samples, data.robot, folds, robust=robust
+    )
+    return metrics.axis_stats(predicted, samples.xyz)["mae_um"]["mean"]
+
+
+def test_robust_geometric_model_on_a_faulty_recording(tmp_path):
+    """All faults at once: held-out MAE within 1.3x of the clean recording's."""
+    clean_data, clean_result, _ = _synchronised(tmp_path / "clean", simulate("paper", seed=34))
+    rng = np.random.default_rng(5)
+    rec = simulate("paper", seed=34, dropout=0.10, outliers=0.02, drift_ppm=100.0, stop=5.0)
+
+    def damage(t, q):
+        t, q = faults.duplicate_samples(rng, t, faults.wrap_joint(q), 0.01)
+        return faults.swap_neighbours(rng, t, q, 0.005)
+
+    data, result, _ = _synchronised(tmp_path / "faulty", rec, damage)
+    clean = _geometric_heldout_mae(clean_data, clean_result, robust=False)
+    faulty = _geometric_heldout_mae(data, result, robust=True)
+    assert faulty <= 1.3 * clean, (faulty, clean)
+    assert clean < 20.0  # near the simulated noise floor (about 12 um)
