@@ -21,8 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from calib_lib import ik, metrics
-from calib_lib.planning import HOME_Q
 from calib_lib.robots import Robot
+from calib_lib.workspace import HOME_Q
 
 STEP = 1e-6  # rad, finite-difference step of the joint Jacobian
 

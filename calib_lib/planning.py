@@ -26,23 +26,12 @@ import numpy as np
 from calib_lib import identifiability, ik, kinematics
 from calib_lib.measurement import MeasurementModel, matrix_rotation_vector, priority
 from calib_lib.robots import Robot
+from calib_lib.workspace import DEFAULT_REGION, HOME_Q, Region
 
-#: a typical UR tool-down configuration (elbow up, wrist 2 at +pi/2), the IK seed
-HOME_Q = np.array([-math.pi / 2, -math.pi / 2, -math.pi / 2, -math.pi / 2, math.pi / 2, 0.0])
 ORIENTATIONS = ("tool-down", "general")
 
 
-@dataclass(frozen=True)
-class Region:
-    """A cylinder sector around the base axis (m, rad), where candidates are drawn."""
-
-    radius: tuple[float, float] = (0.35, 0.65)
-    height: tuple[float, float] = (0.10, 0.50)
-    azimuth_centre: float = -math.pi / 2
-    azimuth_half_width: float = math.radians(60)
-
-
-def region_points(n: int, seed: int = 0, region: Region = Region(), rng=None) -> np.ndarray:
+def region_points(n: int, seed: int = 0, region: Region = DEFAULT_REGION, rng=None) -> np.ndarray:
     """Random tool positions (n, 3) m in the base frame, uniform over the region's volume."""
     rng = np.random.default_rng(seed) if rng is None else rng
     r = np.sqrt(rng.uniform(region.radius[0] ** 2, region.radius[1] ** 2, n))
@@ -74,7 +63,7 @@ def candidate_poses(
     seed: int = 0,
     orientation: str = "general",
     max_tilt: float = math.radians(45),
-    region: Region = Region(),
+    region: Region = DEFAULT_REGION,
     q_seed=HOME_Q,
 ) -> np.ndarray:
     """Joint angles (n, 6) rad of random reachable poses in ``region``.

@@ -45,10 +45,7 @@ def test_heldout_error_within_noise_floor(recording):
 def test_positions_in_the_workspace_agree_with_the_truth(recording):
     """1000 random tool-down poses of the program's workspace: within the noise floor."""
     rec, samples, true_model = recording
-    workspace = sim_program.Workspace()
-    region = planning.Region(
-        workspace.radius, workspace.height, workspace.azimuth_centre, workspace.azimuth_half_width
-    )
+    region = sim_program.Workspace()  # the program's workspace is a planning Region
     q = planning.candidate_poses(rec.robot, 1000, seed=5, orientation="tool-down", region=region)
     model = models.fit("geometric", samples, rec.robot)
     difference = model.predict(q) - true_model.predict(q)

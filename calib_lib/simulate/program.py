@@ -24,19 +24,13 @@ from scipy.optimize import brentq
 
 from calib_lib import ik
 from calib_lib.robots import Robot
-
-#: a typical UR tool-down configuration (elbow up, wrist 2 at +pi/2), the IK seed
-HOME_Q = np.array([-math.pi / 2, -math.pi / 2, -math.pi / 2, -math.pi / 2, math.pi / 2, 0.0])
+from calib_lib.workspace import HOME_Q, Region
 
 
 @dataclass(frozen=True)
-class Workspace:
-    """Where waypoints are drawn: a cylinder sector around the base axis (m, rad)."""
+class Workspace(Region):
+    """Where waypoints are drawn (see Region), at least ``min_move`` (m) apart."""
 
-    radius: tuple[float, float] = (0.35, 0.65)
-    height: tuple[float, float] = (0.10, 0.50)
-    azimuth_centre: float = -math.pi / 2
-    azimuth_half_width: float = math.radians(60)
     min_move: float = 0.15
 
 
