@@ -4,9 +4,12 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DATASET ?=
+DATASETS ?=
+GLOB ?=
+WORKERS ?=
 
 .DEFAULT_GOAL := help
-.PHONY: help venv report report-real test lint format bench lab lock clean
+.PHONY: help venv report report-real test lint format bench lab lock clean batch
 
 help: ## List every target with one line each
 	@awk 'BEGIN {FS = ":.*## "} /^[a-zA-Z_-]+:.*## / {printf "  %-12s %s\n", $$1, $$2}' $(MAKEFILE_LIST)
@@ -25,6 +28,10 @@ report: $(STAMP) ## Pipeline on the default simulated dataset (or DATASET=folder
 
 report-real: $(STAMP) ## Pipeline on the real UR5 dataset of ../shared (converted into data/raw/)
 	$(BIN)/calib report --real --out reports
+
+batch: $(STAMP) ## calib run on many datasets: DATASETS='a b' or GLOB='data/raw/*' (default), WORKERS=N
+	$(BIN)/calib batch $(DATASETS) $(if $(GLOB),--glob '$(GLOB)',$(if $(DATASETS),,--glob 'data/raw/*')) \
+		$(if $(WORKERS),--workers $(WORKERS)) --out reports
 
 test: $(STAMP) lint ## Run ruff and the test suite
 	$(BIN)/python -m pytest
@@ -45,7 +52,7 @@ lab: $(STAMP) ## Start JupyterLab on the project's environment
 
 lock: ## Re-resolve the dependencies of pyproject.toml into requirements.lock
 	rm -rf /tmp/calib-lock && $(PYTHON) -m venv /tmp/calib-lock
-	/tmp/calib-lock/bin/pip install --quiet . '.[dev]' && /tmp/calib-lock/bin/pip uninstall -y --quiet calib_lib
+	/tmp/calib-lock/bin/pip install --quiet '.[dev,dask]' && /tmp/calib-lock/bin/pip uninstall -y --quiet calib_lib
 	(echo "# Pinned lock file for pip: every direct and indirect dependency (Python 3.11)."; \
 	 echo "# Regenerate with: make lock"; /tmp/calib-lock/bin/pip freeze --exclude-editable) > requirements.lock
 

@@ -96,7 +96,7 @@ def _report(args) -> None:
 
 
 def _add_run(sub) -> None:
-    p = sub.add_parser("run", help="the whole pipeline (notebooks 00-03) on one dataset")
+    p = sub.add_parser("run", help="the whole pipeline (notebooks 00-04) on one dataset")
     p.add_argument("dataset", help="dataset folder (timeseries or static)")
     _run_options(p)
     p.set_defaults(func=_run)

@@ -21,6 +21,7 @@ Example::
     folder = write_recording(rec, "data/interim/sim", joints_format="rosbag1")
 """
 
+from calib_lib.simulate.fleet import FleetMember, fleet_members, simulate_fleet
 from calib_lib.simulate.recording import STATIC_SPEED, Recording, simulate, static_mask
 from calib_lib.simulate.scenarios import SCENARIOS, SimConfig, scenario_config, scenario_names
 from calib_lib.simulate.writer import (
@@ -32,15 +33,18 @@ from calib_lib.simulate.writer import (
 )
 
 __all__ = [
+    "FleetMember",
     "JOINT_FILES",
     "SCENARIOS",
     "STATIC_SPEED",
     "TRACKER_FILES",
     "Recording",
     "SimConfig",
+    "fleet_members",
     "scenario_config",
     "scenario_names",
     "simulate",
+    "simulate_fleet",
     "static_mask",
     "truth_dict",
     "truth_path",
