@@ -179,6 +179,7 @@ def run(
         "cv": cv,
         "threshold_mm_s": threshold_mm_s,
         "protocol": protocol,
+        **beyond,
     }
     record = provenance.record(dataset, parameters)
     final = Path(out).resolve() / dataset.name
