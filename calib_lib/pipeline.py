@@ -173,14 +173,7 @@ def run(
     dataset = io.load_dataset(dataset_path)
     beyond = {} if pose_counts is None else {"pose_counts": [int(n) for n in pose_counts]}
     preflight(dataset, threshold_mm_s, protocol, cv, seed)
-    parameters = {
-        "seed": seed,
-        "search": search,
-        "cv": cv,
-        "threshold_mm_s": threshold_mm_s,
-        "protocol": protocol,
-        **beyond,
-    }
+    parameters = provenance.run_parameters(seed, search, cv, threshold_mm_s, protocol) | beyond
     record = provenance.record(dataset, parameters)
     final = Path(out).resolve() / dataset.name
     tmp = _staging(final)

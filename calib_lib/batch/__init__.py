@@ -39,6 +39,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from calib_lib import provenance
 from calib_lib.batch import engines, jobs, summary
 from calib_lib.batch.engines import default_workers
 from calib_lib.batch.jobs import Job, code_fingerprint, up_to_date
@@ -192,13 +193,7 @@ def run_batch(
     workers = default_workers() if workers is None else int(workers)
     if workers < 1:
         raise ValueError(f"workers must be at least 1 (got {workers})")
-    parameters = {
-        "seed": seed,
-        "search": search,
-        "cv": cv,
-        "threshold_mm_s": threshold_mm_s,
-        "protocol": protocol,
-    }
+    parameters = provenance.run_parameters(seed, search, cv, threshold_mm_s, protocol)
     if scheduler:
         engines.require_dask(scheduler)
     out = Path(out).resolve()
