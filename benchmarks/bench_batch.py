@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 from calib_lib import config
-from calib_lib.batch import default_workers, run_batch
+from calib_lib.workbook.batch import default_workers, run_batch
 
 N_DATASETS = 8
 GOAL = 1.6

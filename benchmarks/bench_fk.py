@@ -9,7 +9,8 @@ import time
 
 import numpy as np
 
-from calib_lib import config, kinematics
+from calib_lib import config
+from calib_lib.robot import kinematics
 
 N = 100_000
 

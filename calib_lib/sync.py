@@ -34,8 +34,8 @@ from pathlib import Path
 import numpy as np
 from scipy import optimize, signal
 
-from calib_lib import kinematics
 from calib_lib.errors import DatasetError
+from calib_lib.robot import kinematics
 
 GRID_S = 0.1  # correlation grid step (s): the tracker's 10 Hz
 

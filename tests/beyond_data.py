@@ -2,10 +2,10 @@
 
 import numpy as np
 
-from calib_lib import kinematics
-from calib_lib.models import StaticSamples
-from calib_lib.noise_floor import TrueModel
-from calib_lib.robots import load_robot
+from calib_lib.calibrate.models import StaticSamples
+from calib_lib.evaluate.noise_floor import TrueModel
+from calib_lib.robot import kinematics
+from calib_lib.robot.robots import load_robot
 from calib_lib.simulate import truth
 
 TOOL = (0.0, 0.0, 0.1695)  # the paper's reflector, on the joint-6 axis

@@ -18,11 +18,12 @@ from pathlib import Path
 import pytest
 import yaml
 
-from calib_lib import io, provenance
-from calib_lib.batch import code_fingerprint, jobs, kernels, run_batch, summary, up_to_date
-from calib_lib.cli import main
+from calib_lib import io
 from calib_lib.errors import DatasetError
 from calib_lib.simulate import fleet_members, simulate_fleet
+from calib_lib.workbook import provenance
+from calib_lib.workbook.batch import code_fingerprint, jobs, kernels, run_batch, summary, up_to_date
+from calib_lib.workbook.cli import main
 
 PARAMETERS = {"seed": 0, "search": "shuffled", "cv": 5, "threshold_mm_s": 2.0, "protocol": ""}
 BROKEN = "broken-run"
@@ -210,7 +211,7 @@ def test_unreadable_dataset_fails_without_a_kernel(fleet, tmp_path, capfd):
 
 def test_glob_keeps_dataset_folders(fleet):
     root, robots, broken = fleet
-    from calib_lib.batch import find_datasets
+    from calib_lib.workbook.batch import find_datasets
 
     found = find_datasets([robots[0]], [str(root / "raw" / "*")])
     assert found[0] == robots[0] and sorted(found[1:]) == sorted([*robots[1:], broken])
@@ -241,7 +242,7 @@ def test_one_line_messages():
 
 PROBE = r"""
 import json, nbformat, papermill
-from calib_lib.batch import kernels
+from calib_lib.workbook.batch import kernels
 
 kernels.prepare_worker()
 IPC, _ = kernels._kernel_classes()
@@ -319,8 +320,8 @@ def test_worker_kernels_ipc_one_thread_and_retried_startups(tmp_path):
 def test_a_dead_worker_fails_only_its_own_dataset(fleet, tmp_path):
     """A worker killed mid-run breaks the pool: its jobs run again, one process each."""
     psutil = pytest.importorskip("psutil")
-    from calib_lib.batch import engines
-    from calib_lib.batch.jobs import Job
+    from calib_lib.workbook.batch import engines
+    from calib_lib.workbook.batch.jobs import Job
 
     broken = str(fleet[2])
     batch_jobs = [Job(broken, name, str(tmp_path), PARAMETERS) for name in ("first", "second")]

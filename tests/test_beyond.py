@@ -6,9 +6,12 @@ import numpy as np
 import pytest
 from beyond_data import TOOL
 
-from calib_lib import config, identifiability, io, noise_floor, pipeline, planning, pose_study
-from calib_lib.robots import load_robot
+from calib_lib import config, io
+from calib_lib.calibrate import identifiability, planning
+from calib_lib.evaluate import noise_floor, pose_count
+from calib_lib.robot.robots import load_robot
 from calib_lib.simulate import simulate, write_recording
+from calib_lib.workbook import pipeline
 
 ROBOT = load_robot("ur5").with_tool(TOOL)
 STAT_KEYS = {"mae_um", "mean3d_um", "rms_um", "p95_um", "max_um", "n"}
@@ -34,7 +37,7 @@ def test_a_planned_program_identifies_more_than_a_tool_down_one():
 
 
 def test_candidate_poses_hold_their_orientation_and_region():
-    from calib_lib import kinematics
+    from calib_lib.robot import kinematics
 
     q = planning.candidate_poses(ROBOT, 100, seed=1, orientation="tool-down")
     poses = kinematics.pose(ROBOT, q)
@@ -59,8 +62,8 @@ def test_program_exports(tmp_path):
     assert sum("sleep(" in line for line in lines) == 5
     assert "set_tcp(p[0.000000, 0.000000, 0.169500, 0, 0, 0])" in script
     # the movel poses: position and rotation vector of the nominal TCP
-    from calib_lib import kinematics
-    from calib_lib.measurement import rotation_vector_matrix
+    from calib_lib.calibrate.measurement import rotation_vector_matrix
+    from calib_lib.robot import kinematics
 
     pose = kinematics.pose(ROBOT, q[1:2])[0]
     values = [float(v) for v in lines[5].split("p[")[1].split("]")[0].split(",")]
@@ -87,7 +90,7 @@ def test_truth_yaml_gives_the_recordings_true_model(tmp_path):
 
 
 def test_pose_count_study_has_a_floor_and_converges():
-    frame = pose_study.study((12, 30), labels=("nominal", "geometric"), k=5)
+    frame = pose_count.study((12, 30), labels=("nominal", "geometric"), k=5)
     assert set(frame["model"]) == {"nominal", "geometric", "noise_floor"}
     assert sorted(set(frame["waypoints"])) == [12, 30]
     by = frame.set_index(["waypoints", "model"])["mae_um"]

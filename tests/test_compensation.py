@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from beyond_data import general_joints, measure, true_robot
 
-from calib_lib import compensation, kinematics, models, planning
+from calib_lib.calibrate import compensation, models, planning
+from calib_lib.robot import kinematics
 from calib_lib.simulate import simulate
 
 
@@ -36,8 +37,8 @@ def test_compensated_joints_reach_the_targets(calibrated, method):
 
 def test_compensation_on_the_paper_scenario():
     """The simulator's robot, calibrated from its tool-down program, on tool-down targets."""
-    from calib_lib import noise_floor
-    from calib_lib.pose_study import recording_samples
+    from calib_lib.evaluate import noise_floor
+    from calib_lib.evaluate.pose_count import recording_samples
 
     rec = simulate("paper", seed=1)
     samples = recording_samples(rec)

@@ -9,8 +9,9 @@ import yaml
 from beyond_data import general_joints, measure, true_robot
 from conftest import chain_positions
 
-from calib_lib import exports, kinematics, models
-from calib_lib.robots import load_robot
+from calib_lib.calibrate import exports, models
+from calib_lib.robot import kinematics
+from calib_lib.robot.robots import load_robot
 
 TOLERANCE = 1e-9  # m
 

@@ -7,8 +7,11 @@ import numpy as np
 import pytest
 import yaml
 
-from calib_lib import io, metrics, models, pipeline, sync, validation
+from calib_lib import io, sync
+from calib_lib.calibrate import models
+from calib_lib.evaluate import metrics, validation
 from calib_lib.simulate import faults, simulate, truth_path, write_recording
+from calib_lib.workbook import pipeline
 
 
 def _synchronised(tmp_path, rec, joint_fault=None):

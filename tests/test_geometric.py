@@ -6,14 +6,16 @@ import numpy as np
 import pytest
 from beyond_data import general_joints, measure, true_robot
 
-from calib_lib import config, io, metrics, models, noise_floor, planning, validation
-from calib_lib.cli import main
-from calib_lib.measurement import matrix_rotation_vector
-from calib_lib.models import StaticSamples
-from calib_lib.models.geometric import GeometricModel
+from calib_lib import config, io
+from calib_lib.calibrate import models, planning
+from calib_lib.calibrate.measurement import matrix_rotation_vector
+from calib_lib.calibrate.models import StaticSamples
+from calib_lib.calibrate.models.geometric import GeometricModel
+from calib_lib.evaluate import metrics, noise_floor, validation
 from calib_lib.simulate import program as sim_program
 from calib_lib.simulate import simulate
 from calib_lib.simulate.truth import FACTORY_FILE
+from calib_lib.workbook.cli import main
 
 REAL_CSV = ("datasets", "ur5-jacobi2025", "3D_UR5_uncalibrated_grid_cleaned.csv")
 
@@ -21,7 +23,7 @@ REAL_CSV = ("datasets", "ur5-jacobi2025", "3D_UR5_uncalibrated_grid_cleaned.csv"
 @pytest.fixture(scope="module", params=["paper", "factory"])
 def recording(request):
     """(recording, its static samples by the pipeline's synchronisation, true model)."""
-    from calib_lib.pose_study import recording_samples
+    from calib_lib.evaluate.pose_count import recording_samples
 
     if request.param == "factory" and config.shared_path(*FACTORY_FILE) is None:
         pytest.skip("the factory scenario needs ../shared/reference (CALIB_SHARED)")

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 from beyond_data import general_joints
 
-from calib_lib import identifiability, kinematics, measurement, planning
-from calib_lib.robots import load_robot
+from calib_lib.calibrate import identifiability, measurement, planning
+from calib_lib.robot import kinematics
+from calib_lib.robot.robots import load_robot
 
 ON_AXIS = load_robot("ur5").with_tool([0.0, 0.0, 0.1695])
 OFF_AXIS = load_robot("ur5").with_tool([0.05, -0.03, 0.15])

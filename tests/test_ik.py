@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from calib_lib import ik, kinematics
-from calib_lib.robots import load_robot
+from calib_lib.robot import ik, kinematics
+from calib_lib.robot.robots import load_robot
 
 ROBOTS = ["ur3", "ur5", "ur10", "ur3e", "ur5e", "ur10e", "ur5-paper"]
 

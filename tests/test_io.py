@@ -11,7 +11,6 @@ from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
 from calib_lib import config
-from calib_lib.geometry import kabsch
 from calib_lib.io import (
     Dataset,
     DatasetError,
@@ -25,8 +24,9 @@ from calib_lib.io import (
     write_poses,
     write_tracker,
 )
-from calib_lib.kinematics import fk
-from calib_lib.robots import UR_JOINT_NAMES
+from calib_lib.robot.geometry import kabsch
+from calib_lib.robot.kinematics import fk
+from calib_lib.robot.robots import UR_JOINT_NAMES
 
 N = 200
 

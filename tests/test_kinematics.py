@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from conftest import robot_positions
 
-from calib_lib import kinematics, symbolic
-from calib_lib.robots import builtin_names, load_robot
+from calib_lib.robot import kinematics, symbolic
+from calib_lib.robot.robots import builtin_names, load_robot
 
 
 def _random_joints(rng, n):

@@ -7,8 +7,9 @@ import sys
 import nbformat
 import pytest
 
-from calib_lib import __version__, config, pipeline
-from calib_lib.cli import main
+from calib_lib import __version__, config
+from calib_lib.workbook import pipeline
+from calib_lib.workbook.cli import main
 
 
 def test_every_notebook_has_a_parameters_cell_and_no_outputs():
@@ -40,7 +41,7 @@ def test_version_and_help(capsys):
     assert exit_.value.code == 0
     assert capsys.readouterr().out.strip() == f"calib {__version__}"
     result = subprocess.run(
-        [sys.executable, "-m", "calib_lib.cli", "--help"],
+        [sys.executable, "-m", "calib_lib.workbook.cli", "--help"],
         capture_output=True,
         text=True,
         check=True,

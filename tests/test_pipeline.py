@@ -7,11 +7,14 @@ import pandas as pd
 import pytest
 import yaml
 
-from calib_lib import io, metrics, models, pipeline
-from calib_lib.cli import main
+from calib_lib import io
+from calib_lib.calibrate import models
+from calib_lib.calibrate.models import StaticSamples
 from calib_lib.errors import DatasetError
-from calib_lib.models import StaticSamples
+from calib_lib.evaluate import metrics
 from calib_lib.simulate import simulate, truth_path, write_recording
+from calib_lib.workbook import pipeline
+from calib_lib.workbook.cli import main
 
 AXES_KEYS = {"x", "y", "z", "mean"}
 STAT_KEYS = {"mae_um", "mean3d_um", "rms_um", "p95_um", "max_um", "n"}

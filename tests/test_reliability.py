@@ -9,10 +9,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from calib_lib import io, kinematics, metrics, models, pipeline
-from calib_lib.cli import main
+from calib_lib import io
+from calib_lib.calibrate import models
+from calib_lib.calibrate.models import StaticSamples
 from calib_lib.errors import DatasetError
-from calib_lib.models import StaticSamples
+from calib_lib.evaluate import metrics
+from calib_lib.robot import kinematics
+from calib_lib.workbook import pipeline
+from calib_lib.workbook.cli import main
 
 BAD = Path(__file__).parent / "data" / "bad"
 CASES = sorted(p.name for p in BAD.iterdir() if p.is_dir() and not p.name.startswith("_"))

@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 import yaml
 
-from calib_lib import config, kinematics
+from calib_lib import config
 from calib_lib.errors import DatasetError
-from calib_lib.robots import builtin_names, load_robot, read_calibration_conf
+from calib_lib.robot import kinematics
+from calib_lib.robot.robots import builtin_names, load_robot, read_calibration_conf
 
 
 def test_builtin_models_carry_published_values():

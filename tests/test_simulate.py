@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 import yaml
 
-from calib_lib import config, kinematics
-from calib_lib.cli import main
+from calib_lib import config
 from calib_lib.errors import DatasetError
-from calib_lib.geometry import kabsch
 from calib_lib.io import load_dataset
+from calib_lib.robot import kinematics
+from calib_lib.robot.geometry import kabsch
 from calib_lib.simulate import (
     JOINT_FILES,
     SCENARIOS,
@@ -25,6 +25,7 @@ from calib_lib.simulate import (
     write_recording,
 )
 from calib_lib.simulate import program as programs
+from calib_lib.workbook.cli import main
 
 PAPER_MAE_UM = np.array([94.6, 67.9, 53.3])  # Table 3, uncalibrated
 
@@ -350,7 +351,7 @@ def test_existing_output_is_kept_unless_overwrite(short, tmp_path):
 
 
 def test_cli_choices_match_the_simulator():
-    from calib_lib.cli import build_parser
+    from calib_lib.workbook.cli import build_parser
 
     sub = next(a for a in build_parser()._actions if a.dest == "command")
     options = {a.dest: a.choices for a in sub.choices["simulate"]._actions}

@@ -9,8 +9,8 @@ import pytest
 import yaml
 
 from calib_lib import io, sync
-from calib_lib.cli import main
 from calib_lib.simulate import simulate, truth_path, write_recording
+from calib_lib.workbook.cli import main
 
 
 def _recorded(
@@ -205,7 +205,7 @@ def test_calib_sync_error_is_one_line(tmp_path, capsys):
 
 
 def test_sync_notebook_runs_under_papermill(tmp_path):
-    from calib_lib import pipeline
+    from calib_lib.workbook import pipeline
 
     _, data, _ = _recorded(tmp_path / "raw", "quick", 1)
     params = {"dataset": str(data.folder), "output_dir": str(tmp_path / "run")}

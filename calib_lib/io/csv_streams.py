@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from calib_lib.io.files import write_text
+from calib_lib.files import write_text
 from calib_lib.io.records import JointStream, TrackerStream
 from calib_lib.io.table import Table, numbered_columns, read_table, require_columns
 from calib_lib.io.validate import (

@@ -16,12 +16,12 @@ import numpy as np
 import yaml
 
 from calib_lib.errors import DatasetError
-from calib_lib.io.files import write_text
+from calib_lib.files import write_text
 from calib_lib.io.poses import read_poses
 from calib_lib.io.records import Dataset
 from calib_lib.io.streams import JOINT_FORMATS, TRACKER_FORMATS, read_joints, read_tracker
 from calib_lib.io.validate import ANGLE_UNITS, LENGTH_UNITS
-from calib_lib.robots import BUILTIN, Robot, builtin_names, load_robot
+from calib_lib.robot.robots import BUILTIN, Robot, builtin_names, load_robot
 
 FILENAME = "dataset.yaml"
 KINDS = ("timeseries", "static")

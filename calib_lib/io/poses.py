@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from calib_lib.errors import DatasetError
+from calib_lib.files import write_text
 from calib_lib.io.csv_streams import XYZ, columns_array, frame_text, locators
-from calib_lib.io.files import write_text
 from calib_lib.io.records import StaticPoses, frozen_array
 from calib_lib.io.table import Table, numbered_columns, read_table, require_columns
 from calib_lib.io.validate import check_angles, check_lengths, unit_factor, writer_arrays

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from calib_lib.robots import Robot
+from calib_lib.robot.robots import Robot
 
 
 def frozen_array(values, dtype=float) -> np.ndarray:

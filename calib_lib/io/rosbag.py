@@ -16,7 +16,7 @@ from rosbags import rosbag1, rosbag2
 from rosbags.typesys import Stores, get_typestore
 
 from calib_lib.errors import DatasetError
-from calib_lib.io.files import atomic_target
+from calib_lib.files import atomic_target
 from calib_lib.io.records import JointStream
 from calib_lib.io.validate import joint_stream, writer_arrays
 

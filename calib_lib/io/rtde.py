@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from calib_lib.files import write_text
 from calib_lib.io.csv_streams import columns_array, frame_text, locators
-from calib_lib.io.files import write_text
 from calib_lib.io.records import JointStream
 from calib_lib.io.table import numbered_columns, read_table, require_columns
 from calib_lib.io.validate import joint_stream, writer_arrays

@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from calib_lib.errors import DatasetError
-from calib_lib.io.files import write_text
+from calib_lib.files import write_text
 from calib_lib.io.records import TrackerStream
 from calib_lib.io.table import (
     WHITESPACE,

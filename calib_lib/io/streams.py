@@ -12,7 +12,7 @@ from pathlib import Path
 from calib_lib.errors import DatasetError
 from calib_lib.io import csv_streams, rosbag, rtde, spatial_analyzer
 from calib_lib.io.records import JointStream, TrackerStream
-from calib_lib.robots import UR_JOINT_NAMES
+from calib_lib.robot.robots import UR_JOINT_NAMES
 
 JOINT_FORMATS = ("csv", "rtde", "rosbag1", "rosbag2")
 TRACKER_FORMATS = ("csv", "sa")

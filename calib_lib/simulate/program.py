@@ -9,7 +9,7 @@ One cruise speed serves every move, chosen so that the program lasts the
 requested duration (dwells included).
 
 The controller plans in its own (nominal) model: joint angles along the path
-come from the analytic IK of ``calib_lib.ik``, on the branch of the waypoints
+come from the analytic IK of ``calib_lib.robot.ik``, on the branch of the waypoints
 (shoulder, elbow up, wrist), so the commanded joints are smooth. Program time
 tau (s) starts at 0 at the beginning of the first dwell.
 """
@@ -22,9 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from calib_lib import ik
-from calib_lib.robots import Robot
-from calib_lib.workspace import HOME_Q, Region
+from calib_lib.robot import ik
+from calib_lib.robot.robots import Robot
+from calib_lib.robot.workspace import HOME_Q, Region
 
 
 @dataclass(frozen=True)

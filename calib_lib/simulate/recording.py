@@ -31,8 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calib_lib import ik, kinematics
-from calib_lib.robots import Robot, load_robot
+from calib_lib.robot import ik, kinematics
+from calib_lib.robot.robots import Robot, load_robot
 from calib_lib.simulate import program as programs
 from calib_lib.simulate import streams, truth
 from calib_lib.simulate.scenarios import SimConfig, scenario_config

@@ -1,7 +1,7 @@
 """The true robot: geometry and non-geometric effects.
 
 The true geometry is a parameter vector of the parametric chain of
-``calib_lib.kinematics`` (``param_names``: theta, d, a, alpha and Hayati's
+``calib_lib.robot.kinematics`` (``param_names``: theta, d, a, alpha and Hayati's
 beta per joint, then the tool point), evaluated by ``kinematics.fk_params``,
 so errors a plain DH table cannot hold (beta of the parallel joints 2 and 3)
 are possible. Geometries:
@@ -40,13 +40,14 @@ import numpy as np
 import yaml
 from scipy.optimize import least_squares
 
-from calib_lib import config, kinematics
+from calib_lib import config
 from calib_lib.errors import DatasetError
-from calib_lib.geometry import kabsch
-from calib_lib.gravity import GRAVITY as GRAVITY  # re-exported for the writer and tests
-from calib_lib.gravity import LINK_MASS as LINK_MASS
-from calib_lib.gravity import gravity_torque
-from calib_lib.robots import Robot
+from calib_lib.robot import kinematics
+from calib_lib.robot.geometry import kabsch
+from calib_lib.robot.gravity import GRAVITY as GRAVITY  # re-exported for the writer and tests
+from calib_lib.robot.gravity import LINK_MASS as LINK_MASS
+from calib_lib.robot.gravity import gravity_torque
+from calib_lib.robot.robots import Robot
 
 PAPER_MAE_UNCALIBRATED = (94.6e-6, 67.9e-6, 53.3e-6)  # Table 3, m
 #: 1-sigma of the random geometric errors (rad, m): sizes of a real UR5's factory
@@ -174,7 +175,7 @@ def compliance_deflection(robot: Robot, q, stiffness: float) -> np.ndarray:
     """Joint deflections (N, 6) rad of joints 2 and 3 under gravity; zero if stiffness <= 0.
 
     delta_q = tau / k with tau the gravity torque of the lumped-mass model of
-    ``calib_lib.gravity`` (upper arm at the middle of a2, forearm at the
+    ``calib_lib.robot.gravity`` (upper arm at the middle of a2, forearm at the
     middle of a3, wrist at the wrist-1 centre, base upright).
     """
     q = np.atleast_2d(np.asarray(q, dtype=float))

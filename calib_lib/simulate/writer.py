@@ -28,9 +28,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from calib_lib import kinematics
+from calib_lib.files import write_text
 from calib_lib.io import write_dataset_yaml, write_joints, write_tracker
-from calib_lib.io.files import write_text
+from calib_lib.robot import kinematics
 from calib_lib.simulate import streams, truth
 from calib_lib.simulate.recording import STATIC_SPEED, Recording
 

@@ -1,0 +1,2 @@
+"""Calibration: models, the geometric measurement model, identifiability, planning, exports,
+compensation."""

@@ -1,0 +1,313 @@
+"""Exports of a geometric calibration for other tools, each exact.
+
+- ``parameters_json``: every parameter with its value, unit, standard error
+  (identified ones) or the reason it was fixed, plus the tool point, the
+  robot-base to tracker transform and the compliances as separate fields.
+- ``ur_deltas`` / ``calibration_conf``: Universal Robots style deltas
+  (true = nominal + delta of delta_theta, delta_a, delta_d, delta_alpha) of a
+  standard DH chain with the same joint axes, by the common-normal
+  construction (as UR's own calibration: nearly parallel axes 2-3-4 give
+  common normals far away, so d deltas of metres to hundreds of metres that
+  cancel in the FK). The last DH frame is put on axis 6 with the nominal
+  theta6 and d6; the tool point is re-expressed in it. ``robots.load_robot(
+  name, calibration=...)`` reads the file back.
+- ``ros_kinematics``: a ur_description style kinematics YAML, per joint x y
+  z roll pitch yaw (URDF fixed-axis rpy, R = Rz(yaw) Ry(pitch) Rx(roll)) of
+  the joint frame in the previous one, the joint turning about its z; this
+  represents any chain exactly. The tool point (in the wrist_3 frame) and the
+  base transform are extra fields beside ``kinematics``.
+
+A model with the compliance option keeps its compliances as a field: the
+exported geometry is the robot's at q + C tau(q) (``calib_lib.robot.gravity``).
+``fk_from_*`` evaluate each export independently of the model, to check it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import yaml
+
+from calib_lib.calibrate.measurement import is_angle, matrix_rotation_vector
+from calib_lib.robot import kinematics
+from calib_lib.robot.robots import Robot
+
+ROS_LINKS = ("shoulder", "upper_arm", "forearm", "wrist_1", "wrist_2", "wrist_3")
+PARALLEL_SINE = 1e-12  # axes closer to parallel than this are treated as parallel
+
+
+def _geometric(model):
+    """The geometric model of a geometric or hybrid model."""
+    return getattr(model, "geometric", model)
+
+
+def rot(axis: str, angle: float) -> np.ndarray:
+    """4x4 rotation about x, y or z."""
+    c, s = math.cos(angle), math.sin(angle)
+    out = np.eye(4)
+    i, j = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}[axis]
+    out[i, i], out[i, j], out[j, i], out[j, j] = c, -s, s, c
+    return out
+
+
+def trans(x=0.0, y=0.0, z=0.0) -> np.ndarray:
+    out = np.eye(4)
+    out[:3, 3] = (x, y, z)
+    return out
+
+
+def link_parts(chain) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per joint (Rz(theta) Tz(d), Tx(a) Rx(alpha) Ry(beta)) of the parametric chain."""
+    rows = np.asarray(chain, dtype=float)[:-3].reshape(-1, 5)
+    return [
+        (rot("z", th) @ trans(z=d), trans(x=a) @ rot("x", al) @ rot("y", be))
+        for th, d, a, al, be in rows
+    ]
+
+
+# --------------------------------------------------------------------------- JSON
+
+
+def parameters_json(model) -> dict:
+    """The identified parameters with uncertainties (m, rad; compliances rad/(N m))."""
+    geo = _geometric(model)
+    nominal = geo.nominal_values()
+    rows = {}
+    for k, name in enumerate(geo.names):
+        unit = "rad" if is_angle(name) else ("rad/(N m)" if name.startswith("c") else "m")
+        entry = {"value": float(geo.values[k]), "unit": unit, "identified": bool(geo.free[k])}
+        if k < 33:
+            entry["nominal"] = float(nominal[k])
+        if geo.free[k]:
+            entry["std_error"] = float(geo.std_errors[k])
+        else:
+            entry["fixed_because"] = geo.reasons.get(name, "")
+        rows[name] = entry
+    rotation, translation = geo.base_transform()
+    return {
+        "model": model.method,
+        "robot": geo.robot.name,
+        "convention": "per joint T = Rz(q + theta) Tz(d) Tx(a) Rx(alpha) Ry(beta); tool point "
+        "in the flange frame; p_tracker = R p_base + t",
+        "parameters": rows,
+        "tool_point_m": geo.chain[-3:].tolist(),
+        "tracker_from_base": {
+            "R": rotation.tolist(),
+            "t_m": translation.tolist(),
+            "rotation_vector_rad": matrix_rotation_vector(rotation).tolist(),
+        },
+        "compliance_rad_per_nm": geo.compliances.tolist() if geo.compliance else None,
+        "residual_sigma_m": geo.sigma_m,
+        "note": ""
+        if model is geo
+        else "geometric part of a hybrid model: the MLS-SVR residual map is not exported",
+    }
+
+
+def fk_from_json(spec: dict, q) -> np.ndarray:
+    """Tracker-frame positions (N, 3) from ``parameters_json`` (geometry only)."""
+    names = kinematics.param_names(6)
+    chain = np.array([spec["parameters"][n]["value"] for n in names])
+    frame = spec["tracker_from_base"]
+    return kinematics.fk_params(q, chain) @ np.array(frame["R"]).T + np.array(frame["t_m"])
+
+
+# --------------------------------------------------------------------------- DH / UR
+
+
+def _closest(o, u, p, v):
+    """Parameters (s, t) of the closest points o + s u and p + t v of two lines (unit u, v)."""
+    w = o - p
+    b, d, e = u @ v, u @ w, v @ w
+    denom = 1.0 - b * b
+    s = (b * e - d) / denom
+    return s, e + s * b
+
+
+def _signed_angle(a, b, axis) -> float:
+    """Angle from a to b about axis (all unit, a and b perpendicular to axis)."""
+    return math.atan2(float(np.cross(a, b) @ axis), float(a @ b))
+
+
+def dh_chain(chain, nominal: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """(DH table (6, 4): theta, d, a, alpha, tool point in the last DH frame (3,)).
+
+    The standard DH chain with the joint axes of the parametric chain at q = 0,
+    frame 0 the chain's base frame (z0 on axis 1). For each link the common
+    normal of axes i and i+1 gives x_i (its sign the one nearer the chain's
+    own x_i, i.e. the smaller theta change); exactly parallel axes take the
+    normal at the nominal d_i. The last frame sits on axis 6 at the nominal
+    theta6, d6 (a6 = alpha6 = 0) and the tool point is re-expressed in it.
+    """
+    parts = link_parts(chain)
+    frames = [np.eye(4)]  # F_k: frame after joint k at q = 0 (joint k+1 turns about its z)
+    for rz, rest in parts:
+        frames.append(frames[-1] @ rz @ rest)
+    table = np.zeros((6, 4))
+    dh = np.eye(4)
+    for i in range(5):
+        o, x_prev, z_prev = dh[:3, 3], dh[:3, 0], dh[:3, 2]
+        p, z = frames[i + 1][:3, 3], frames[i + 1][:3, 2]
+        reference = frames[i + 1][:3, 0]
+        n = np.cross(z_prev, z)
+        if np.linalg.norm(n) > PARALLEL_SINE:
+            s, t = _closest(o, z_prev, p, z)
+            foot_a, foot_b = o + s * z_prev, p + t * z
+            x = n / np.linalg.norm(n)
+        else:
+            s = nominal.d[i]
+            foot_a = o + s * z_prev
+            offset = p - foot_a
+            offset -= (offset @ z_prev) * z_prev
+            size = np.linalg.norm(offset)
+            x = offset / size if size > 0 else reference - (reference @ z_prev) * z_prev
+            x /= np.linalg.norm(x)
+            foot_b = foot_a + offset
+        if x @ reference < 0:
+            x = -x
+        a = float((foot_b - foot_a) @ x)
+        theta = _signed_angle(x_prev, x, z_prev)
+        alpha = _signed_angle(z_prev, z, x)
+        table[i] = (theta, s, a, alpha)
+        dh = dh @ rot("z", theta) @ trans(z=s) @ trans(x=a) @ rot("x", alpha)
+        dh[:3, 3] = foot_a + a * x  # the same point, without accumulated rounding
+    table[5] = (nominal.theta_offset[5], nominal.d[5], 0.0, 0.0)
+    dh = dh @ rot("z", table[5, 0]) @ trans(z=table[5, 1])
+    tool_world = frames[6] @ np.append(np.asarray(chain)[-3:], 1.0)
+    tool = np.linalg.solve(dh, tool_world)[:3]
+    return table, tool
+
+
+def _wrap(angle):
+    return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
+
+
+def ur_deltas(model) -> dict:
+    """UR style DH deltas (true = nominal + delta), the tool point and the base transform."""
+    geo = _geometric(model)
+    nominal = geo.robot
+    table, tool = dh_chain(geo.chain, nominal)
+    rotation, translation = geo.base_transform()
+    return {
+        "delta_theta": _wrap(table[:, 0] - np.array(nominal.theta_offset)).tolist(),
+        "delta_d": (table[:, 1] - np.array(nominal.d)).tolist(),
+        "delta_a": (table[:, 2] - np.array(nominal.a)).tolist(),
+        "delta_alpha": _wrap(table[:, 3] - np.array(nominal.alpha)).tolist(),
+        "nominal_robot": nominal.name,
+        "tool_point_m": tool.tolist(),
+        "tracker_from_base": {"R": rotation.tolist(), "t_m": translation.tolist()},
+        "compliance_rad_per_nm": geo.compliances.tolist() if geo.compliance else None,
+    }
+
+
+def calibration_conf(deltas: dict) -> str:
+    """The [DH] section of a UR controller calibration.conf for ``ur_deltas``."""
+    lines = ["[DH]"]
+    for key in ("delta_theta", "delta_a", "delta_d", "delta_alpha"):
+        lines.append(f"  {key} = [" + ", ".join(repr(float(v)) for v in deltas[key]) + "]")
+    return "\n".join(lines) + "\n"
+
+
+def robot_from_deltas(nominal: Robot, deltas: dict) -> Robot:
+    """The DH robot of ``ur_deltas`` with its tool point."""
+    return nominal.with_deltas(
+        deltas["delta_theta"], deltas["delta_a"], deltas["delta_d"], deltas["delta_alpha"]
+    ).with_tool(deltas["tool_point_m"])
+
+
+def fk_from_deltas(nominal: Robot, deltas: dict, q) -> np.ndarray:
+    """Tracker-frame positions (N, 3) of ``ur_deltas`` by the plain DH FK."""
+    robot = robot_from_deltas(nominal, deltas)
+    frame = deltas["tracker_from_base"]
+    return kinematics.fk(robot, q) @ np.array(frame["R"]).T + np.array(frame["t_m"])
+
+
+# --------------------------------------------------------------------------- ROS
+
+
+def rpy(rotation) -> tuple[float, float, float]:
+    """URDF roll, pitch, yaw of a rotation: R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    r = np.asarray(rotation)
+    pitch = math.atan2(-r[2, 0], math.hypot(r[0, 0], r[1, 0]))
+    return math.atan2(r[2, 1], r[2, 2]), pitch, math.atan2(r[1, 0], r[0, 0])
+
+
+def from_xyz_rpy(entry: dict) -> np.ndarray:
+    """4x4 of a URDF origin {x, y, z, roll, pitch, yaw}."""
+    out = rot("z", entry["yaw"]) @ rot("y", entry["pitch"]) @ rot("x", entry["roll"])
+    out[:3, 3] = (entry["x"], entry["y"], entry["z"])
+    return out
+
+
+def ros_kinematics(model, hash_name: str = "calib_lib") -> dict:
+    """ur_description style kinematics (joint origins), plus tool point and base transform."""
+    geo = _geometric(model)
+    parts = link_parts(geo.chain)
+    kin = {}
+    previous = np.eye(4)
+    for name, (rz, rest) in zip(ROS_LINKS, parts, strict=True):
+        origin = previous @ rz
+        roll, pitch, yaw = rpy(origin[:3, :3])
+        x, y, z = origin[:3, 3]
+        kin[name] = {
+            "x": float(x),
+            "y": float(y),
+            "z": float(z),
+            "roll": roll,
+            "pitch": pitch,
+            "yaw": yaw,
+        }
+        previous = rest
+    kin["hash"] = hash_name
+    tool = previous @ np.append(geo.chain[-3:], 1.0)
+    rotation, translation = geo.base_transform()
+    return {
+        "kinematics": kin,
+        "calib_lib": {
+            "tool_point_in_wrist_3_m": tool[:3].tolist(),
+            "tracker_from_base": {"R": rotation.tolist(), "t_m": translation.tolist()},
+            "compliance_rad_per_nm": geo.compliances.tolist() if geo.compliance else None,
+            "convention": "joint i: origin (x y z roll pitch yaw) in the previous joint's "
+            "frame, then a rotation q_i about z; URDF rpy R = Rz(yaw) Ry(pitch) Rx(roll)",
+        },
+    }
+
+
+def ros_yaml(spec: dict) -> str:
+    return yaml.safe_dump(spec, sort_keys=False, default_flow_style=False)
+
+
+def fk_from_ros(spec: dict, q) -> np.ndarray:
+    """Tracker-frame positions (N, 3) from ``ros_kinematics`` (a loop of 4x4 products)."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    extra = spec["calib_lib"]
+    tool = np.append(extra["tool_point_in_wrist_3_m"], 1.0)
+    origins = [from_xyz_rpy(spec["kinematics"][name]) for name in ROS_LINKS]
+    out = np.empty((len(q), 3))
+    for k, joints in enumerate(q):
+        chain = np.eye(4)
+        for origin, angle in zip(origins, joints, strict=True):
+            chain = chain @ origin @ rot("z", angle)
+        out[k] = (chain @ tool)[:3]
+    frame = extra["tracker_from_base"]
+    return out @ np.array(frame["R"]).T + np.array(frame["t_m"])
+
+
+def write_all(model, folder) -> dict:
+    """parameters.json, calibration.conf (+ ur_deltas.json) and kinematics.yaml into folder."""
+    import json
+    from pathlib import Path
+
+    from calib_lib.files import write_text
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    deltas = ur_deltas(model)
+    files = {
+        "parameters.json": json.dumps(parameters_json(model), indent=1) + "\n",
+        "ur_deltas.json": json.dumps(deltas, indent=1) + "\n",
+        "calibration.conf": calibration_conf(deltas),
+        "kinematics.yaml": ros_yaml(ros_kinematics(model)),
+    }
+    return {name: write_text(folder / name, text) for name, text in files.items()}

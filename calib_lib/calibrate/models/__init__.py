@@ -1,0 +1,66 @@
+"""Calibration models with one interface: fit, predict, to_dict / from_dict.
+
+- ``nominal``: nominal FK with the dataset's tool offset plus the best-fit
+  rigid transform from robot base to tracker (the "Uncalibrated" column);
+- ``mlssvr``: the paper's MLS-SVR on the FK regressors;
+- ``geometric``: identifiable geometric parameters (chain, base transform,
+  tool point, optional joint compliance) by nonlinear least squares;
+- ``hybrid``: the geometric model plus an rbf MLS-SVR on its residuals.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from calib_lib.calibrate.models.base import StaticSamples
+from calib_lib.calibrate.models.geometric import GeometricModel
+from calib_lib.calibrate.models.hybrid import HybridModel
+from calib_lib.calibrate.models.nominal import NominalModel
+from calib_lib.calibrate.models.regression import RegressionModel
+from calib_lib.errors import DatasetError
+
+METHODS = {
+    "nominal": NominalModel,
+    "mlssvr": RegressionModel,
+    "geometric": GeometricModel,
+    "hybrid": HybridModel,
+}
+
+__all__ = ["METHODS", "StaticSamples", "fit", "from_dict", "load", "save"]
+
+
+def fit(method: str, samples: StaticSamples, robot, **options):
+    """Fit a model of the given method to static samples of a robot."""
+    if method not in METHODS:
+        raise ValueError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    return METHODS[method].fit(samples, robot, **options)
+
+
+def from_dict(spec: dict):
+    """Rebuild a model from its ``to_dict()``."""
+    if spec.get("method") not in METHODS:
+        raise ValueError(f"unknown model method {spec.get('method')!r}")
+    return METHODS[spec["method"]].from_dict(spec)
+
+
+def save(model, path) -> Path:
+    """Write a model as JSON (written to a temporary name, then renamed)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(model.to_dict(), indent=1) + "\n")
+    tmp.replace(path)
+    return path
+
+
+def load(path):
+    """A model from a JSON file of ``save``."""
+    path = Path(path)
+    try:
+        spec = json.loads(path.read_text())
+        return from_dict(spec)
+    except FileNotFoundError:
+        raise DatasetError(path, "model file not found") from None
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as err:
+        raise DatasetError(path, f"not a model file of calib fit ({err})") from None

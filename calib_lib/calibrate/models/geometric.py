@@ -1,0 +1,278 @@
+"""Geometric calibration: nonlinear least squares on the x, y, z residuals.
+
+Parameters (``calib_lib.calibrate.measurement``): the parametric chain (per joint
+theta, d, a, alpha and Hayati's beta, regular for the UR's parallel joints
+2-3-4; the tool point, i.e. the reflector), the robot-base to tracker
+transform (rotation vector + translation) and, optionally, the gravity
+compliance of joints 2 and 3 (a level III, non-geometric option).
+
+The identifiable subset is found numerically at the start point (nominal
+chain, Kabsch registration) by ``identifiability.select`` in the priority
+order of ``measurement.priority``; the other parameters are fixed at their
+nominal values and reported with the reason. The free ones are fitted by
+``scipy.optimize.least_squares`` (trust region reflective, analytic
+Jacobian, x_scale of typical error sizes).
+
+Robust option: a soft-L1 or Huber loss with f_scale = 3 robust sigma (two
+passes, sigma from the median absolute residual), then samples whose 3D
+residual exceeds ``outlier_k`` robust sigma are flagged as outliers and the
+final least-squares fit (and its standard errors) uses the others.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import least_squares
+
+from calib_lib.calibrate import identifiability
+from calib_lib.calibrate.measurement import MeasurementModel, priority
+from calib_lib.calibrate.models.base import StaticSamples, require_samples
+from calib_lib.calibrate.models.nominal import check_spread
+from calib_lib.robot import kinematics
+from calib_lib.robot.robots import Robot, robot_from_dict, robot_to_dict
+
+LOSSES = ("soft_l1", "huber")
+MAD_SIGMA = 1.4826  # sigma of a normal distribution per median absolute deviation
+
+
+def robust_sigma(residuals) -> float:
+    """Robust per-axis sigma (m) of residuals (N, 3): 1.4826 x median |r|."""
+    return float(MAD_SIGMA * np.median(np.abs(np.asarray(residuals))))
+
+
+@dataclass(frozen=True, eq=False)
+class GeometricModel:
+    """Calibrated geometric model: p = R fk(q + C tau(q), chain) + t in the tracker frame.
+
+    Attributes:
+        robot: the nominal robot (with the dataset's tool point).
+        rotation0: reference rotation of the base transform (see measurement).
+        compliance: whether c2, c3 are part of the model.
+        values: the full parameter vector (``names``), fixed ones at nominal.
+        free: (P,) bool, the identified parameters.
+        std_errors: (P,) standard errors (NaN for fixed parameters).
+        reasons: fixed parameter -> why.
+        sigma_m: residual sigma per axis of the final fit (m).
+        n_fitted: samples of the final fit; outliers: indices (into the
+            fitting samples) flagged as outliers (robust option).
+        robust: the loss used ("" for plain least squares).
+    """
+
+    robot: Robot
+    rotation0: np.ndarray
+    compliance: bool
+    values: np.ndarray
+    free: np.ndarray
+    std_errors: np.ndarray
+    reasons: dict
+    sigma_m: float
+    n_fitted: int
+    outliers: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    robust: str = ""
+    method = "geometric"
+
+    @property
+    def measurement(self) -> MeasurementModel:
+        return MeasurementModel(self.robot, self.rotation0, self.compliance)
+
+    @property
+    def names(self) -> list[str]:
+        return self.measurement.names
+
+    @classmethod
+    def fit(
+        cls,
+        samples: StaticSamples,
+        robot: Robot,
+        robust: bool | str = False,
+        compliance: bool = False,
+        tol: float = identifiability.DEFAULT_TOL,
+        outlier_k: float = 5.0,
+        fixed=(),
+    ) -> GeometricModel:
+        """Fit the identifiable parameters to static samples.
+
+        Args:
+            samples: static samples (q rad, xyz m in the tracker frame).
+            robot: nominal robot with the tool point of the dataset.
+            robust: False, True (soft_l1) or a loss name of ``LOSSES``.
+            compliance: also fit the compliances of joints 2 and 3.
+            tol: identifiability threshold of ``identifiability.select``.
+            outlier_k: robust option: flag samples beyond k robust sigma (3D).
+            fixed: parameter names to keep at nominal whatever the data.
+        """
+        loss = _loss(robust)
+        require_samples(samples, 3, "a geometric calibration")
+        check_spread(kinematics.fk(robot, samples.q))
+        model = MeasurementModel.registered(robot, samples.q, samples.xyz, compliance)
+        x0 = model.initial(samples.q, samples.xyz)
+        selection = identifiability.select(
+            model.jacobian(samples.q, x0),
+            model.names,
+            priority(robot, compliance),
+            tol,
+            always_fixed=tuple(fixed),
+        )
+        free = selection.free
+        keep = np.arange(len(samples))
+        x = x0
+        if loss:
+            scale = 3 * robust_sigma(model.predict(samples.q, x0) - samples.xyz)
+            for _ in range(2):
+                x = _solve(model, samples.q, samples.xyz, x, free, loss, scale)
+                residual = model.predict(samples.q, x) - samples.xyz
+                scale = 3 * max(robust_sigma(residual), 1e-7)
+            norm = np.linalg.norm(residual, axis=1)
+            keep = np.flatnonzero(norm <= outlier_k * scale / 3)
+            if len(keep) < free.sum() // 3 + 3:
+                raise ValueError("robust fit: too few samples left after flagging outliers")
+        q, xyz = samples.q[keep], samples.xyz[keep]
+        x = _solve(model, q, xyz, x, free, "linear", 1.0)
+        residual = model.predict(q, x) - xyz
+        errors = np.full(len(x), np.nan)
+        jac = model.jacobian(q, x)[:, :, free]
+        errors[free], sigma = identifiability.standard_errors(jac, residual)
+        outliers = np.setdiff1d(np.arange(len(samples)), keep)
+        return cls(
+            robot,
+            model.rotation0,
+            compliance,
+            x,
+            free,
+            errors,
+            dict(selection.reasons),
+            sigma,
+            len(keep),
+            outliers,
+            loss,
+        )
+
+    def predict(self, q) -> np.ndarray:
+        """Tool positions (N, 3) in m in the tracker frame for q (N, n) in rad."""
+        return self.measurement.predict(q, self.values)
+
+    def base_positions(self, q) -> np.ndarray:
+        """Tool positions (N, 3) in m in the robot base frame."""
+        return self.measurement.base_positions(q, self.values)
+
+    @property
+    def chain(self) -> np.ndarray:
+        """The 33 parameters of the parametric chain (``kinematics.param_names``)."""
+        return self.measurement.split(self.values)[0]
+
+    @property
+    def compliances(self) -> np.ndarray:
+        """(c2, c3) in rad per N m (zeros without the compliance option)."""
+        return self.measurement.split(self.values)[3]
+
+    def base_transform(self) -> tuple[np.ndarray, np.ndarray]:
+        """(R, t) of p_tracker = R p_base + t."""
+        _, rotation, translation, _ = self.measurement.split(self.values)
+        return rotation, translation
+
+    def nominal_values(self) -> np.ndarray:
+        """The nominal vector (chain of the robot; base and compliance as fitted)."""
+        out = self.values.copy()
+        out[:33] = kinematics.param_vector(self.robot)
+        return out
+
+    def parameters(self) -> pd.DataFrame:
+        """One row per parameter: value, nominal, delta, std_error, identified, note."""
+        nominal = self.nominal_values()
+        nominal[33:] = np.nan
+        table = pd.DataFrame(
+            {
+                "value": self.values,
+                "nominal": nominal,
+                "delta": self.values - nominal,
+                "std_error": self.std_errors,
+                "identified": self.free,
+                "note": [self.reasons.get(n, "") for n in self.names],
+            },
+            index=pd.Index(self.names, name="parameter"),
+        )
+        return table
+
+    def to_dict(self) -> dict:
+        return {
+            "method": self.method,
+            "robot": robot_to_dict(self.robot),
+            "rotation0": self.rotation0.tolist(),
+            "compliance": self.compliance,
+            "names": self.names,
+            "values": self.values.tolist(),
+            "free": self.free.tolist(),
+            "std_errors": [None if np.isnan(v) else float(v) for v in self.std_errors],
+            "reasons": self.reasons,
+            "sigma_m": self.sigma_m,
+            "n_fitted": self.n_fitted,
+            "outliers": self.outliers.tolist(),
+            "robust": self.robust,
+        }
+
+    @classmethod
+    def from_dict(cls, spec: dict) -> GeometricModel:
+        robot = robot_from_dict(spec["robot"])
+        model = cls(
+            robot,
+            np.array(spec["rotation0"], dtype=float),
+            bool(spec["compliance"]),
+            np.array(spec["values"], dtype=float),
+            np.array(spec["free"], dtype=bool),
+            np.array([np.nan if v is None else v for v in spec["std_errors"]], dtype=float),
+            dict(spec.get("reasons", {})),
+            float(spec["sigma_m"]),
+            int(spec["n_fitted"]),
+            np.array(spec.get("outliers", []), dtype=int),
+            spec.get("robust", ""),
+        )
+        if list(spec["names"]) != model.names:
+            raise ValueError("model file: its parameter names do not match the geometric model")
+        return model
+
+
+def _loss(robust) -> str:
+    if robust is True:
+        return "soft_l1"
+    if not robust:
+        return ""
+    if robust not in LOSSES:
+        raise ValueError(
+            f"robust: expected True, False or one of {', '.join(LOSSES)}, got {robust!r}"
+        )
+    return str(robust)
+
+
+def _solve(model: MeasurementModel, q, xyz, x, free, loss: str, f_scale: float) -> np.ndarray:
+    """least_squares over the free parameters from x; returns the full vector."""
+    x = np.array(x, dtype=float)
+    fixed = x.copy()
+
+    def full(z):
+        out = fixed.copy()
+        out[free] = z
+        return out
+
+    def residual(z):
+        return (model.predict(q, full(z)) - xyz).ravel()
+
+    def jacobian(z):
+        return model.jacobian(q, full(z))[:, :, free].reshape(-1, int(free.sum()))
+
+    result = least_squares(
+        residual,
+        x[free],
+        jac=jacobian,
+        method="trf" if loss and loss != "linear" else "lm",
+        x_scale=model.scales()[free],
+        loss=loss or "linear",
+        f_scale=f_scale,
+        xtol=1e-12,
+        ftol=1e-12,
+        gtol=1e-12,
+        max_nfev=200,
+    )
+    return full(result.x)

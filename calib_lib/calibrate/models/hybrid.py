@@ -1,0 +1,143 @@
+"""Hybrid calibration: the geometric model plus an rbf MLS-SVR on its residuals.
+
+The geometric model (``models.geometric``) takes what physics explains; an
+rbf-kernel MLS-SVR (``calib_lib.mlssvr``) maps the joint angles (rad) to the
+remaining x, y, z residual (m), for the level III errors no parameter
+describes (gear transmission errors, elasticity beyond the lumped model,
+tracker-frame distortions). Its hyperparameters (gamma, lambda and the kernel
+width p) come from grouped k-fold CV inside the training data, on a reduced
+grid that keeps a fit of 1000 poses to a few seconds; the residual targets
+are those of the geometric fit to all training samples.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from threadpoolctl import threadpool_limits
+
+from calib_lib.calibrate.models.base import StaticSamples, require_samples
+from calib_lib.calibrate.models.geometric import GeometricModel
+from calib_lib.mlssvr import MLSSVR, grid_search
+from calib_lib.robot.robots import Robot
+
+#: reduced search grid: gamma = 2^(-9:4:11), lambda = 2^(-10:4:10) and kernel
+#: widths p = 2^(-1:2:5) for joint angles in rad (correlation lengths
+#: 1/sqrt(p) of 1.4 to 0.18 rad); residuals in mm
+GAMMAS = 2.0 ** np.arange(-9, 12, 4)
+LAMS = 2.0 ** np.arange(-10, 11, 4)
+PS = 2.0 ** np.arange(-1, 6, 2)
+SCALE = 1e3  # residuals are fitted in mm, so that gamma has the toolbox's scale
+
+
+@dataclass(frozen=True, eq=False)
+class HybridModel:
+    """p = geometric(q) + MLS-SVR(q) / 1000 (m, tracker frame).
+
+    Attributes:
+        geometric: the fitted geometric model.
+        svr: the fitted rbf MLS-SVR (inputs q in rad, outputs residual in mm).
+        gamma, lam, p: its hyperparameters; search_table: the CV grid (or None).
+    """
+
+    geometric: GeometricModel
+    svr: MLSSVR
+    search_table: pd.DataFrame | None = None
+    method = "hybrid"
+
+    @property
+    def robot(self) -> Robot:
+        return self.geometric.robot
+
+    @classmethod
+    def fit(
+        cls,
+        samples: StaticSamples,
+        robot: Robot,
+        compliance: bool = False,
+        robust: bool | str = False,
+        cv: int = 3,
+        seed: int = 0,
+        gamma: float | None = None,
+        lam: float | None = None,
+        p: float | None = None,
+    ) -> HybridModel:
+        """Fit the geometric model, then the MLS-SVR to its residuals.
+
+        Args:
+            compliance, robust: options of the geometric model.
+            cv, seed: grouped CV folds of the hyperparameter search.
+            gamma, lam, p: give all three to skip the search.
+        """
+        require_samples(samples, 10, "the hybrid model")
+        # one BLAS thread: the many small eigendecompositions of the search run
+        # 10-20x faster than with threads competing for two cores
+        with threadpool_limits(1, user_api="blas"):
+            return cls._fit(samples, robot, compliance, robust, cv, seed, gamma, lam, p)
+
+    @classmethod
+    def _fit(cls, samples, robot, compliance, robust, cv, seed, gamma, lam, p) -> HybridModel:
+        geometric = GeometricModel.fit(samples, robot, robust=robust, compliance=compliance)
+        inliers = np.setdiff1d(np.arange(len(samples)), geometric.outliers)
+        q = samples.q[inliers]
+        residual = (samples.xyz[inliers] - geometric.predict(q)) * SCALE
+        table = None
+        if gamma is None or lam is None or p is None:
+            groups = samples.group[inliers]
+            folds = min(cv, len(np.unique(groups)))
+            if folds < 2:
+                raise ValueError("hybrid model: the search needs at least 2 groups")
+            search = grid_search(
+                q,
+                residual,
+                kernel="rbf",
+                gammas=GAMMAS,
+                lams=LAMS,
+                ps=PS,
+                cv=folds,
+                folds="grouped",
+                groups=groups,
+                seed=seed,
+                progress=False,
+            )
+            gamma, lam, p = search.best["gamma"], search.best["lam"], search.best["p"]
+            table = search.table
+        svr = MLSSVR(gamma=gamma, lam=lam, kernel="rbf", p=p).fit(q, residual)
+        return cls(geometric, svr, table)
+
+    def predict(self, q) -> np.ndarray:
+        """Tool positions (N, 3) in m in the tracker frame for q (N, n) in rad."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        return self.geometric.predict(q) + self.svr.predict(q) / SCALE
+
+    @property
+    def hyperparameters(self) -> dict:
+        return {"gamma": self.svr.gamma, "lam": self.svr.lam, "p": self.svr.p}
+
+    def to_dict(self) -> dict:
+        return {
+            "method": self.method,
+            "geometric": self.geometric.to_dict(),
+            "svr": {
+                **self.hyperparameters,
+                "kernel": "rbf",
+                "residual_unit": "mm",
+                "X_fit": self.svr.X_fit_.tolist(),
+                "alpha": self.svr.alpha_.tolist(),
+                "b": self.svr.b_.tolist(),
+            },
+        }
+
+    @classmethod
+    def from_dict(cls, spec: dict) -> HybridModel:
+        geometric = GeometricModel.from_dict(spec["geometric"])
+        s = spec["svr"]
+        svr = MLSSVR(gamma=s["gamma"], lam=s["lam"], kernel="rbf", p=s["p"])
+        svr.X_fit_ = np.array(s["X_fit"], dtype=float)
+        svr.alpha_ = np.array(s["alpha"], dtype=float)
+        svr.b_ = np.array(s["b"], dtype=float)
+        svr.n_features_in_ = svr.X_fit_.shape[1]
+        svr._single_output = False
+        return cls(geometric, svr)

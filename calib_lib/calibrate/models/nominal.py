@@ -1,0 +1,67 @@
+"""The uncalibrated model: nominal FK plus the best-fit rigid transform to the tracker."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from calib_lib.calibrate.models.base import StaticSamples, require_samples
+from calib_lib.errors import DatasetError
+from calib_lib.robot import kinematics
+from calib_lib.robot.geometry import kabsch
+from calib_lib.robot.robots import Robot, robot_from_dict, robot_to_dict
+
+MIN_SPREAD_M = 1e-3  # registration needs points spread over more than a line
+
+
+def check_spread(positions: np.ndarray, path=None) -> None:
+    """DatasetError when the points lie at one place or on a line (no 3D registration)."""
+    centred = positions - positions.mean(axis=0)
+    spread = np.linalg.svd(centred, compute_uv=False) / np.sqrt(len(positions))
+    if len(spread) < 2 or spread[1] < MIN_SPREAD_M:
+        raise DatasetError(
+            path,
+            f"the static points lie at one place or on a line (spread "
+            f"{1e3 * spread[:2].round(6)} mm); a registration to the tracker "
+            "needs poses spread in space",
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class NominalModel:
+    """Nominal FK of ``robot`` mapped to the tracker frame: p = R fk(q) + t (m)."""
+
+    robot: Robot
+    rotation: np.ndarray
+    translation: np.ndarray
+    method = "nominal"
+
+    @classmethod
+    def fit(cls, samples: StaticSamples, robot: Robot) -> NominalModel:
+        """Register the nominal FK to the measured positions (Kabsch)."""
+        require_samples(samples, 3, "a rigid registration")
+        positions = kinematics.fk(robot, samples.q)
+        check_spread(positions)
+        rotation, translation = kabsch(positions, samples.xyz)
+        return cls(robot, rotation, translation)
+
+    def predict(self, q) -> np.ndarray:
+        """Tool positions (N, 3) in m in the tracker frame for q (N, n) in rad."""
+        return kinematics.fk(self.robot, q) @ self.rotation.T + self.translation
+
+    def to_dict(self) -> dict:
+        return {
+            "method": self.method,
+            "robot": robot_to_dict(self.robot),
+            "rotation": self.rotation.tolist(),
+            "translation_m": self.translation.tolist(),
+        }
+
+    @classmethod
+    def from_dict(cls, spec: dict) -> NominalModel:
+        return cls(
+            robot_from_dict(spec["robot"]),
+            np.array(spec["rotation"]),
+            np.array(spec["translation_m"]),
+        )

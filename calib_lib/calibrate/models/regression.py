@@ -1,0 +1,119 @@
+"""The paper's model: the FK regressors Phi fitted to the tracker by MLS-SVR.
+
+Inputs are the regressors (9)-(11) of the nominal robot's structure (40
+columns for a UR5), outputs the tracker's x, y, z; the linear-kernel MLS-SVR
+gives Pi of eq. (12), so that p = Phi(q) Pi + b in the tracker frame (m).
+Hyperparameters come from the toolbox's default grid by shuffled k-fold CV
+over all samples (what its GridMLSSVR does, and what the paper's protocol
+amounts to), by k-fold CV grouped by waypoint, or are given.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from calib_lib.calibrate.models.base import StaticSamples, require_samples
+from calib_lib.mlssvr import MLSSVR, grid_search
+from calib_lib.robot import kinematics
+from calib_lib.robot.robots import Robot, robot_from_dict, robot_to_dict
+
+SEARCHES = ("shuffled", "grouped", "given")
+
+
+def choose_hyperparameters(phi, xyz, groups, search: str, cv: int, seed: int):
+    """(gamma, lam, table): the best grid point by CV MSE; table has every point."""
+    if search not in ("shuffled", "grouped"):
+        raise ValueError(f"search: expected one of {', '.join(SEARCHES)}, got {search!r}")
+    folds = min(cv, len(np.unique(groups)) if search == "grouped" else len(phi))
+    if folds < 2:
+        raise ValueError(f"search {search!r}: needs at least 2 folds, the data allow {folds}")
+    result = grid_search(
+        phi,
+        xyz,
+        kernel="linear",
+        cv=folds,
+        folds=search,
+        groups=groups if search == "grouped" else None,
+        seed=seed,
+        progress=False,
+    )
+    return result.best["gamma"], result.best["lam"], result.table
+
+
+@dataclass(frozen=True, eq=False)
+class RegressionModel:
+    """p = Phi(q) @ coef + bias in the tracker frame (m); coef is the paper's Pi."""
+
+    robot: Robot
+    coef: np.ndarray
+    bias: np.ndarray
+    gamma: float
+    lam: float
+    search: str
+    search_table: pd.DataFrame | None = None
+    method = "mlssvr"
+
+    @classmethod
+    def fit(
+        cls,
+        samples: StaticSamples,
+        robot: Robot,
+        search: str = "shuffled",
+        gamma: float | None = None,
+        lam: float | None = None,
+        cv: int = 10,
+        seed: int = 0,
+    ) -> RegressionModel:
+        """Fit Pi by MLS-SVR; search is shuffled | grouped | given (then gamma, lam)."""
+        require_samples(samples, 3, "the MLS-SVR fit")
+        phi = kinematics.regressor_matrix(robot, samples.q)
+        table = None
+        if search == "given":
+            if gamma is None or lam is None:
+                raise ValueError("search 'given': pass gamma and lam")
+        else:
+            gamma, lam, table = choose_hyperparameters(
+                phi, samples.xyz, samples.group, search, cv, seed
+            )
+        estimator = MLSSVR(gamma=gamma, lam=lam, kernel="linear").fit(phi, samples.xyz)
+        return cls(robot, estimator.coef_, estimator.b_, float(gamma), float(lam), search, table)
+
+    def predict(self, q) -> np.ndarray:
+        """Tool positions (N, 3) in m in the tracker frame for q (N, n) in rad."""
+        return kinematics.regressor_matrix(self.robot, q) @ self.coef + self.bias
+
+    def coefficients(self) -> pd.DataFrame:
+        """Pi with one row per regressor (m) and the bias row."""
+        names = kinematics.regressor_names(self.robot) + ["bias b"]
+        return pd.DataFrame(
+            np.vstack([self.coef, self.bias]), index=names, columns=["x_m", "y_m", "z_m"]
+        )
+
+    def to_dict(self) -> dict:
+        return {
+            "method": self.method,
+            "robot": robot_to_dict(self.robot),
+            "regressors": kinematics.regressor_names(self.robot),
+            "coef_m": self.coef.tolist(),
+            "bias_m": self.bias.tolist(),
+            "gamma": self.gamma,
+            "lam": self.lam,
+            "search": self.search,
+        }
+
+    @classmethod
+    def from_dict(cls, spec: dict) -> RegressionModel:
+        robot = robot_from_dict(spec["robot"])
+        if spec["regressors"] != kinematics.regressor_names(robot):
+            raise ValueError("model file: its regressors do not match its robot's derivation")
+        return cls(
+            robot,
+            np.array(spec["coef_m"]),
+            np.array(spec["bias_m"]),
+            spec["gamma"],
+            spec["lam"],
+            spec["search"],
+        )

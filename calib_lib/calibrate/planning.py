@@ -1,0 +1,259 @@
+"""Measurement planning: which poses to measure so that the model is identifiable.
+
+1. ``candidate_poses``: random reachable configurations in a cylinder sector
+   of the workspace, either tool-down (the paper's programs: TCP rotation
+   vector (pi, 0, 0)) or general (the tool tilted up to ``max_tilt`` from
+   down about a random horizontal axis, and a random turn about itself), by
+   the analytic IK on the branch of a seed configuration. Line of sight to
+   the tracker is not checked: use a 360-degree reflector, or restrict the
+   tilt.
+2. ``plan``: choose N of them to maximise O1 (equivalently the determinant of
+   the information matrix of the identifiable parameters, D-optimal; scale
+   invariant): greedy additions, then exchange passes (each selected pose
+   swapped for the candidate that raises the determinant most).
+3. ``joint_csv`` and ``urscript``: the program as a joint list (q1..q6 in rad,
+   the input of ``calib predict``) and as a URScript program of ``movel``
+   (or ``movej``) moves with a dwell at each pose for the tracker.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from calib_lib.calibrate import identifiability
+from calib_lib.calibrate.measurement import MeasurementModel, matrix_rotation_vector, priority
+from calib_lib.robot import ik, kinematics
+from calib_lib.robot.robots import Robot
+from calib_lib.robot.workspace import DEFAULT_REGION, HOME_Q, Region
+
+ORIENTATIONS = ("tool-down", "general")
+
+
+def region_points(n: int, seed: int = 0, region: Region = DEFAULT_REGION, rng=None) -> np.ndarray:
+    """Random tool positions (n, 3) m in the base frame, uniform over the region's volume."""
+    rng = np.random.default_rng(seed) if rng is None else rng
+    r = np.sqrt(rng.uniform(region.radius[0] ** 2, region.radius[1] ** 2, n))
+    phi = region.azimuth_centre + rng.uniform(-1, 1, n) * region.azimuth_half_width
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi), rng.uniform(*region.height, n)])
+
+
+def _tilted_down(rng, n: int, max_tilt: float) -> np.ndarray:
+    """Rotations (n, 3, 3): Rz(yaw) Rx(pi) tilted by up to max_tilt about a horizontal axis."""
+    out = np.empty((n, 3, 3))
+    yaw = rng.uniform(-math.pi, math.pi, n)
+    tilt = max_tilt * np.sqrt(rng.uniform(0, 1, n))  # uniform over the spherical cap
+    heading = rng.uniform(-math.pi, math.pi, n)
+    for k in range(n):
+        down = ik.tool_down_pose(np.zeros(3), yaw[k])[0, :3, :3]
+        axis = np.array([math.cos(heading[k]), math.sin(heading[k]), 0.0])
+        out[k] = _axis_angle(axis, tilt[k]) @ down
+    return out
+
+
+def _axis_angle(axis, angle: float) -> np.ndarray:
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+
+
+def candidate_poses(
+    robot: Robot,
+    n: int,
+    seed: int = 0,
+    orientation: str = "general",
+    max_tilt: float = math.radians(45),
+    region: Region = DEFAULT_REGION,
+    q_seed=HOME_Q,
+) -> np.ndarray:
+    """Joint angles (n, 6) rad of random reachable poses in ``region``.
+
+    Args:
+        robot: a UR-type robot with its tool point (``ik.ik_all``).
+        n: number of poses; seed: random seed.
+        orientation: ``tool-down`` or ``general``.
+        max_tilt: general orientation: largest tilt of the tool from down (rad).
+        region: where the tool point goes (base frame).
+        q_seed: the IK branch (nearest solution to this configuration).
+    """
+    if orientation not in ORIENTATIONS:
+        raise ValueError(f"orientation: expected one of {', '.join(ORIENTATIONS)}")
+    rng = np.random.default_rng(seed)
+    out = []
+    while sum(len(b) for b in out) < n:
+        m = 2 * n
+        poses = ik.tool_down_pose(region_points(m, region=region, rng=rng))
+        if orientation == "general":
+            poses[:, :3, :3] = _tilted_down(rng, m, max_tilt)
+        solutions, valid = ik.ik_all(robot, poses)
+        seed_q = np.broadcast_to(np.asarray(q_seed, dtype=float), (m, 6))[:, None, :]
+        shifted = ik.nearest_turn(solutions, seed_q)
+        dist = np.where(valid, np.sum((shifted - seed_q) ** 2, axis=-1), np.inf)
+        best = np.argmin(dist, axis=1)
+        ok = np.isfinite(dist[np.arange(m), best])
+        q = shifted[np.arange(m), best][ok]
+        wrist_ok = np.abs(np.sin(q[:, 4])) > 0.1  # stay away from the wrist singularity
+        out.append(q[wrist_ok])
+    return np.concatenate(out)[:n]
+
+
+def identification_jacobian(robot: Robot, q, compliance: bool = False) -> tuple:
+    """(J (N, 3, P) at the nominal parameters, base = identity; parameter names)."""
+    model = MeasurementModel(robot, np.eye(3), compliance)
+    x = model.initial(q, kinematics.fk(robot, q))
+    return model.jacobian(q, x), model.names
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Chosen poses: ``index`` into the candidates, their joints ``q``, the identifiable
+    parameters, O1-O4 over them and the rank of the chosen poses."""
+
+    index: np.ndarray
+    q: np.ndarray
+    parameters: tuple[str, ...]
+    observability: dict
+    rank: int
+
+
+def _gains(jac, info_inv) -> np.ndarray:
+    """log det(I + J_c M^-1 J_c') per candidate: the log-determinant gain of adding it."""
+    inner = jac @ info_inv @ np.swapaxes(jac, 1, 2)
+    return np.linalg.slogdet(np.eye(3) + inner)[1]
+
+
+def plan(
+    robot: Robot,
+    candidates,
+    n: int,
+    compliance: bool = False,
+    exchange_passes: int = 2,
+    tol: float = identifiability.DEFAULT_TOL,
+) -> Plan:
+    """Choose n candidate poses maximising O1 of the identifiable parameters.
+
+    The identifiable parameters are those of ``identifiability.select`` over
+    all candidates; columns are scaled by their norms over the candidates
+    (the choice does not depend on the scaling, the reported O1-O4 do).
+    """
+    candidates = np.asarray(candidates, dtype=float)
+    if not 1 <= n <= len(candidates):
+        raise ValueError(f"n: choose between 1 and {len(candidates)} poses, got {n}")
+    jac, names = identification_jacobian(robot, candidates, compliance)
+    selection = identifiability.select(jac, names, priority(robot, compliance), tol)
+    jac = jac[:, :, selection.free]
+    norms = np.linalg.norm(jac.reshape(-1, jac.shape[-1]), axis=0)
+    jac = jac / np.where(norms > 0, norms, 1.0) * math.sqrt(len(candidates))
+    p = jac.shape[-1]
+    eps = 1e-6
+    info = eps * np.eye(p)
+    chosen: list[int] = []
+    available = np.ones(len(candidates), dtype=bool)
+    for _ in range(n):
+        gains = np.where(available, _gains(jac, np.linalg.inv(info)), -np.inf)
+        best = int(np.argmax(gains))
+        chosen.append(best)
+        available[best] = False
+        info += jac[best].T @ jac[best]
+    for _ in range(exchange_passes):
+        improved = False
+        for slot in range(n):
+            out = chosen[slot]
+            reduced = info - jac[out].T @ jac[out]
+            gains = np.where(available, _gains(jac, np.linalg.inv(reduced)), -np.inf)
+            best = int(np.argmax(gains))
+            current = float(_gains(jac[out : out + 1], np.linalg.inv(reduced))[0])
+            if gains[best] > current + 1e-9:
+                chosen[slot] = best
+                available[best], available[out] = False, True
+                info = reduced + jac[best].T @ jac[best]
+                improved = True
+        if not improved:
+            break
+    index = np.array(chosen)
+    full, _ = identification_jacobian(robot, candidates[index], compliance)
+    analysis = identifiability.analyse(full, names, selection.free, tol)
+    return Plan(
+        index, candidates[index], tuple(selection.free_names), analysis.indices, analysis.rank
+    )
+
+
+def joint_csv(q) -> str:
+    """The program as a joint list: header q1..q6, one row per pose, rad."""
+    q = np.atleast_2d(q)
+    header = ",".join(f"q{i}" for i in range(1, q.shape[1] + 1))
+    return header + "\n" + "\n".join(",".join(f"{v:.9f}" for v in row) for row in q) + "\n"
+
+
+def urscript(
+    robot: Robot,
+    q,
+    style: str = "movel",
+    dwell_s: float = 3.0,
+    speed: float = 0.1,
+    accel: float = 0.3,
+    name: str = "calib_program",
+) -> str:
+    """A URScript program visiting the poses, with a dwell at each for the tracker.
+
+    ``movel`` moves go to the TCP poses p[x, y, z, rx, ry, rz] (m, rotation
+    vector) of the nominal FK with the robot's tool point as TCP (set by
+    ``set_tcp``); the first move is a ``movej`` to the first joint list, which
+    fixes the configuration. ``movej`` moves use the joint lists themselves
+    (safer between distant poses: the controller's IK picks no branch).
+    """
+    if style not in ("movel", "movej"):
+        raise ValueError("style: expected movel or movej")
+    q = np.atleast_2d(q)
+    poses = kinematics.pose(robot, q)
+    tool = ", ".join(f"{v:.6f}" for v in robot.tool)
+    lines = [
+        f"def {name}():",
+        f"  # {len(q)} calibration poses for the laser tracker (calib_lib.calibrate.planning)",
+        f"  set_tcp(p[{tool}, 0, 0, 0])",
+    ]
+    for k, (joints, pose) in enumerate(zip(q, poses, strict=True)):
+        joint_list = "[" + ", ".join(f"{v:.6f}" for v in joints) + "]"
+        if style == "movej" or k == 0:
+            lines.append(f"  movej({joint_list}, a={accel:g}, v={speed * 5:g})")
+        else:
+            rv = matrix_rotation_vector(pose[:3, :3])
+            values = ", ".join(f"{v:.6f}" for v in (*pose[:3, 3], *rv))
+            lines.append(f"  movel(p[{values}], a={accel:g}, v={speed:g})")
+        lines.append(f"  sleep({dwell_s:g})  # pose {k + 1}: measure")
+    lines.append("end")
+    lines.append(f"{name}()")
+    return "\n".join(lines) + "\n"
+
+
+def assess(robot: Robot, q, compliance: bool = False, tol: float = identifiability.DEFAULT_TOL):
+    """(Selection, Analysis of the identifiable subset, Analysis of all parameters) of poses q.
+
+    The Jacobian is taken at the nominal parameters with the base at identity:
+    identifiability is a property of the poses and the model structure.
+    """
+    jac, names = identification_jacobian(robot, q, compliance)
+    selection = identifiability.select(jac, names, priority(robot, compliance), tol)
+    return (
+        selection,
+        identifiability.analyse(jac, names, selection.free, tol),
+        identifiability.analyse(jac, names, None, tol),
+    )
+
+
+def program_table(robot: Robot, programs: dict, compliance: bool = False):
+    """One row per program (name -> joints): poses, rank, fixed parameters, condition, O1-O4."""
+    import pandas as pd
+
+    rows = {}
+    for name, q in programs.items():
+        selection, free, _ = assess(robot, q, compliance)
+        rows[name] = {
+            "poses": len(q),
+            "rank": free.rank,
+            "unidentifiable": len(selection.names) - free.rank,
+            "condition": free.condition,
+            **free.indices,
+        }
+    return pd.DataFrame(rows).T

@@ -1,0 +1,1 @@
+"""Evaluation: error statistics, held-out validation, model comparison, studies."""

@@ -1,0 +1,77 @@
+"""Held-out validation: every model is scored on samples it was not fitted to.
+
+Folds never split a group (a waypoint's dwell, or one pose of a static
+dataset), since samples of one dwell are nearly the same measurement.
+
+- ``leave_one_group_out``: each waypoint in turn is held out (recordings);
+- ``random_group_folds``: k folds of randomly shuffled groups (static data);
+- ``given_split``: the dataset's own train/test column.
+
+Hyperparameters of a model are chosen inside each training part (by the
+model's own grouped CV), never on the held-out samples.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from calib_lib.calibrate import models
+from calib_lib.calibrate.models import StaticSamples
+
+PROTOCOLS = ("leave-one-group-out", "group-kfold", "split")
+
+
+def leave_one_group_out(groups) -> list[np.ndarray]:
+    """Test indices per group, groups in sorted order."""
+    groups = np.asarray(groups)
+    return [np.flatnonzero(groups == g) for g in np.unique(groups)]
+
+
+def random_group_folds(groups, k: int = 10, seed: int = 0) -> list[np.ndarray]:
+    """Test indices of k folds of groups shuffled with ``seed`` (equal group counts +-1)."""
+    groups = np.asarray(groups)
+    labels = np.random.default_rng(seed).permutation(np.unique(groups))
+    if len(labels) < k:
+        raise ValueError(f"k={k} folds need at least {k} groups, got {len(labels)}")
+    return [np.flatnonzero(np.isin(groups, chunk)) for chunk in np.array_split(labels, k)]
+
+
+def given_split(split) -> list[np.ndarray]:
+    """One fold: the rows marked "test"."""
+    test = np.flatnonzero(np.asarray(split) == "test")
+    if test.size == 0 or test.size == len(split):
+        raise ValueError("split: needs both train and test rows")
+    return [test]
+
+
+def folds_for(samples: StaticSamples, protocol: str, k: int = 10, seed: int = 0):
+    """The test folds of a protocol name (see PROTOCOLS)."""
+    if protocol == "leave-one-group-out":
+        return leave_one_group_out(samples.group)
+    if protocol == "group-kfold":
+        return random_group_folds(samples.group, k, seed)
+    if protocol == "split":
+        if samples.split is None:
+            raise ValueError("protocol 'split': the dataset has no split column")
+        return given_split(samples.split)
+    raise ValueError(f"protocol: expected one of {', '.join(PROTOCOLS)}, got {protocol!r}")
+
+
+def default_protocol(samples: StaticSamples, recording: bool) -> str:
+    """Leave-one-waypoint-out for recordings; the given split, else 10 group folds."""
+    if recording:
+        return "leave-one-group-out"
+    return "split" if samples.split is not None else "group-kfold"
+
+
+def heldout_predictions(method: str, samples: StaticSamples, robot, folds, **options):
+    """Predictions (N, 3) in m of each test fold by a model fitted to the other samples.
+
+    Samples in no fold stay NaN. ``options`` go to the model's fit.
+    """
+    predicted = np.full((len(samples), 3), np.nan)
+    for test in folds:
+        train = np.setdiff1d(np.arange(len(samples)), test)
+        model = models.fit(method, samples.subset(train), robot, **options)
+        predicted[test] = model.predict(samples.q[test])
+    return predicted

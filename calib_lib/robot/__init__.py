@@ -1,0 +1,1 @@
+"""The robot: DH models, the SymPy derivation, generated kinematics, IK, gravity, workspace."""

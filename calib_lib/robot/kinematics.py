@@ -1,0 +1,259 @@
+"""Numeric kinematics that everyone else calls: FK, pose, Phi, Jacobian.
+
+All functions take joint angles q of shape (N, n) (or (n,) for one pose) in
+rad and return metres. They evaluate NumPy code generated once per robot
+structure from the SymPy derivation (``calib_lib.robot.symbolic``), never SymPy.
+
+Two families:
+
+- robot functions (``fk``, ``pose``, ``regressor_matrix``) use the robot's
+  DH table exactly as the derivation of ``symbolic.derive`` does;
+- parametric functions (``fk_params``, ``jacobian_params``) take a full
+  parameter vector per joint, theta, d, a, alpha and Hayati's beta (a
+  rotation about the link's y axis, regular for parallel joints; zero for a
+  plain DH chain), then the tool point: see ``param_names``. They are the
+  building blocks of calibration.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+import sympy as sp
+
+from calib_lib.robot import codegen, symbolic
+from calib_lib.robot.robots import Robot, load_robot
+
+JOINT_PARAMS = ("theta", "d", "a", "alpha", "beta")
+
+
+def _as_joints(q, n: int) -> np.ndarray:
+    q = np.asarray(q, dtype=float)
+    if q.ndim not in (1, 2) or q.shape[-1] != n:
+        raise ValueError(f"q: expected shape (N, {n}) or ({n},) in rad, got {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise ValueError("q: contains NaN or inf")
+    return q
+
+
+def _broadcast(columns, shape) -> list[np.ndarray]:
+    return [np.broadcast_to(np.asarray(c, dtype=float), shape) for c in columns]
+
+
+@lru_cache(maxsize=64)
+def _robot_functions(robot: Robot):
+    """Generated (position, pose, Phi) functions and the length values."""
+    key = symbolic.structure_key(robot)
+    names = sorted(symbolic.length_values(robot))
+    n = robot.n_joints
+    q_syms = sp.symbols(f"q1:{n + 1}", real=True)
+    th_syms = sp.symbols(f"theta1:{n + 1}", real=True)
+    len_syms = [sp.Symbol(name, real=True) for name in names]
+    inputs = [("q", q_syms), ("theta", th_syms), ("lengths", len_syms)]
+
+    def substituted(exprs):
+        deriv = symbolic.derive(robot)
+        trig = {deriv.c[i]: sp.cos(q_syms[i] + th_syms[i]) for i in range(n)}
+        trig |= {deriv.s[i]: sp.sin(q_syms[i] + th_syms[i]) for i in range(n)}
+        return [sp.sympify(e).xreplace(trig) for e in exprs(deriv)]
+
+    def pose_exprs(deriv):
+        return [deriv.pose[i, j] for i in range(3) for j in range(4)]
+
+    def phi_exprs(deriv):
+        return [m for axis in symbolic.AXES for m in deriv.regressors[axis]]
+
+    position = codegen.compile_function(
+        "position", inputs, lambda: substituted(lambda d: [d.pose[i, 3] for i in range(3)]), key
+    )
+    pose = codegen.compile_function("pose", inputs, lambda: substituted(pose_exprs), key)
+    phi = codegen.compile_function("regressors", inputs, lambda: substituted(phi_exprs), key)
+    values = np.array([symbolic.length_values(robot)[name] for name in names])
+    return position, pose, phi, values
+
+
+def _evaluate(robot, q, which: int) -> tuple[list[np.ndarray], tuple]:
+    robot = load_robot(robot)
+    q = _as_joints(q, robot.n_joints)
+    functions = _robot_functions(robot)
+    columns = functions[which](q, np.asarray(robot.theta_offset), functions[3])
+    return _broadcast(columns, q.shape[:-1]), q.shape[:-1]
+
+
+def fk(robot: Robot | str, q) -> np.ndarray:
+    """Tool point position in the base frame, (N, 3) in m, for q (N, 6) in rad."""
+    columns, _ = _evaluate(robot, q, 0)
+    return np.stack(columns, axis=-1)
+
+
+def pose(robot: Robot | str, q) -> np.ndarray:
+    """Full tool pose as homogeneous matrices, (N, 4, 4), translation in m."""
+    columns, shape = _evaluate(robot, q, 1)
+    out = np.zeros(shape + (4, 4))
+    out[..., :3, :] = np.stack(columns, axis=-1).reshape(shape + (3, 4))
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def regressor_matrix(robot: Robot | str, q) -> np.ndarray:
+    """Phi of eq. (13): regressors (9)-(11) side by side, (N, p); p = 40 for a UR5."""
+    columns, _ = _evaluate(robot, q, 2)
+    return np.stack(columns, axis=-1)
+
+
+def regressor_names(robot: Robot | str) -> list[str]:
+    """Names of the columns of Phi, e.g. ``x:c1*c2``."""
+    return symbolic.derive(load_robot(robot)).regressor_names()
+
+
+def coefficient_matrix(robot: Robot | str) -> np.ndarray:
+    """Pi of eq. (12) built from the DH lengths: Phi @ Pi = fk, shape (p, 3) in m.
+
+    Each axis uses its own block of Phi; the other blocks' rows are zero.
+    """
+    values = symbolic.derive(load_robot(robot)).coefficient_values()
+    sizes = [len(values[axis]) for axis in symbolic.AXES]
+    pi = np.zeros((sum(sizes), 3))
+    start = 0
+    for k, axis in enumerate(symbolic.AXES):
+        pi[start : start + sizes[k], k] = values[axis]
+        start += sizes[k]
+    return pi
+
+
+# --- parametric chain -------------------------------------------------------
+
+
+def param_names(n_joints: int = 6) -> list[str]:
+    """Parameter names of the parametric chain: theta1, d1, a1, alpha1, beta1, ..., t_z."""
+    joint = [f"{p}{i}" for i in range(1, n_joints + 1) for p in JOINT_PARAMS]
+    return joint + ["t_x", "t_y", "t_z"]
+
+
+def param_vector(robot: Robot | str) -> np.ndarray:
+    """The robot's parameters in the order of ``param_names`` (rad and m), beta = 0."""
+    robot = load_robot(robot)
+    rows = np.column_stack(
+        [robot.theta_offset, robot.d, robot.a, robot.alpha, np.zeros(robot.n_joints)]
+    )
+    return np.concatenate([rows.ravel(), robot.tool])
+
+
+def _hayati_transform(q, theta, d, a, alpha, beta) -> sp.Matrix:
+    """Rz(q + theta) Tz(d) Tx(a) Rx(alpha) Ry(beta)."""
+    ry = sp.Matrix(
+        [
+            [sp.cos(beta), 0, sp.sin(beta), 0],
+            [0, 1, 0, 0],
+            [-sp.sin(beta), 0, sp.cos(beta), 0],
+            [0, 0, 0, 1],
+        ]
+    )
+    return (
+        symbolic.link_transform(
+            sp.cos(q + theta), sp.sin(q + theta), d, a, sp.cos(alpha), sp.sin(alpha)
+        )
+        * ry
+    )
+
+
+def _parametric_exprs(n: int):
+    """Symbols, position and Jacobian expressions of the parametric chain.
+
+    The Jacobian uses the product rule on the chain: d p / d theta_i =
+    (A_1 ... dA_i ... A_n t)[:3], with prefix and suffix products shared, far
+    faster than differentiating the expanded product.
+    """
+    q_syms = sp.symbols(f"q1:{n + 1}", real=True)
+    p_syms = sp.symbols(param_names(n), real=True)
+    links = [_hayati_transform(q_syms[i], *p_syms[5 * i : 5 * i + 5]) for i in range(n)]
+    tool = sp.Matrix([*p_syms[5 * n :], 1])
+    prefix = [sp.eye(4)]
+    for link in links:
+        prefix.append(prefix[-1] * link)
+    suffix = [tool]
+    for link in reversed(links):
+        suffix.insert(0, link * suffix[0])
+    position = list(suffix[0])[:3]
+    columns = []
+    for i, link in enumerate(links):
+        for p in p_syms[5 * i : 5 * i + 5]:
+            columns.append(list(prefix[i] * link.diff(p) * suffix[i + 1])[:3])
+    for k in range(3):
+        columns.append(list(prefix[n][:3, k]))
+    jacobian = [columns[j][r] for r in range(3) for j in range(len(columns))]
+    return q_syms, p_syms, position, jacobian
+
+
+@lru_cache(maxsize=8)
+def _parametric_functions(n: int):
+    q_syms = sp.symbols(f"q1:{n + 1}", real=True)
+    p_syms = sp.symbols(param_names(n), real=True)
+    inputs = [("q", q_syms), ("params", p_syms)]
+    position = codegen.compile_function(
+        "position_params", inputs, lambda: _parametric_exprs(n)[2], f"hayati{n}"
+    )
+    jacobian = codegen.compile_function(
+        "jacobian_params", inputs, lambda: _parametric_exprs(n)[3], f"hayati{n}"
+    )
+    return position, jacobian
+
+
+def _as_params(params, n: int) -> np.ndarray:
+    params = np.asarray(params, dtype=float)
+    if params.shape != (5 * n + 3,):
+        raise ValueError(
+            f"params: expected shape ({5 * n + 3},) as param_names(), got {params.shape}"
+        )
+    return params
+
+
+def fk_params(q, params) -> np.ndarray:
+    """Tool position (N, 3) in m of the parametric chain (see ``param_names``)."""
+    q = np.asarray(q, dtype=float)
+    n = q.shape[-1] if q.ndim else 0
+    q = _as_joints(q, n)
+    columns = _parametric_functions(n)[0](q, _as_params(params, n))
+    return np.stack(_broadcast(columns, q.shape[:-1]), axis=-1)
+
+
+def jacobian_params(q, params) -> np.ndarray:
+    """d position / d params, (N, 3, 5n + 3) in m per unit of each parameter."""
+    q = np.asarray(q, dtype=float)
+    n = q.shape[-1] if q.ndim else 0
+    q = _as_joints(q, n)
+    params = _as_params(params, n)
+    columns = _broadcast(_parametric_functions(n)[1](q, params), q.shape[:-1])
+    return np.stack(columns, axis=-1).reshape(q.shape[:-1] + (3, params.size))
+
+
+def jacobian(robot: Robot | str, q) -> np.ndarray:
+    """d position / d DH parameters of a robot, (N, 3, 33) for a 6R; see ``param_names``."""
+    return jacobian_params(q, param_vector(robot))
+
+
+def fk_reference(robot: Robot | str, q) -> np.ndarray:
+    """Slow reference FK: a per-sample loop of 4x4 DH products (m).
+
+    For checks and benchmarks only; ``fk`` is the function to use.
+    """
+    robot = load_robot(robot)
+    q = np.atleast_2d(_as_joints(q, robot.n_joints))
+    tool = np.append(robot.tool, 1.0)
+    out = np.empty((len(q), 3))
+    for k, joints in enumerate(q):
+        chain = np.eye(4)
+        for i, angle in enumerate(joints):
+            ct, st = np.cos(angle + robot.theta_offset[i]), np.sin(angle + robot.theta_offset[i])
+            ca, sa = np.cos(robot.alpha[i]), np.sin(robot.alpha[i])
+            chain = chain @ np.array(
+                [
+                    [ct, -st * ca, st * sa, robot.a[i] * ct],
+                    [st, ct * ca, -ct * sa, robot.a[i] * st],
+                    [0.0, sa, ca, robot.d[i]],
+                    [0.0, 0.0, 0.0, 1.0],
+                ]
+            )
+        out[k] = (chain @ tool)[:3]
+    return out

@@ -1,0 +1,1 @@
+"""The workbook: run settings, run folder, metrics.json, notebook steps, pipeline, batch, CLI."""

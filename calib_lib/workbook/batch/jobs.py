@@ -1,0 +1,210 @@
+"""One dataset of a batch: the up-to-date check, the run in a worker, its batch record.
+
+A dataset's output ``OUT/<name>/`` is what ``calib run`` writes, plus
+``batch.json``, the batch record: the sha256 of every input file, the
+parameters and the code fingerprint (``code_fingerprint``) it was made with.
+The worker runs the pipeline into a hidden staging folder
+``OUT/.<name>-batch-XXXX/``, writes the record into the finished output and
+only then renames it to ``OUT/<name>/``, so a folder of that name is complete
+and recorded, or absent (a failed run leaves no new output and removes its
+staging folder; an earlier complete output of the same dataset stays, as with
+``calib run``).
+
+Up to date (skipped unless ``force``): ``OUT/<name>/`` has ``report.html``,
+``metrics.json`` and ``batch.json``; the input hashes and parameters of both
+``metrics.json``'s provenance and ``batch.json`` equal the current ones; and
+the record's code fingerprint equals the current one.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from calib_lib import __version__, config
+
+RECORD = "batch.json"
+STATUSES = ("ok", "failed", "skipped")
+
+
+@dataclass(frozen=True)
+class Job:
+    """What a worker needs to run one dataset (plain values: it is pickled)."""
+
+    source: str  # absolute dataset folder
+    name: str  # dataset name, the output folder's name
+    out: str  # absolute output folder of the batch
+    parameters: dict = field(default_factory=dict)  # keyword arguments of pipeline.run
+
+
+def code_fingerprint() -> dict:
+    """What a result depends on besides its inputs and parameters.
+
+    The workbook version, the sha256 of every file of the ``calib_lib``
+    package and of the notebooks (their bytes, so uncommitted edits count and
+    a commit that changes neither does not), and the versions of the main
+    packages.
+    """
+    from calib_lib.workbook import provenance
+
+    package = Path(__file__).resolve().parent.parent
+    files = [(f"calib_lib/{p.relative_to(package)}", p) for p in _code_files(package)]
+    files += [(f"notebooks/{p.name}", p) for p in sorted(config.NOTEBOOKS_DIR.glob("*.ipynb"))]
+    digest = hashlib.sha256()
+    for name, path in files:
+        digest.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return {
+        "workbook_version": __version__,
+        "code_sha256": digest.hexdigest(),
+        "packages": provenance.package_versions(),
+    }
+
+
+def _code_files(package: Path) -> list[Path]:
+    return sorted(
+        p
+        for p in package.rglob("*")
+        if p.is_file() and "__pycache__" not in p.parts and p.suffix not in (".pyc", ".pyo")
+    )
+
+
+def read_json(path: Path) -> dict | None:
+    """A JSON object from a file, or None when it is missing or not valid JSON."""
+    try:
+        value = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return value if isinstance(value, dict) else None
+
+
+def _file_mode() -> int:
+    """The mode a plain open() would give a new file (mkstemp's files are 0600)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+def write_text_atomic(path, text: str) -> Path:
+    """Write text to a temporary file beside ``path`` and rename it into place."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}-", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
+            handle.write(text)
+        os.chmod(tmp, _file_mode())
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def write_json_atomic(path, value) -> Path:
+    """JSON (indented, sorted keys) written with ``write_text_atomic``."""
+    return write_text_atomic(path, json.dumps(value, indent=2, sort_keys=True) + "\n")
+
+
+def plain(value):
+    """A value as it comes back from JSON (tuples become lists, keys strings)."""
+    return json.loads(json.dumps(value))
+
+
+def up_to_date(final: Path, inputs: dict, parameters: dict, code: dict) -> bool:
+    """Whether ``final`` is a complete batch output of these inputs, parameters and code."""
+    final = Path(final)
+    record = read_json(final / RECORD)
+    metrics = read_json(final / "metrics.json")
+    if record is None or metrics is None or not (final / "report.html").is_file():
+        return False
+    provenance = metrics.get("provenance") or {}
+    inputs, parameters = plain(inputs), plain(parameters)
+    return (
+        record.get("inputs_sha256") == inputs == provenance.get("inputs_sha256")
+        and record.get("parameters") == parameters == provenance.get("parameters")
+        and record.get("code") == plain(code)
+    )
+
+
+def one_line(err: BaseException) -> str:
+    """An exception as the one line a summary shows: a DatasetError as ``<file>: <what>``."""
+    from calib_lib.errors import DatasetError
+
+    if isinstance(err, DatasetError):
+        text = str(err)
+    else:
+        ename, evalue = getattr(err, "ename", None), getattr(err, "evalue", None)
+        if ename:  # papermill.PapermillExecutionError: the exception raised in a cell
+            text = f"{ename}: {evalue}"
+        else:
+            text = f"{type(err).__name__}: {err}"
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    return " ".join(lines)[:500] or type(err).__name__
+
+
+def row(job_or_name, status: str, error: str = "", elapsed_s: float = 0.0, **columns) -> dict:
+    """One summary row (see ``calib_lib.workbook.batch.summary``)."""
+    name = job_or_name.name if isinstance(job_or_name, Job) else str(job_or_name)
+    return {"dataset": name, "status": status, "error": error, "elapsed_s": elapsed_s, **columns}
+
+
+def execute(job: Job) -> dict:
+    """Run one dataset's pipeline in this (worker) process; returns its summary row.
+
+    Never raises for a failing dataset: any exception becomes a ``failed`` row
+    with its one-line message.
+    """
+    from calib_lib.workbook.batch import kernels
+
+    kernels.prepare_worker()
+    start = time.perf_counter()
+    try:
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=1):
+            final = _run_and_publish(job)
+        from calib_lib.workbook.batch.summary import metric_columns
+
+        columns = metric_columns(read_json(final / "metrics.json") or {})
+        return row(job, "ok", elapsed_s=time.perf_counter() - start, **columns)
+    except Exception as err:  # one dataset's failure never stops the batch
+        return row(job, "failed", one_line(err), elapsed_s=time.perf_counter() - start)
+
+
+def _run_and_publish(job: Job) -> Path:
+    from calib_lib.workbook import pipeline
+
+    out = Path(job.out)
+    out.mkdir(parents=True, exist_ok=True)
+    final = out / job.name
+    staging = Path(tempfile.mkdtemp(prefix=f".{job.name}-batch-", dir=out))
+    try:
+        start = time.perf_counter()
+        result = pipeline.run(job.source, staging, progress=False, **job.parameters)
+        if result.name != job.name:
+            raise RuntimeError(
+                f"{job.source}: the dataset's name changed during the batch "
+                f"({job.name!r} -> {result.name!r})"
+            )
+        provenance = (read_json(result / "metrics.json") or {}).get("provenance", {})
+        record = {
+            "dataset": job.name,
+            "source": job.source,
+            "parameters": provenance.get("parameters"),
+            "inputs_sha256": provenance.get("inputs_sha256"),
+            "code": code_fingerprint(),
+            "elapsed_s": round(time.perf_counter() - start, 3),
+            "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        }
+        write_json_atomic(result / RECORD, record)
+        if final.exists():  # the earlier output goes only now, on success
+            final.rename(staging / "previous")
+        result.rename(final)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return final

@@ -1,0 +1,490 @@
+"""The ``calib`` command: one subcommand per stage of the workbook.
+
+User-input problems (DatasetError, and ValueError from argument checks) print
+one line ``error: <file>: <what is wrong>`` to stderr and exit with status 2;
+``--debug`` shows the full traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from calib_lib import __version__
+from calib_lib.errors import DatasetError
+
+
+def _default_dataset() -> Path:
+    """The default dataset (paper scenario, seed 0), simulated into data/raw/ if missing."""
+    from calib_lib import config
+    from calib_lib.simulate import simulate, write_recording
+
+    folder = config.RAW_DIR / "sim-paper-seed0"
+    if not (folder / "dataset.yaml").is_file():
+        print(f"simulating the default dataset into {folder}")
+        write_recording(simulate("paper", seed=0), config.RAW_DIR, overwrite=True)
+    return folder
+
+
+def _real_dataset() -> Path:
+    """The real UR5 dataset of ../shared, converted into data/raw/ if missing."""
+    from calib_lib import config, io
+
+    source = config.shared_path(
+        "datasets", "ur5-jacobi2025", "3D_UR5_uncalibrated_grid_cleaned.csv"
+    )
+    if source is None:
+        raise DatasetError(
+            config.SHARED_DIR / "datasets" / "ur5-jacobi2025",
+            "the real UR5 dataset is not there (set CALIB_SHARED)",
+        )
+    folder = config.RAW_DIR / "ur5-jacobi2025"
+    if not (folder / "dataset.yaml").is_file():
+        print(f"converting {source} into {folder}")
+        io.convert_jacobi(source, folder)
+    return folder
+
+
+def _run_options(p) -> None:
+    p.add_argument("--out", default="reports", help="output folder; writes OUT/<name>/")
+    p.add_argument("--seed", type=int, default=0, help="seed of the shuffled folds")
+    p.add_argument(
+        "--search",
+        choices=("shuffled", "grouped"),
+        default="shuffled",
+        help="MLS-SVR hyperparameter search of the paper protocol",
+    )
+    p.add_argument("--cv", type=int, default=10, help="folds of the searches")
+    p.add_argument("--threshold", type=float, default=2.0, help="static speed (mm/s)")
+    p.add_argument(
+        "--protocol",
+        default="",
+        choices=("", "leave-one-group-out", "group-kfold", "split"),
+        help="held-out protocol (default: by dataset kind)",
+    )
+
+
+def _run_pipeline(dataset, args) -> None:
+    from calib_lib.workbook import pipeline
+
+    out = pipeline.run(
+        dataset,
+        args.out,
+        seed=args.seed,
+        search=args.search,
+        cv=args.cv,
+        threshold_mm_s=args.threshold,
+        protocol=args.protocol,
+    )
+    print(f"report written to {out / 'report.html'}")
+
+
+def _run(args) -> None:
+    _run_pipeline(args.dataset, args)
+
+
+def _report(args) -> None:
+    if args.robot:
+        from calib_lib.workbook import pipeline
+
+        out = pipeline.run_kinematics_report(args.robot, Path(args.out))
+        print(f"report written to {out}")
+        return
+    dataset = args.dataset or (_real_dataset() if args.real else _default_dataset())
+    _run_pipeline(dataset, args)
+
+
+def _add_run(sub) -> None:
+    p = sub.add_parser("run", help="the whole pipeline (notebooks 00-04) on one dataset")
+    p.add_argument("dataset", help="dataset folder (timeseries or static)")
+    _run_options(p)
+    p.set_defaults(func=_run)
+
+
+def _add_report(sub) -> None:
+    p = sub.add_parser("report", help="calib run on the default, a given or the real dataset")
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--dataset", help="dataset folder (default: the paper scenario, seed 0)")
+    which.add_argument(
+        "--real",
+        action="store_true",
+        help="the real UR5 dataset of ../shared/datasets/ur5-jacobi2025",
+    )
+    which.add_argument("--robot", help="only the derivation notebook, for this robot")
+    _run_options(p)
+    p.set_defaults(func=_report)
+
+
+def _fit(args) -> None:
+    from calib_lib import io
+    from calib_lib.calibrate import models
+    from calib_lib.workbook import report
+
+    dataset = io.load_dataset(args.dataset)
+    samples = report.samples_of(dataset)
+    samples = samples.subset(report.fitting_rows(samples))
+    options = {}
+    if args.method == "mlssvr":
+        options = {"search": args.search, "cv": args.cv, "seed": args.seed}
+    elif args.method in ("geometric", "hybrid"):
+        options = {"robust": args.robust or False, "compliance": args.compliance}
+        if args.method == "hybrid":
+            options["seed"] = args.seed
+    model = models.fit(args.method, samples, dataset.robot, **options)
+    path = models.save(model, args.out)
+    print(
+        f"{args.method} model of {dataset.name} fitted to {len(samples)} static samples -> {path}"
+    )
+    _fit_extras(model, args)
+
+
+def _fit_extras(model, args) -> None:
+    """Outliers of a robust fit and the exports of a geometric or hybrid model."""
+    geometric = getattr(model, "geometric", model)
+    if args.method in ("geometric", "hybrid"):
+        fixed = [n for n, f in zip(geometric.names, geometric.free, strict=True) if not f]
+        print(f"{int(geometric.free.sum())} parameters identified; fixed: {', '.join(fixed)}")
+        if geometric.robust:
+            print(f"{len(geometric.outliers)} outliers flagged: rows {geometric.outliers.tolist()}")
+    if args.exports:
+        if args.method not in ("geometric", "hybrid"):
+            raise ValueError("--exports: only geometric and hybrid models have parameters")
+        from calib_lib.calibrate import exports
+
+        files = exports.write_all(model, args.exports)
+        print("exports: " + ", ".join(str(f) for f in files.values()))
+
+
+def _add_fit(sub) -> None:
+    p = sub.add_parser("fit", help="fit one calibration model to a dataset")
+    p.add_argument("dataset", help="dataset folder; a recording is synchronised first")
+    p.add_argument("--method", choices=("nominal", "mlssvr", "geometric", "hybrid"), required=True)
+    p.add_argument("--out", required=True, help="model JSON file to write")
+    p.add_argument(
+        "--robust",
+        nargs="?",
+        const="soft_l1",
+        choices=("soft_l1", "huber"),
+        help="geometric/hybrid: robust loss and outlier flagging (bare flag: soft_l1)",
+    )
+    p.add_argument(
+        "--compliance",
+        action="store_true",
+        help="geometric/hybrid: also fit the gravity compliance of joints 2 and 3",
+    )
+    p.add_argument(
+        "--exports",
+        metavar="DIR",
+        help="geometric/hybrid: write parameters.json, ur_deltas.json, calibration.conf "
+        "and kinematics.yaml (ROS ur_description style) into DIR",
+    )
+    p.add_argument("--search", choices=("shuffled", "grouped"), default="shuffled")
+    p.add_argument("--cv", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=_fit)
+
+
+def _predict(args) -> None:
+    from calib_lib import io
+    from calib_lib.calibrate import models
+
+    model = models.load(args.model)
+    q = io.read_joint_angles(args.joints, args.angle_unit, model.robot.n_joints)
+    path = io.write_positions(args.out, model.predict(q), "mm")
+    print(f"{len(q)} positions (mm, {model.method} model frame) -> {path}")
+
+
+def _add_predict(sub) -> None:
+    p = sub.add_parser("predict", help="tool positions of a fitted model for joint angles")
+    p.add_argument("model", help="model JSON of calib fit")
+    p.add_argument("--joints", required=True, help="CSV with columns q1..q6 (time optional)")
+    p.add_argument("--angle-unit", choices=("rad", "deg"), default="rad")
+    p.add_argument("--out", required=True, help="CSV to write: x,y,z in mm, one row per input")
+    p.set_defaults(func=_predict)
+
+
+def _sync(args) -> None:
+    from calib_lib import io, sync
+
+    dataset = io.load_dataset(args.dataset)
+    if dataset.kind != "timeseries":
+        raise DatasetError(
+            dataset.folder / "dataset.yaml",
+            "calib sync needs a timeseries "
+            f"dataset (joints and tracker streams); this one is {dataset.kind}",
+        )
+    settings = sync.SyncSettings(
+        speed_threshold_mm_s=args.threshold,
+        min_static=args.min_static,
+        estimate_drift=not args.no_drift,
+        average_dwells=args.average_dwells,
+    )
+    for stream in (dataset.joints, dataset.tracker):
+        for note in stream.notes:
+            print(f"{stream.path.name}: {note}")
+    result = sync.synchronize(dataset.joints, dataset.tracker, dataset.robot, settings)
+    out = sync.save(result, dataset, Path(args.out) / dataset.name)
+    c = result.counts
+    print(
+        f"offset {result.clock.offset_s:.4f} s, drift {result.clock.drift_ppm:.2f} ppm, "
+        f"peak ratio {result.clock.peak_ratio:.2f}; {c['matched']} of {c['tracker_read']} "
+        f"tracker samples matched ({c['dropped']} dropped), {c['static']} static in "
+        f"{result.groups} groups -> {out}"
+    )
+
+
+def _add_sync(sub) -> None:
+    p = sub.add_parser("sync", help="synchronise a recording and extract its static points")
+    p.add_argument("dataset", help="timeseries dataset folder")
+    p.add_argument("--out", required=True, help="output folder; writes OUT/<name>/")
+    p.add_argument("--threshold", type=float, default=2.0, help="static speed (mm/s)")
+    p.add_argument("--min-static", type=int, default=0, help="fewer static points is an error")
+    p.add_argument("--no-drift", action="store_true", help="fit the clock offset only")
+    p.add_argument("--average-dwells", action="store_true", help="one mean sample per dwell")
+    p.set_defaults(func=_sync)
+
+
+def _simulate(args) -> None:
+    from calib_lib import simulate
+
+    overrides = {
+        "waypoints": args.waypoints,
+        "duration": args.duration,
+        "dwell": args.dwell,
+        "offset_s": args.offset,
+        "drift_ppm": args.drift_ppm,
+        "dropout": args.dropout,
+        "outliers": args.outliers,
+        "noise": args.noise,
+        "tracker_frame": args.tracker_frame,
+        "geometry": args.geometry,
+        "compliance": args.compliance,
+        "thermal": args.thermal,
+        "repeatability": None if args.repeatability_um is None else args.repeatability_um * 1e-6,
+        "stop": args.stop,
+    }
+    rec = simulate.simulate(args.scenario, args.seed, name=args.name, **overrides)
+    try:
+        folder = simulate.write_recording(
+            rec,
+            Path(args.out),
+            args.joints_format,
+            args.tracker_format,
+            angle_unit=args.angle_unit,
+            length_unit=args.length_unit,
+            overwrite=args.overwrite,
+        )
+    except FileExistsError as err:
+        raise ValueError(str(err)) from None
+    print(
+        f"{len(rec.joint_t)} joint and {len(rec.tracker_t)} tracker samples, "
+        f"{rec.static_count()} static, {len(rec.program.waypoints)} waypoints -> {folder} "
+        f"(truth: {simulate.truth_path(args.out, rec.name)})"
+    )
+
+
+def _add_simulate(sub) -> None:
+    # choices spelled out so that building the parser does not import the simulator
+    p = sub.add_parser("simulate", help="simulate a robot + laser-tracker recording")
+    p.add_argument("--scenario", default="paper", choices=["paper", "quick", "factory"])
+    p.add_argument("--seed", type=int, default=0, help="seed of every random draw")
+    p.add_argument("--out", required=True, help="writes OUT/<name>/ and OUT/<name>.truth.yaml")
+    p.add_argument("--name", help="dataset name (default sim-<scenario>-seed<seed>)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
+    p.add_argument("--waypoints", type=int, help="number of waypoints")
+    p.add_argument("--duration", type=float, help="program and tracker recording length (s)")
+    p.add_argument("--dwell", type=float, help="stop at each waypoint (s)")
+    p.add_argument("--offset", type=float, help="tracker clock offset (s; default from seed)")
+    p.add_argument("--drift-ppm", type=float, help="tracker clock drift (ppm)")
+    p.add_argument("--joints-format", default="csv", choices=["csv", "rtde", "rosbag1", "rosbag2"])
+    p.add_argument("--tracker-format", default="csv", choices=["csv", "sa"])
+    p.add_argument("--angle-unit", default="rad", choices=["rad", "deg"], help="csv joints")
+    p.add_argument("--length-unit", default="mm", choices=["mm", "m"], help="tracker file")
+    p.add_argument("--dropout", type=float, help="fraction of tracker samples lost in bursts")
+    p.add_argument("--outliers", type=float, help="fraction of gross tracker outliers")
+    p.add_argument("--noise", choices=["typical", "mpe"], help="AT960 noise model")
+    p.add_argument("--tracker-frame", choices=["aligned", "arbitrary"])
+    p.add_argument("--geometry", choices=["paper", "random", "factory", "nominal"])
+    p.add_argument(
+        "--compliance",
+        type=float,
+        nargs="?",
+        const=2e5,
+        help="joint stiffness (N m/rad) of the gravity compliance (bare flag: 2e5)",
+    )
+    p.add_argument("--thermal", type=float, help="final warming of the links (K)")
+    p.add_argument("--repeatability-um", type=float, help="1-sigma per axis per visit (um)")
+    p.add_argument("--stop", type=float, help="a robot stop (s) in the middle of the program")
+    p.set_defaults(func=_simulate)
+
+
+def _batch(args) -> None:
+    from calib_lib.workbook import batch
+
+    result = batch.run_batch(
+        args.datasets,
+        args.out,
+        glob=args.glob,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        force=args.force,
+        progress=not args.no_progress,
+        seed=args.seed,
+        search=args.search,
+        cv=args.cv,
+        threshold_mm_s=args.threshold,
+        protocol=args.protocol,
+    )
+    for r in result.failed:
+        print(f"failed: {r['dataset']}: {r['error']}", file=sys.stderr)
+    c = result.counts
+    print(
+        f"{len(result.rows)} dataset(s): {c['ok']} ok, {c['skipped']} skipped (up to date), "
+        f"{c['failed']} failed in {result.elapsed_s:.0f} s -> {result.summary_html}"
+    )
+    if result.exit_status:
+        raise SystemExit(result.exit_status)  # 1: some dataset failed
+
+
+def _add_batch(sub) -> None:
+    p = sub.add_parser("batch", help="calib run on many datasets, with a summary")
+    p.add_argument("datasets", nargs="*", metavar="DATASET", help="dataset folders")
+    p.add_argument(
+        "--glob",
+        action="append",
+        default=[],
+        metavar="PATTERN",
+        help="also the dataset folders matching a quoted pattern, e.g. 'data/raw/*' (repeatable)",
+    )
+    p.add_argument("--workers", type=int, help="datasets at a time (default: number of cores)")
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on Dask: 'local' (a LocalCluster of --workers processes) or the address "
+        "of a running scheduler, tcp://host:8786 (needs pip install calib_lib[dask])",
+    )
+    p.add_argument("--force", action="store_true", help="run up-to-date datasets again")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _run_options(p)
+    p.set_defaults(func=_batch)
+
+
+def _simulate_fleet(args) -> None:
+    from calib_lib.simulate.fleet import simulate_fleet
+
+    try:
+        folders = simulate_fleet(args.n, args.seed, args.out, args.scenario, args.overwrite)
+    except FileExistsError as err:
+        raise ValueError(str(err)) from None
+    print(f"{len(folders)} simulated robots ({args.scenario}) -> {Path(args.out)}:")
+    for folder in folders:
+        print(f"  {folder.name}")
+
+
+def _add_simulate_fleet(sub) -> None:
+    p = sub.add_parser("simulate-fleet", help="simulate K varied robots, for trying calib batch")
+    p.add_argument("--n", type=int, required=True, help="number of robots K")
+    p.add_argument("--seed", type=int, default=0, help="seed of the fleet")
+    p.add_argument("--out", required=True, help="writes OUT/fleet-<seed>-<k>/ and truth files")
+    p.add_argument("--scenario", default="quick", choices=["quick", "paper"])
+    p.add_argument("--overwrite", action="store_true", help="replace existing datasets")
+    p.set_defaults(func=_simulate_fleet)
+
+
+def _plan(args) -> None:
+    import json
+
+    import numpy as np
+
+    from calib_lib.calibrate import planning
+    from calib_lib.files import write_text
+    from calib_lib.robot.robots import load_robot
+
+    robot = load_robot(args.robot)
+    if args.tool is not None:
+        robot = robot.with_tool(args.tool)
+    candidates = planning.candidate_poses(
+        robot,
+        args.candidates,
+        args.seed,
+        args.orientation,
+        max_tilt=np.radians(args.max_tilt_deg),
+    )
+    chosen = planning.plan(robot, candidates, args.n, compliance=args.compliance)
+    out = Path(args.out)
+    write_text(out / "program.csv", planning.joint_csv(chosen.q))
+    write_text(out / "program.script", planning.urscript(robot, chosen.q, style=args.style))
+    summary = {
+        "robot": robot.name,
+        "tool_m": list(robot.tool),
+        "poses": args.n,
+        "candidates": args.candidates,
+        "orientation": args.orientation,
+        "rank": chosen.rank,
+        "identifiable_parameters": list(chosen.parameters),
+        "observability": chosen.observability,
+    }
+    write_text(out / "plan.json", json.dumps(summary, indent=1) + "\n")
+    print(
+        f"{args.n} of {args.candidates} {args.orientation} poses, {chosen.rank} identifiable "
+        f"parameters, O1 {chosen.observability['O1']:.4g} -> {out}/program.csv, program.script"
+    )
+
+
+def _add_plan(sub) -> None:
+    p = sub.add_parser("plan", help="choose calibration poses that make the model identifiable")
+    p.add_argument("--robot", default="ur5", help="built-in robot name or robot YAML")
+    p.add_argument("--tool", type=float, nargs=3, metavar=("X", "Y", "Z"), help="tool point (m)")
+    p.add_argument("--n", type=int, default=38, help="number of poses to choose")
+    p.add_argument("--candidates", type=int, default=1000, help="random candidate poses")
+    p.add_argument("--orientation", choices=("general", "tool-down"), default="general")
+    p.add_argument("--max-tilt-deg", type=float, default=45.0, help="general: tilt from down")
+    p.add_argument("--compliance", action="store_true", help="also plan for c2, c3")
+    p.add_argument("--style", choices=("movel", "movej"), default="movel", help="URScript moves")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, help="folder for program.csv, program.script, plan.json")
+    p.set_defaults(func=_plan)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="calib",
+        description="Calibrate robot forward kinematics from laser-tracker measurements.",
+    )
+    parser.add_argument("--version", action="version", version=f"calib {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show full tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for add in (
+        _add_run,
+        _add_report,
+        _add_fit,
+        _add_predict,
+        _add_sync,
+        _add_simulate,
+        _add_plan,
+        _add_batch,
+        _add_simulate_fleet,
+    ):
+        add(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    try:
+        args.func(args)
+    except (DatasetError, ValueError, FileNotFoundError) as err:
+        if args.debug:
+            raise
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,237 @@
+"""Run the workbook's notebooks with papermill and assemble the report.
+
+``run(dataset, out)`` executes, for one dataset, the derivation notebook
+(00), the synchronisation (01, recordings only), the MLS-SVR fit (02) and the
+figures and Table 3 (03) and the models beyond the paper (04: geometric,
+hybrid, identifiability, planning, compensation, pose-count study) into
+``<out>/<name>/``, then joins them into one
+self-contained ``report.html`` (code hidden, figures embedded). Every run
+writes into a temporary folder beside its destination and renames it at the
+end, so an interrupted or failed run never looks finished.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+from pathlib import Path
+
+import nbformat
+import papermill
+from nbconvert import HTMLExporter
+
+from calib_lib import config, io
+from calib_lib.errors import DatasetError
+from calib_lib.robot.robots import load_robot
+from calib_lib.workbook import provenance
+from calib_lib.workbook.report import source_line
+
+KERNEL = "python3"
+DERIVE, SYNC, FIT, FIGURES = (
+    "00_derive_kinematics",
+    "01_synchronize",
+    "02_fit_mlssvr",
+    "03_figures_table3",
+)
+BEYOND = "04_beyond_the_paper"
+
+
+def execute_notebook(name: str, out_dir: Path, parameters: dict, progress: bool = False) -> Path:
+    """Execute notebooks/<name>.ipynb with parameters into out_dir; returns its path.
+
+    A DatasetError raised inside the notebook is raised again here, with its
+    message, so that the caller sees the file and the problem, not a kernel trace.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    output = out_dir / f"{name}.ipynb"
+    try:
+        papermill.execute_notebook(
+            str(config.NOTEBOOKS_DIR / f"{name}.ipynb"),
+            str(output),
+            parameters=parameters,
+            kernel_name=KERNEL,
+            cwd=str(config.NOTEBOOKS_DIR),
+            progress_bar=progress,
+        )
+    except papermill.PapermillExecutionError as err:
+        if err.ename == "DatasetError":
+            path, _, message = err.evalue.partition(": ")
+            raise DatasetError(path, message) from None
+        raise
+    return output
+
+
+def export_html(
+    notebooks: list[Path], html: Path, title: str, preface: str = "", epilogue: str = ""
+) -> Path:
+    """One self-contained HTML page of executed notebooks, code cells hidden."""
+    merged = nbformat.v4.new_notebook()
+    if preface:
+        merged.cells.append(nbformat.v4.new_markdown_cell(preface))
+    for path in notebooks:
+        merged.cells.extend(nbformat.read(path, as_version=4).cells)
+    if epilogue:
+        merged.cells.append(nbformat.v4.new_markdown_cell(epilogue))
+    merged.metadata = nbformat.read(notebooks[0], as_version=4).metadata
+    merged.metadata["title"] = title
+    exporter = HTMLExporter(
+        exclude_input=True, exclude_input_prompt=True, exclude_output_prompt=True
+    )
+    body, _ = exporter.from_notebook_node(merged)
+    html.write_text(body, encoding="utf-8")
+    return html
+
+
+def _publish(tmp: Path, final: Path) -> None:
+    """Replace final by tmp in one rename (the old output goes only on success)."""
+    if final.exists():
+        shutil.rmtree(final)
+    tmp.rename(final)
+
+
+def _staging(final: Path) -> Path:
+    final.parent.mkdir(parents=True, exist_ok=True)
+    return Path(tempfile.mkdtemp(prefix=f".{final.name}-", dir=final.parent))
+
+
+def run_kinematics_report(robot: str, out: Path) -> Path:
+    """Notebook 00 for a robot into <out>/kinematics-<robot>/ (notebook + report.html)."""
+    final = Path(out) / f"kinematics-{load_robot(robot).name}"
+    tmp = _staging(final)
+    try:
+        notebook = execute_notebook(DERIVE, tmp / "notebooks", {"robot": robot})
+        export_html([notebook], tmp / "report.html", f"Kinematics of {robot}")
+        _publish(tmp, final)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return final
+
+
+def _robot_parameter(dataset) -> str:
+    """The dataset's robot as notebook 00 takes it: a built-in name or an absolute path."""
+    robot = str(dataset.spec["robot"])
+    path = Path(robot)
+    if not path.is_absolute() and (dataset.folder / path).is_file():
+        return str((dataset.folder / path).resolve())
+    return robot
+
+
+def preflight(
+    dataset, threshold_mm_s: float = 2.0, protocol: str = "", cv: int = 10, seed: int = 0
+) -> int:
+    """Check in-process, before any kernel starts, that the pipeline can run; returns N static.
+
+    Synchronises a recording, then checks that there are at least as many static
+    points as regressors of the calibration, that they are spread in space, and
+    that the held-out protocol's folds can be formed. Raises DatasetError
+    naming the file at fault.
+    """
+    from calib_lib import sync
+    from calib_lib.calibrate.models import StaticSamples
+    from calib_lib.calibrate.models.nominal import check_spread
+    from calib_lib.evaluate import validation
+    from calib_lib.robot import kinematics
+
+    needed = len(kinematics.regressor_names(dataset.robot))
+    if dataset.kind == "timeseries":
+        source = dataset.tracker.path
+        settings = sync.SyncSettings(speed_threshold_mm_s=threshold_mm_s, min_static=needed)
+        result = sync.synchronize(dataset.joints, dataset.tracker, dataset.robot, settings)
+        samples = StaticSamples(result.q, result.xyz, result.group, None, result.time)
+    else:
+        source = dataset.poses.path
+        samples = StaticSamples.from_poses(dataset.poses)
+        if len(samples) < needed:
+            raise DatasetError(
+                source,
+                f"{len(samples)} static poses, fewer than the {needed} "
+                "regressors of the calibration; measure more poses",
+            )
+    check_spread(kinematics.fk(dataset.robot, samples.q), source)
+    chosen = protocol or validation.default_protocol(samples, dataset.kind == "timeseries")
+    try:
+        validation.folds_for(samples, chosen, k=cv, seed=seed)
+    except ValueError as err:
+        raise DatasetError(source, f"held-out protocol {chosen!r}: {err}") from None
+    return len(samples)
+
+
+def run(
+    dataset_path,
+    out,
+    seed: int = 0,
+    search: str = "shuffled",
+    cv: int = 10,
+    threshold_mm_s: float = 2.0,
+    protocol: str = "",
+    progress: bool = False,
+    pose_counts: list[int] | None = None,
+) -> Path:
+    """The whole pipeline for one dataset into <out>/<name>/; returns that folder.
+
+    ``pose_counts``: waypoint counts of notebook 04's pose-count study (None:
+    the notebook's quick default; ``pose_count.FULL_COUNTS`` for the full one).
+    """
+    dataset = io.load_dataset(dataset_path)
+    beyond = {} if pose_counts is None else {"pose_counts": [int(n) for n in pose_counts]}
+    preflight(dataset, threshold_mm_s, protocol, cv, seed)
+    parameters = provenance.run_parameters(seed, search, cv, threshold_mm_s, protocol) | beyond
+    record = provenance.record(dataset, parameters)
+    final = Path(out).resolve() / dataset.name
+    tmp = _staging(final)
+    folder = str(dataset.folder.resolve())
+    common = {"dataset": folder, "output_dir": str(tmp)}
+    steps = [(DERIVE, {"robot": _robot_parameter(dataset)})]
+    if dataset.kind == "timeseries":
+        steps.append((SYNC, {**common, "threshold_mm_s": threshold_mm_s}))
+    steps += [
+        (FIT, {**common, "search": search, "cv": cv, "seed": seed}),
+        (FIGURES, {**common, "protocol": protocol, "cv": cv, "seed": seed}),
+        (BEYOND, {**common, "protocol": protocol, "cv": cv, "seed": seed, **beyond}),
+    ]
+    try:
+        executed = [
+            execute_notebook(name, tmp / "notebooks", params, progress) for name, params in steps
+        ]
+        metrics_file = tmp / "metrics.json"
+        content = json.loads(metrics_file.read_text())
+        content["provenance"] = record
+        metrics_file.write_text(json.dumps(content, indent=2, sort_keys=True) + "\n")
+        preface = (
+            f"# FK calibration report: {dataset.name}\n\n**{source_line(dataset)}**\n\n"
+            f"Dataset folder: `{folder}`. Notebooks: " + ", ".join(name for name, _ in steps) + "."
+        )
+        export_html(
+            [*executed[1:], executed[0]],
+            tmp / "report.html",
+            f"FK calibration: {dataset.name}",
+            preface,
+            _provenance_markdown(record),
+        )
+        _publish(tmp, final)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return final
+
+
+def _provenance_markdown(record: dict) -> str:
+    """The provenance section at the end of the report."""
+    git = record["git"]
+    commit = git["commit"] or "unknown (not a git checkout)"
+    lines = [
+        "## Provenance",
+        "",
+        f"Workbook {record['workbook_version']}, commit `{commit}`"
+        + (" with local changes" if git["dirty"] else "")
+        + ".",
+        "",
+        "Packages: " + ", ".join(f"{k} {v}" for k, v in record["packages"].items()) + ".",
+        "",
+        "Parameters: " + ", ".join(f"`{k}={v!r}`" for k, v in record["parameters"].items()) + ".",
+        "",
+        "| input file | sha256 |",
+        "|---|---|",
+    ]
+    lines += [f"| `{name}` | `{digest}` |" for name, digest in record["inputs_sha256"].items()]
+    return "\n".join(lines)
