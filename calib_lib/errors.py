@@ -15,3 +15,7 @@ class DatasetError(ValueError):
         self.path = None if path is None else Path(path)
         self.message = message
         super().__init__(f"{self.path if path is not None else '<input>'}: {message}")
+
+
+class UsageError(ValueError):
+    """A problem with a command's arguments or a run setting; ``str(err)`` says what."""

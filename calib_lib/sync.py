@@ -28,13 +28,14 @@ from __future__ import annotations
 import json
 import shutil
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 from scipy import optimize, signal
 
 from calib_lib.errors import DatasetError
+from calib_lib.paper import STATIC_SPEED_MM_S
 from calib_lib.robot import kinematics
 
 GRID_S = 0.1  # correlation grid step (s): the tracker's 10 Hz
@@ -62,7 +63,7 @@ class SyncSettings:
     average_dwells: replace each static run by its mean (one sample per group).
     """
 
-    speed_threshold_mm_s: float = 2.0
+    speed_threshold_mm_s: float = STATIC_SPEED_MM_S
     trim_samples: int = 0
     min_run: int = 3
     max_joint_gap_s: float = 0.05
@@ -440,12 +441,17 @@ def synchronize(joints, tracker, robot, settings: SyncSettings = SyncSettings())
     return SyncResult(clock, time, q_s, xyz, grp, counts, settings, speed, static)
 
 
+ARRAYS = "sync_arrays.npz"
+
+
 def save(result: SyncResult, dataset, folder) -> Path:
     """Write the static dataset of a synchronised recording as ``folder``.
 
     The folder holds poses.csv (time on the tracker clock in s, q1..q6 in rad,
-    x, y, z in mm, group), dataset.yaml (kind static, the recording's name) and
-    sync.json. It is written under a temporary name and renamed when complete.
+    x, y, z in mm, group), dataset.yaml (kind static, the recording's name),
+    sync.json (``SyncResult.summary``, the settings and the recording's folder)
+    and sync_arrays.npz (everything else ``load`` needs to rebuild the result).
+    It is written under a temporary name and renamed when complete.
     """
     from calib_lib import io
 
@@ -476,11 +482,66 @@ def save(result: SyncResult, dataset, folder) -> Path:
         if not robot_path.is_absolute() and (dataset.folder / robot_path).is_file():
             spec["robot"] = str((dataset.folder / robot_path).resolve())
         io.write_dataset_yaml(tmp, spec)
-        summary = result.summary() | {"synchronised_from": str(dataset.folder)}
+        summary = result.summary() | {
+            "settings": asdict(result.settings),
+            "synchronised_from": str(dataset.folder),
+        }
         (tmp / "sync.json").write_text(json.dumps(summary, indent=2) + "\n")
+        np.savez(tmp / ARRAYS, **_arrays(result))
         if final.exists():
             shutil.rmtree(final)
         tmp.rename(final)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return final
+
+
+def _arrays(result: SyncResult) -> dict[str, np.ndarray]:
+    clock = result.clock
+    return {
+        "lags_s": clock.lags_s,
+        "correlation": clock.correlation,
+        "window_centres_s": clock.window_centres_s,
+        "window_offsets_s": clock.window_offsets_s,
+        "time": result.time,
+        "q": result.q,
+        "xyz": result.xyz,
+        "group": result.group,
+        "tracker_speed": result.tracker_speed,
+        "static": result.static,
+    }
+
+
+def load(folder) -> SyncResult:
+    """The SyncResult that ``save`` wrote into ``folder`` (DatasetError when unreadable)."""
+    folder = Path(folder)
+    try:
+        summary = json.loads((folder / "sync.json").read_text(encoding="utf-8"))
+        with np.load(folder / ARRAYS, allow_pickle=False) as data:
+            arrays = {key: data[key] for key in data.files}
+        clock = ClockFit(
+            summary["offset_s"],
+            summary["drift_ppm"],
+            summary["t_ref_s"],
+            summary["peak_ratio"],
+            *(
+                arrays.pop(k)
+                for k in ("lags_s", "correlation", "window_centres_s", "window_offsets_s")
+            ),
+        )
+        settings = SyncSettings(**summary["settings"])
+        return SyncResult(
+            clock,
+            arrays["time"],
+            arrays["q"],
+            arrays["xyz"],
+            arrays["group"],
+            summary["counts"],
+            settings,
+            arrays["tracker_speed"],
+            arrays["static"],
+        )
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise DatasetError(
+            folder, f"not a synchronised static dataset of calib sync ({err})"
+        ) from None

@@ -12,6 +12,7 @@ from calib_lib.evaluate import noise_floor, pose_count
 from calib_lib.robot.robots import load_robot
 from calib_lib.simulate import simulate, write_recording
 from calib_lib.workbook import pipeline
+from calib_lib.workbook.settings import RunSettings
 
 ROBOT = load_robot("ur5").with_tool(TOOL)
 STAT_KEYS = {"mae_um", "mean3d_um", "rms_um", "p95_um", "max_um", "n"}
@@ -104,7 +105,7 @@ def test_pose_count_study_has_a_floor_and_converges():
 def beyond_run(tmp_path_factory):
     root = tmp_path_factory.mktemp("beyond")
     folder = write_recording(simulate("quick", seed=4), root / "raw")
-    return folder, pipeline.run(folder, root / "reports", cv=5, pose_counts=[10])
+    return folder, pipeline.run(folder, root / "reports", RunSettings(cv=5, pose_counts=[10]))
 
 
 def test_notebook_04_adds_its_models_to_the_report(beyond_run):

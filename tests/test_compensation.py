@@ -5,6 +5,7 @@ import pytest
 from beyond_data import general_joints, measure, true_robot
 
 from calib_lib.calibrate import compensation, models, planning
+from calib_lib.evaluate import compensation as simulated_compensation
 from calib_lib.robot import kinematics
 from calib_lib.simulate import simulate
 
@@ -23,7 +24,7 @@ def test_compensated_joints_reach_the_targets(calibrated, method):
     robot, true_model, samples, targets = calibrated
     model = models.fit(method, samples, robot)
     nominal = models.fit("nominal", samples, robot)
-    study = compensation.simulation_study(model, nominal, true_model, targets)
+    study = simulated_compensation.simulation_study(model, nominal, true_model, targets)
     errors = study["errors"]
     assert errors["nominal"]["mean3d_um"] > 150
     assert errors["compensated"]["mean3d_um"] < 15  # single-measurement noise is 17 um (3D)
@@ -47,7 +48,7 @@ def test_compensation_on_the_paper_scenario():
     nominal = models.fit("nominal", samples, rec.robot)
     q = planning.candidate_poses(rec.robot, 100, seed=34, orientation="tool-down")
     targets = true_model.predict(q)
-    study = compensation.simulation_study(model, nominal, true_model, targets)
+    study = simulated_compensation.simulation_study(model, nominal, true_model, targets)
     before, after = (study["errors"][k]["mean3d_um"] for k in ("nominal", "compensated"))
     assert after < 0.15 * before and after < 20
     result = compensation.compensate(model, targets, *model.base_transform())

@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from calib_lib import io
+from calib_lib import io, paper
 from calib_lib.calibrate import models
 from calib_lib.calibrate.models import StaticSamples
 from calib_lib.errors import DatasetError
@@ -15,6 +15,7 @@ from calib_lib.evaluate import metrics
 from calib_lib.simulate import simulate, truth_path, write_recording
 from calib_lib.workbook import pipeline
 from calib_lib.workbook.cli import main
+from calib_lib.workbook.settings import RunSettings
 
 AXES_KEYS = {"x", "y", "z", "mean"}
 STAT_KEYS = {"mae_um", "mean3d_um", "rms_um", "p95_um", "max_um", "n"}
@@ -25,7 +26,7 @@ def quick_run(tmp_path_factory):
     """A quick simulated recording and the pipeline's output for it."""
     root = tmp_path_factory.mktemp("pipeline")
     folder = write_recording(simulate("quick", seed=11), root / "raw")
-    out = pipeline.run(folder, root / "reports", cv=5)
+    out = pipeline.run(folder, root / "reports", RunSettings(cv=5))
     return folder, out, root
 
 
@@ -95,7 +96,7 @@ def test_table3_and_report_say_which_data(quick_run):
 
 def test_static_dataset_skips_synchronisation(quick_run, tmp_path):
     _, out, _ = quick_run
-    static = pipeline.run(out / "static", tmp_path, cv=5, protocol="group-kfold")
+    static = pipeline.run(out / "static", tmp_path, RunSettings(cv=5, protocol="group-kfold"))
     notebooks = sorted(p.stem for p in (static / "notebooks").iterdir())
     assert "01_synchronize" not in notebooks and len(notebooks) == 4
     m = json.loads((static / "metrics.json").read_text())
@@ -208,9 +209,8 @@ def test_predict_errors_name_the_file(tmp_path, capsys):
 
 def test_table3_sigma_mean_is_quadratic():
     """The paper's per-axis sigma reproduce its Mean row as a quadratic mean."""
-    paper = metrics.PAPER_TABLE3
     for column in ("calibrated", "uncalibrated"):
-        sigma = paper[column]["sigma_um"]
+        sigma = paper.TABLE3[column]["sigma_um"]
         quadratic = np.sqrt(np.mean([sigma[a] ** 2 for a in "xyz"]))
         assert quadratic == pytest.approx(sigma["mean"], abs=0.15)
     errors = np.array([[3.0, -4.0, 0.0], [-3.0, 4.0, 12.0]]) * 1e-6
@@ -226,7 +226,7 @@ def test_table3_sigma_mean_is_quadratic():
 def test_same_inputs_and_seed_give_the_same_bytes(quick_run, tmp_path):
     """Determinism: Table 3, metrics.json (it holds no times) and every figure, byte by byte."""
     folder, out, _ = quick_run
-    again = pipeline.run(folder, tmp_path, cv=5)
+    again = pipeline.run(folder, tmp_path, RunSettings(cv=5))
     files = ["table3.csv", "table3.md", "metrics.json"] + [
         f"figures/fig{n:02d}.png" for n in range(6, 12)
     ]

@@ -17,6 +17,8 @@ from calib_lib.evaluate import metrics
 from calib_lib.robot import kinematics
 from calib_lib.workbook import pipeline
 from calib_lib.workbook.cli import main
+from calib_lib.workbook.folder import RunFolder
+from calib_lib.workbook.settings import RunSettings
 
 BAD = Path(__file__).parent / "data" / "bad"
 CASES = sorted(p.name for p in BAD.iterdir() if p.is_dir() and not p.name.startswith("_"))
@@ -121,7 +123,9 @@ def test_random_damage_beyond_the_corpus_gives_clear_errors(base, file, tmp_path
             spec["tracker"] = {"file": "tracker.csv", "format": "csv", "length_unit": "mm"}
         io.write_dataset_yaml(folder, spec)
         try:
-            pipeline.preflight(io.load_dataset(folder), cv=5)
+            pipeline.preflight(
+                io.load_dataset(folder), RunFolder(folder / "run"), RunSettings(cv=5)
+            )
             outcomes["ok"] += 1
         except DatasetError as err:
             assert str(err).startswith(str(folder)), err  # names the file

@@ -9,9 +9,8 @@ error (dq = J' (J J' + mu I)^-1 r with the 3 x 6 Jacobian of the model's
 possible, so the tool stays nearly pointing down. It works with any model
 that has ``predict`` (geometric, hybrid, mlssvr).
 
-``simulated_errors`` says what the true robot actually reaches with the
-nominal and the compensated joints, for a simulated robot whose true model
-is known (``noise_floor.TrueModel``).
+``calib_lib.evaluate.compensation`` says what a simulated robot whose truth is
+known actually reaches with the nominal and the compensated joints.
 """
 
 from __future__ import annotations
@@ -20,7 +19,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calib_lib.evaluate import metrics
 from calib_lib.robot import ik
 from calib_lib.robot.robots import Robot
 from calib_lib.robot.workspace import HOME_Q
@@ -86,33 +84,3 @@ def compensate(model, targets, rotation, translation, q_seed=HOME_Q) -> Compensa
     q0 = nominal_joints(model.robot, rotation, translation, targets, q_seed)
     q, residual = solve_joints(model, targets, q0)
     return Compensation(q0, q, residual)
-
-
-def simulated_errors(true_model, targets, q_nominal, q_compensated) -> dict:
-    """Error statistics (um) of the true positions reached, without and with compensation."""
-    return {
-        "nominal": metrics.error_stats(true_model.predict(q_nominal), targets),
-        "compensated": metrics.error_stats(true_model.predict(q_compensated), targets),
-    }
-
-
-def simulation_study(model, nominal_model, true_model, targets, q_seed=HOME_Q) -> dict:
-    """Compensated vs nominal joints for targets, scored on a simulated true robot.
-
-    The nominal joints come from the nominal model's registration (what the
-    robot does without calibration); the compensated ones start from them.
-
-    Returns:
-        {"errors": ``simulated_errors``, "compensation": Compensation,
-        "reached_nominal", "reached_compensated": true positions (N, 3) m}.
-    """
-    q0 = nominal_joints(
-        nominal_model.robot, nominal_model.rotation, nominal_model.translation, targets, q_seed
-    )
-    q, residual = solve_joints(model, targets, q0)
-    return {
-        "errors": simulated_errors(true_model, targets, q0, q),
-        "compensation": Compensation(q0, q, residual),
-        "reached_nominal": true_model.predict(q0),
-        "reached_compensated": true_model.predict(q),
-    }

@@ -12,20 +12,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from calib_lib import paper
+
 AXES = ("x", "y", "z")
 UM = 1e6  # micrometres per metre
-
-# Khanesar et al., Table 3 (um): measured UR5, 209 static points.
-PAPER_TABLE3 = {
-    "calibrated": {
-        "mae_um": {"x": 24.4, "y": 21.7, "z": 16.5, "mean": 20.9},
-        "sigma_um": {"x": 32.0, "y": 28.6, "z": 23.7, "mean": 28.3},
-    },
-    "uncalibrated": {
-        "mae_um": {"x": 94.6, "y": 67.9, "z": 53.3, "mean": 71.9},
-        "sigma_um": {"x": 124.2, "y": 99.1, "z": 67.6, "mean": 99.8},
-    },
-}
 
 
 def _errors(predicted, measured) -> np.ndarray:
@@ -83,8 +73,8 @@ def table3(uncalibrated: dict, calibrated: dict) -> pd.DataFrame:
                     "axis": axis.capitalize() if axis == "mean" else axis.upper(),
                     "calibrated_um": calibrated[index][axis],
                     "uncalibrated_um": uncalibrated[index][axis],
-                    "paper_calibrated_um": PAPER_TABLE3["calibrated"][index][axis],
-                    "paper_uncalibrated_um": PAPER_TABLE3["uncalibrated"][index][axis],
+                    "paper_calibrated_um": paper.TABLE3["calibrated"][index][axis],
+                    "paper_uncalibrated_um": paper.TABLE3["uncalibrated"][index][axis],
                 }
             )
     return pd.DataFrame(rows).set_index(["index", "axis"])

@@ -1,11 +1,12 @@
 """Every calibration model on one dataset: training and held-out statistics.
 
-``compare`` fits each method to the fitting rows (training statistics: the
-model scored on the samples it was fitted to) and predicts every held-out
-fold from a model fitted without it (held-out statistics), with the
-options of ``heldout_options`` (hyperparameters always chosen inside the
-training part). For simulated data, ``noise_floor`` is the true model's
-error on the same held-out measurements.
+``compare`` scores each model on the fitting rows (training statistics: the
+model scored on the samples it was fitted to) and on every held-out fold
+predicted by a model fitted without it (held-out statistics), with the
+options of ``method_options`` (hyperparameters always chosen inside the
+training part); models and predictions a caller already has are reused.
+For simulated data, ``noise_floor`` is the true model's error on the same
+held-out measurements.
 """
 
 from __future__ import annotations
@@ -40,42 +41,47 @@ def method_options(label: str, cv: int = 10, seed: int = 0) -> tuple[str, dict]:
 def compare(
     samples: StaticSamples,
     robot,
-    protocol: str,
+    folds,
+    labels=METHOD_LABELS,
     cv: int = 10,
     seed: int = 0,
-    labels=METHOD_LABELS,
     fitting_rows=None,
     true_model=None,
+    fitted: dict | None = None,
+    heldout: dict | None = None,
 ) -> dict:
     """{label: {"training": stats, "holdout": stats}}, plus "noise_floor" with a true model.
 
     Args:
         samples: all static samples; fitting_rows: rows of the training fit
             (default all; a split dataset fits its train rows).
-        protocol, cv, seed: held-out folds (``validation.folds_for``).
-        labels: comparison labels (``method_options``).
+        folds: held-out test folds (``validation.folds_for``).
+        labels: comparison labels (``method_options``); cv, seed: their options.
         true_model: a ``noise_floor.TrueModel`` for simulated data.
+        fitted: {label: model already fitted to the fitting rows with the
+            label's options}; heldout: {label: held-out predictions (N, 3) m
+            on these folds}. Labels missing from them are fitted here.
     """
-    with threadpool_limits(1, user_api="blas"):  # many small fits: threads only compete
-        return _compare(samples, robot, protocol, cv, seed, labels, fitting_rows, true_model)
-
-
-def _compare(samples, robot, protocol, cv, seed, labels, fitting_rows, true_model) -> dict:
+    fitted, heldout = dict(fitted or {}), dict(heldout or {})
     rows = np.arange(len(samples)) if fitting_rows is None else np.asarray(fitting_rows)
     train = samples.subset(rows)
-    folds = validation.folds_for(samples, protocol, k=cv, seed=seed)
     tested = np.zeros(len(samples), dtype=bool)
     for fold in folds:
         tested[fold] = True
     result = {}
-    for label in labels:
-        method, options = method_options(label, cv, seed)
-        model = models.fit(method, train, robot, **options)
-        predicted = validation.heldout_predictions(method, samples, robot, folds, **options)
-        result[label] = {
-            "training": metrics.error_stats(model.predict(train.q), train.xyz),
-            "holdout": metrics.error_stats(predicted[tested], samples.xyz[tested]),
-        }
+    with threadpool_limits(1, user_api="blas"):  # many small fits: threads only compete
+        for label in labels:
+            method, options = method_options(label, cv, seed)
+            if label not in fitted:
+                fitted[label] = models.fit(method, train, robot, **options)
+            if label not in heldout:
+                heldout[label] = validation.heldout_predictions(
+                    method, samples, robot, folds, **options
+                )
+            result[label] = {
+                "training": metrics.error_stats(fitted[label].predict(train.q), train.xyz),
+                "holdout": metrics.error_stats(heldout[label][tested], samples.xyz[tested]),
+            }
     if true_model is not None:
         result["noise_floor"] = {
             "training": metrics.error_stats(true_model.predict(train.q), train.xyz),

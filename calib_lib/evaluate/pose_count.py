@@ -16,11 +16,10 @@ import pandas as pd
 
 from calib_lib import sync
 from calib_lib.calibrate.models import StaticSamples
-from calib_lib.evaluate import model_comparison, noise_floor
+from calib_lib.evaluate import model_comparison, noise_floor, validation
 from calib_lib.io.records import JointStream, TrackerStream
 
 FULL_COUNTS = (10, 20, 38, 75, 150, 200)
-QUICK_COUNTS = (10, 38, 75)
 PAPER_WAYPOINTS, PAPER_DURATION = 38, 600.0
 
 
@@ -45,7 +44,7 @@ def simulate_count(scenario: str, seed: int, waypoints: int, **overrides):
 
 
 def study(
-    counts=QUICK_COUNTS,
+    counts,
     scenario: str = "paper",
     seed: int = 0,
     labels=("nominal", "mlssvr", "geometric", "hybrid"),
@@ -59,7 +58,7 @@ def study(
         result = model_comparison.compare(
             samples,
             rec.robot,
-            "group-kfold",
+            validation.random_group_folds(samples.group, folds, seed),
             cv=folds,
             seed=seed,
             labels=labels,

@@ -31,13 +31,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from calib_lib.paper import STATIC_SPEED_MM_S
 from calib_lib.robot import ik, kinematics
 from calib_lib.robot.robots import Robot, load_robot
 from calib_lib.simulate import program as programs
 from calib_lib.simulate import streams, truth
 from calib_lib.simulate.scenarios import SimConfig, scenario_config
 
-STATIC_SPEED = 0.002  # m/s, the paper's static threshold
+STATIC_SPEED = STATIC_SPEED_MM_S * 1e-3  # m/s, the paper's static threshold
 SPEED_STEP = 1e-4  # s, half step of the central difference for the true speed
 RNG_PARTS = (
     "waypoints",

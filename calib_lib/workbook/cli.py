@@ -13,18 +13,7 @@ from pathlib import Path
 
 from calib_lib import __version__
 from calib_lib.errors import DatasetError
-
-
-def _default_dataset() -> Path:
-    """The default dataset (paper scenario, seed 0), simulated into data/raw/ if missing."""
-    from calib_lib import config
-    from calib_lib.simulate import simulate, write_recording
-
-    folder = config.RAW_DIR / "sim-paper-seed0"
-    if not (folder / "dataset.yaml").is_file():
-        print(f"simulating the default dataset into {folder}")
-        write_recording(simulate("paper", seed=0), config.RAW_DIR, overwrite=True)
-    return folder
+from calib_lib.workbook.settings import DEFAULTS, SEARCHES
 
 
 def _real_dataset() -> Path:
@@ -46,37 +35,48 @@ def _real_dataset() -> Path:
     return folder
 
 
-def _run_options(p) -> None:
-    p.add_argument("--out", default="reports", help="output folder; writes OUT/<name>/")
-    p.add_argument("--seed", type=int, default=0, help="seed of the shuffled folds")
+def _settings_options(p) -> None:
+    """The options of RunSettings that calib run, report, batch and fit share."""
+    p.add_argument("--seed", type=int, default=DEFAULTS.seed, help="seed of the shuffled folds")
     p.add_argument(
         "--search",
-        choices=("shuffled", "grouped"),
-        default="shuffled",
+        choices=SEARCHES,
+        default=DEFAULTS.search,
         help="MLS-SVR hyperparameter search of the paper protocol",
     )
-    p.add_argument("--cv", type=int, default=10, help="folds of the searches")
-    p.add_argument("--threshold", type=float, default=2.0, help="static speed (mm/s)")
+    p.add_argument("--cv", type=int, default=DEFAULTS.cv, help="folds of the searches")
+    p.add_argument(
+        "--threshold", type=float, default=DEFAULTS.threshold_mm_s, help="static speed (mm/s)"
+    )
+
+
+def _run_options(p) -> None:
+    from calib_lib.evaluate.validation import PROTOCOLS
+
+    p.add_argument("--out", default="reports", help="output folder; writes OUT/<name>/")
+    _settings_options(p)
     p.add_argument(
         "--protocol",
         default="",
-        choices=("", "leave-one-group-out", "group-kfold", "split"),
+        choices=("", *PROTOCOLS),
         help="held-out protocol (default: by dataset kind)",
     )
+
+
+def _settings(args):
+    """RunSettings from the parsed options (those the command has)."""
+    from calib_lib.workbook.settings import RunSettings
+
+    names = {"seed": "seed", "search": "search", "cv": "cv", "threshold": "threshold_mm_s"}
+    names["protocol"] = "protocol"
+    values = {field: getattr(args, opt) for opt, field in names.items() if hasattr(args, opt)}
+    return RunSettings(**values)
 
 
 def _run_pipeline(dataset, args) -> None:
     from calib_lib.workbook import pipeline
 
-    out = pipeline.run(
-        dataset,
-        args.out,
-        seed=args.seed,
-        search=args.search,
-        cv=args.cv,
-        threshold_mm_s=args.threshold,
-        protocol=args.protocol,
-    )
+    out = pipeline.run(dataset, args.out, _settings(args))
     print(f"report written to {out / 'report.html'}")
 
 
@@ -91,7 +91,9 @@ def _report(args) -> None:
         out = pipeline.run_kinematics_report(args.robot, Path(args.out))
         print(f"report written to {out}")
         return
-    dataset = args.dataset or (_real_dataset() if args.real else _default_dataset())
+    from calib_lib.workbook.steps.inputs import default_dataset
+
+    dataset = args.dataset or (_real_dataset() if args.real else default_dataset())
     _run_pipeline(dataset, args)
 
 
@@ -119,11 +121,11 @@ def _add_report(sub) -> None:
 def _fit(args) -> None:
     from calib_lib import io
     from calib_lib.calibrate import models
-    from calib_lib.workbook import report
+    from calib_lib.workbook.steps import inputs
 
     dataset = io.load_dataset(args.dataset)
-    samples = report.samples_of(dataset)
-    samples = samples.subset(report.fitting_rows(samples))
+    samples = inputs.samples_of(dataset, _settings(args))
+    samples = samples.subset(inputs.fitting_rows(samples))
     options = {}
     if args.method == "mlssvr":
         options = {"search": args.search, "cv": args.cv, "seed": args.seed}
@@ -179,9 +181,7 @@ def _add_fit(sub) -> None:
         help="geometric/hybrid: write parameters.json, ur_deltas.json, calibration.conf "
         "and kinematics.yaml (ROS ur_description style) into DIR",
     )
-    p.add_argument("--search", choices=("shuffled", "grouped"), default="shuffled")
-    p.add_argument("--cv", type=int, default=10)
-    p.add_argument("--seed", type=int, default=0)
+    _settings_options(p)
     p.set_defaults(func=_fit)
 
 
@@ -238,7 +238,9 @@ def _add_sync(sub) -> None:
     p = sub.add_parser("sync", help="synchronise a recording and extract its static points")
     p.add_argument("dataset", help="timeseries dataset folder")
     p.add_argument("--out", required=True, help="output folder; writes OUT/<name>/")
-    p.add_argument("--threshold", type=float, default=2.0, help="static speed (mm/s)")
+    p.add_argument(
+        "--threshold", type=float, default=DEFAULTS.threshold_mm_s, help="static speed (mm/s)"
+    )
     p.add_argument("--min-static", type=int, default=0, help="fewer static points is an error")
     p.add_argument("--no-drift", action="store_true", help="fit the clock offset only")
     p.add_argument("--average-dwells", action="store_true", help="one mean sample per dwell")
@@ -330,11 +332,7 @@ def _batch(args) -> None:
         scheduler=args.scheduler,
         force=args.force,
         progress=not args.no_progress,
-        seed=args.seed,
-        search=args.search,
-        cv=args.cv,
-        threshold_mm_s=args.threshold,
-        protocol=args.protocol,
+        settings=_settings(args),
     )
     for r in result.failed:
         print(f"failed: {r['dataset']}: {r['error']}", file=sys.stderr)

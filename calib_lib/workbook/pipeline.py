@@ -12,7 +12,6 @@ end, so an interrupted or failed run never looks finished.
 
 from __future__ import annotations
 
-import json
 import shutil
 import tempfile
 from pathlib import Path
@@ -22,10 +21,16 @@ import papermill
 from nbconvert import HTMLExporter
 
 from calib_lib import config, io
+from calib_lib.calibrate.models.nominal import check_spread
 from calib_lib.errors import DatasetError
+from calib_lib.evaluate import validation
+from calib_lib.robot import kinematics
 from calib_lib.robot.robots import load_robot
-from calib_lib.workbook import provenance
-from calib_lib.workbook.report import source_line
+from calib_lib.workbook import metrics_file, provenance
+from calib_lib.workbook.describe import source_line
+from calib_lib.workbook.folder import RunFolder
+from calib_lib.workbook.settings import DEFAULTS, RunSettings
+from calib_lib.workbook.steps import inputs
 
 KERNEL = "python3"
 DERIVE, SYNC, FIT, FIGURES = (
@@ -117,98 +122,90 @@ def _robot_parameter(dataset) -> str:
     return robot
 
 
-def preflight(
-    dataset, threshold_mm_s: float = 2.0, protocol: str = "", cv: int = 10, seed: int = 0
-) -> int:
+def notebook_parameters(name: str, values: dict) -> dict:
+    """The values of the parameters that notebooks/<name>.ipynb declares."""
+    declared = papermill.inspect_notebook(str(config.NOTEBOOKS_DIR / f"{name}.ipynb"))
+    return {key: values[key] for key in declared if key in values}
+
+
+def preflight(dataset, folder: RunFolder, settings: RunSettings) -> int:
     """Check in-process, before any kernel starts, that the pipeline can run; returns N static.
 
-    Synchronises a recording, then checks that there are at least as many static
-    points as regressors of the calibration, that they are spread in space, and
-    that the held-out protocol's folds can be formed. Raises DatasetError
-    naming the file at fault.
+    Synchronises a recording (once: the result goes to ``folder.static``, where
+    every later step reads it), then checks that there are at least as many
+    static points as regressors of the calibration, that they are spread in
+    space, and that the held-out protocol's folds can be formed. Raises
+    DatasetError naming the file at fault.
     """
-    from calib_lib import sync
-    from calib_lib.calibrate.models import StaticSamples
-    from calib_lib.calibrate.models.nominal import check_spread
-    from calib_lib.evaluate import validation
-    from calib_lib.robot import kinematics
-
     needed = len(kinematics.regressor_names(dataset.robot))
     if dataset.kind == "timeseries":
         source = dataset.tracker.path
-        settings = sync.SyncSettings(speed_threshold_mm_s=threshold_mm_s, min_static=needed)
-        result = sync.synchronize(dataset.joints, dataset.tracker, dataset.robot, settings)
-        samples = StaticSamples(result.q, result.xyz, result.group, None, result.time)
+        _, samples = inputs.static_samples(dataset, folder, settings)
+        what = f"static points (speed below {settings.threshold_mm_s} mm/s)"
     else:
         source = dataset.poses.path
-        samples = StaticSamples.from_poses(dataset.poses)
-        if len(samples) < needed:
-            raise DatasetError(
-                source,
-                f"{len(samples)} static poses, fewer than the {needed} "
-                "regressors of the calibration; measure more poses",
-            )
+        samples = inputs.static_samples(dataset, folder, settings)[1]
+        what = "static poses"
+    if len(samples) < needed:
+        raise DatasetError(
+            source,
+            f"{len(samples)} {what}, fewer than the {needed} regressors of the calibration; "
+            "measure more poses",
+        )
     check_spread(kinematics.fk(dataset.robot, samples.q), source)
-    chosen = protocol or validation.default_protocol(samples, dataset.kind == "timeseries")
+    protocol = inputs.protocol_of(dataset, samples, settings)
     try:
-        validation.folds_for(samples, chosen, k=cv, seed=seed)
+        validation.folds_for(samples, protocol, k=settings.cv, seed=settings.seed)
     except ValueError as err:
-        raise DatasetError(source, f"held-out protocol {chosen!r}: {err}") from None
+        raise DatasetError(source, f"held-out protocol {protocol!r}: {err}") from None
     return len(samples)
 
 
 def run(
     dataset_path,
     out,
-    seed: int = 0,
-    search: str = "shuffled",
-    cv: int = 10,
-    threshold_mm_s: float = 2.0,
-    protocol: str = "",
+    settings: RunSettings = DEFAULTS,
     progress: bool = False,
-    pose_counts: list[int] | None = None,
+    before_publish=None,
 ) -> Path:
     """The whole pipeline for one dataset into <out>/<name>/; returns that folder.
 
-    ``pose_counts``: waypoint counts of notebook 04's pose-count study (None:
-    the notebook's quick default; ``pose_count.FULL_COUNTS`` for the full one).
+    ``before_publish(folder)``, when given, is called on the complete staging
+    folder just before it is renamed into place (the batch writes its record).
     """
     dataset = io.load_dataset(dataset_path)
-    beyond = {} if pose_counts is None else {"pose_counts": [int(n) for n in pose_counts]}
-    preflight(dataset, threshold_mm_s, protocol, cv, seed)
-    parameters = provenance.run_parameters(seed, search, cv, threshold_mm_s, protocol) | beyond
-    record = provenance.record(dataset, parameters)
+    record = provenance.record(dataset, settings.parameters())
     final = Path(out).resolve() / dataset.name
     tmp = _staging(final)
-    folder = str(dataset.folder.resolve())
-    common = {"dataset": folder, "output_dir": str(tmp)}
-    steps = [(DERIVE, {"robot": _robot_parameter(dataset)})]
-    if dataset.kind == "timeseries":
-        steps.append((SYNC, {**common, "threshold_mm_s": threshold_mm_s}))
-    steps += [
-        (FIT, {**common, "search": search, "cv": cv, "seed": seed}),
-        (FIGURES, {**common, "protocol": protocol, "cv": cv, "seed": seed}),
-        (BEYOND, {**common, "protocol": protocol, "cv": cv, "seed": seed, **beyond}),
-    ]
+    folder = RunFolder(tmp)
+    values = settings.parameters() | {
+        "dataset": str(dataset.folder.resolve()),
+        "output_dir": str(tmp),
+        "robot": _robot_parameter(dataset),
+    }
+    names = [DERIVE, SYNC, FIT, FIGURES, BEYOND]
+    if dataset.kind != "timeseries":
+        names.remove(SYNC)
     try:
+        preflight(dataset, folder, settings)
         executed = [
-            execute_notebook(name, tmp / "notebooks", params, progress) for name, params in steps
+            execute_notebook(name, folder.notebooks, notebook_parameters(name, values), progress)
+            for name in names
         ]
-        metrics_file = tmp / "metrics.json"
-        content = json.loads(metrics_file.read_text())
-        content["provenance"] = record
-        metrics_file.write_text(json.dumps(content, indent=2, sort_keys=True) + "\n")
+        metrics_file.update(folder.metrics, provenance=record)
         preface = (
             f"# FK calibration report: {dataset.name}\n\n**{source_line(dataset)}**\n\n"
-            f"Dataset folder: `{folder}`. Notebooks: " + ", ".join(name for name, _ in steps) + "."
+            f"Dataset folder: `{values['dataset']}`. Notebooks: " + ", ".join(names) + "."
         )
         export_html(
             [*executed[1:], executed[0]],
-            tmp / "report.html",
+            folder.report,
             f"FK calibration: {dataset.name}",
             preface,
             _provenance_markdown(record),
         )
+        if before_publish is not None:
+            before_publish(tmp)
         _publish(tmp, final)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -89,23 +89,6 @@ def git_commit() -> dict:
         return {"commit": None, "dirty": None}
 
 
-def run_parameters(
-    seed: int = 0,
-    search: str = "shuffled",
-    cv: int = 10,
-    threshold_mm_s: float = 2.0,
-    protocol: str = "",
-) -> dict:
-    """The settings of a pipeline run, as its provenance records them."""
-    return {
-        "seed": seed,
-        "search": search,
-        "cv": cv,
-        "threshold_mm_s": threshold_mm_s,
-        "protocol": protocol,
-    }
-
-
 def record(dataset, parameters: dict) -> dict:
     """The provenance of one run on one dataset."""
     return {

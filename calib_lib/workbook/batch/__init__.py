@@ -40,10 +40,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from calib_lib.errors import DatasetError
-from calib_lib.workbook import provenance
+from calib_lib.workbook import metrics_file, provenance
 from calib_lib.workbook.batch import engines, jobs, summary
 from calib_lib.workbook.batch.engines import default_workers
 from calib_lib.workbook.batch.jobs import Job, code_fingerprint, up_to_date
+from calib_lib.workbook.folder import RunFolder
+from calib_lib.workbook.settings import DEFAULTS, RunSettings
 
 __all__ = [
     "BatchResult",
@@ -122,7 +124,6 @@ def find_datasets(datasets=(), patterns=()) -> list[Path]:
 def plan_batch(paths, out, parameters: dict, force: bool = False) -> Plan:
     """Read every dataset, check that names are unique, decide what runs and what is skipped."""
     from calib_lib import io
-    from calib_lib.workbook import provenance
 
     out = Path(out).resolve()
     code = code_fingerprint()
@@ -145,8 +146,7 @@ def plan_batch(paths, out, parameters: dict, force: bool = False) -> Plan:
         plan.position[dataset.name] = len(plan.rows)
         final = out / dataset.name
         if not force and up_to_date(final, provenance.input_hashes(dataset), parameters, code):
-            metrics = jobs.read_json(final / "metrics.json") or {}
-            columns = summary.metric_columns(metrics)
+            columns = summary.metric_columns(metrics_file.read(RunFolder(final).metrics))
             plan.rows.append(jobs.row(dataset.name, "skipped", source=source, **columns))
         else:
             plan.rows.append(None)
@@ -163,11 +163,7 @@ def run_batch(
     scheduler: str | None = None,
     force: bool = False,
     progress: bool = True,
-    seed: int = 0,
-    search: str = "shuffled",
-    cv: int = 10,
-    threshold_mm_s: float = 2.0,
-    protocol: str = "",
+    settings: RunSettings = DEFAULTS,
 ) -> BatchResult:
     """The pipeline on many datasets into ``out/<name>/``, with ``out/summary.{csv,html}``.
 
@@ -181,7 +177,7 @@ def run_batch(
             LocalCluster; or a Dask scheduler address (``"tcp://host:8786"``).
         force: run up-to-date datasets again.
         progress: a progress bar over datasets on stderr.
-        seed, search, cv, threshold_mm_s, protocol: as ``calib_lib.workbook.pipeline.run``.
+        settings: the run settings of every dataset (``RunSettings``).
 
     Returns:
         A BatchResult; ``exit_status`` is 1 when any dataset failed.
@@ -194,7 +190,7 @@ def run_batch(
     workers = default_workers() if workers is None else int(workers)
     if workers < 1:
         raise ValueError(f"workers must be at least 1 (got {workers})")
-    parameters = provenance.run_parameters(seed, search, cv, threshold_mm_s, protocol)
+    parameters = settings.parameters()
     if scheduler:
         engines.require_dask(scheduler)
     out = Path(out).resolve()

@@ -3,12 +3,11 @@
 A dataset's output ``OUT/<name>/`` is what ``calib run`` writes, plus
 ``batch.json``, the batch record: the sha256 of every input file, the
 parameters and the code fingerprint (``code_fingerprint``) it was made with.
-The worker runs the pipeline into a hidden staging folder
-``OUT/.<name>-batch-XXXX/``, writes the record into the finished output and
-only then renames it to ``OUT/<name>/``, so a folder of that name is complete
-and recorded, or absent (a failed run leaves no new output and removes its
-staging folder; an earlier complete output of the same dataset stays, as with
-``calib run``).
+The worker runs the pipeline, which stages the output in a hidden folder
+beside ``OUT/<name>/``; the record is written into the finished staging folder
+just before the pipeline renames it into place, so a folder of that name is
+complete and recorded, or absent (a failed run leaves no new output; an
+earlier complete output of the same dataset stays, as with ``calib run``).
 
 Up to date (skipped unless ``force``): ``OUT/<name>/`` has ``report.html``,
 ``metrics.json`` and ``batch.json``; the input hashes and parameters of both
@@ -20,14 +19,16 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import shutil
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from calib_lib import __version__, config
+from calib_lib.errors import DatasetError
+from calib_lib.files import write_text
+from calib_lib.workbook import metrics_file
+from calib_lib.workbook.batch import summary
+from calib_lib.workbook.folder import RunFolder
 
 RECORD = "batch.json"
 STATUSES = ("ok", "failed", "skipped")
@@ -83,33 +84,6 @@ def read_json(path: Path) -> dict | None:
     return value if isinstance(value, dict) else None
 
 
-def _file_mode() -> int:
-    """The mode a plain open() would give a new file (mkstemp's files are 0600)."""
-    umask = os.umask(0)
-    os.umask(umask)
-    return 0o666 & ~umask
-
-
-def write_text_atomic(path, text: str) -> Path:
-    """Write text to a temporary file beside ``path`` and rename it into place."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}-", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
-            handle.write(text)
-        os.chmod(tmp, _file_mode())
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
-
-
-def write_json_atomic(path, value) -> Path:
-    """JSON (indented, sorted keys) written with ``write_text_atomic``."""
-    return write_text_atomic(path, json.dumps(value, indent=2, sort_keys=True) + "\n")
-
-
 def plain(value):
     """A value as it comes back from JSON (tuples become lists, keys strings)."""
     return json.loads(json.dumps(value))
@@ -118,9 +92,12 @@ def plain(value):
 def up_to_date(final: Path, inputs: dict, parameters: dict, code: dict) -> bool:
     """Whether ``final`` is a complete batch output of these inputs, parameters and code."""
     final = Path(final)
-    record = read_json(final / RECORD)
-    metrics = read_json(final / "metrics.json")
-    if record is None or metrics is None or not (final / "report.html").is_file():
+    record, folder = read_json(final / RECORD), RunFolder(final)
+    if record is None or not folder.report.is_file():
+        return False
+    try:
+        metrics = metrics_file.read(folder.metrics)
+    except DatasetError:
         return False
     provenance = metrics.get("provenance") or {}
     inputs, parameters = plain(inputs), plain(parameters)
@@ -168,30 +145,27 @@ def execute(job: Job) -> dict:
 
         with threadpool_limits(limits=1):
             final = _run_and_publish(job)
-        from calib_lib.workbook.batch.summary import metric_columns
-
-        columns = metric_columns(read_json(final / "metrics.json") or {})
+        columns = summary.metric_columns(metrics_file.read(RunFolder(final).metrics))
         return row(job, "ok", elapsed_s=time.perf_counter() - start, **columns)
     except Exception as err:  # one dataset's failure never stops the batch
         return row(job, "failed", one_line(err), elapsed_s=time.perf_counter() - start)
 
 
 def _run_and_publish(job: Job) -> Path:
+    """The pipeline into ``OUT/<name>/``, its batch record written before it is published."""
     from calib_lib.workbook import pipeline
+    from calib_lib.workbook.settings import RunSettings
 
-    out = Path(job.out)
-    out.mkdir(parents=True, exist_ok=True)
-    final = out / job.name
-    staging = Path(tempfile.mkdtemp(prefix=f".{job.name}-batch-", dir=out))
-    try:
-        start = time.perf_counter()
-        result = pipeline.run(job.source, staging, progress=False, **job.parameters)
-        if result.name != job.name:
+    start = time.perf_counter()
+
+    def write_record(folder: Path) -> None:
+        metrics = metrics_file.read(RunFolder(folder).metrics)
+        if metrics.get("dataset") != job.name:
             raise RuntimeError(
                 f"{job.source}: the dataset's name changed during the batch "
-                f"({job.name!r} -> {result.name!r})"
+                f"({job.name!r} -> {metrics.get('dataset')!r})"
             )
-        provenance = (read_json(result / "metrics.json") or {}).get("provenance", {})
+        provenance = metrics.get("provenance", {})
         record = {
             "dataset": job.name,
             "source": job.source,
@@ -201,10 +175,7 @@ def _run_and_publish(job: Job) -> Path:
             "elapsed_s": round(time.perf_counter() - start, 3),
             "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         }
-        write_json_atomic(result / RECORD, record)
-        if final.exists():  # the earlier output goes only now, on success
-            final.rename(staging / "previous")
-        result.rename(final)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-    return final
+        write_text(folder / RECORD, json.dumps(record, indent=2, sort_keys=True) + "\n")
+
+    settings = RunSettings.from_parameters(job.parameters)
+    return pipeline.run(job.source, job.out, settings, before_publish=write_record)

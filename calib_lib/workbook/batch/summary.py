@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 from urllib.parse import quote
 
-from calib_lib.workbook.batch.jobs import write_text_atomic
+from calib_lib.files import write_text
 
 FIXED = ("dataset", "status", "error")
 MEASURED = (
@@ -84,7 +84,7 @@ def write_csv(rows: list[dict], path) -> Path:
     writer.writerow(columns)
     for r in rows:
         writer.writerow([_text(c, r.get(c)) for c in columns])
-    return write_text_atomic(Path(path), buffer.getvalue())
+    return write_text(Path(path), buffer.getvalue())
 
 
 STYLE = """
@@ -152,4 +152,4 @@ def write_html(rows: list[dict], path, title: str = "Batch summary", notes: str 
 </tbody></table>
 </body></html>
 """
-    return write_text_atomic(Path(path), page)
+    return write_text(Path(path), page)

@@ -1,0 +1,244 @@
+"""Step 04: the models beyond the paper, their identifiability, held-out comparison,
+compensation and the simulated pose-count study."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from threadpoolctl import threadpool_limits
+
+from calib_lib import io
+from calib_lib.calibrate import compensation, exports, identifiability, models, planning
+from calib_lib.evaluate import compensation as simulated_compensation
+from calib_lib.evaluate import model_comparison, noise_floor, pose_count, validation
+from calib_lib.files import write_text
+from calib_lib.plots import accuracy
+from calib_lib.plots import identifiability as identifiability_plots
+from calib_lib.robot import kinematics
+from calib_lib.workbook import metrics_file
+from calib_lib.workbook.folder import RunFolder, save_csv, save_figure
+from calib_lib.workbook.settings import RunSettings
+from calib_lib.workbook.steps import inputs
+from calib_lib.workbook.steps.fit import paper_models
+
+LABELS = model_comparison.METHOD_LABELS
+
+
+@dataclass(frozen=True)
+class Identifiability:
+    """The identifiability of this dataset's poses beside planned programs."""
+
+    programs: pd.DataFrame  # rank, condition, O1-O4 per program
+    fixed: pd.DataFrame  # parameters fixed at nominal, with the reason
+    analysis: object  # identifiability analysis of the identifiable part
+    directions: list  # unidentifiable directions of all parameters
+    figures: dict
+
+
+@dataclass(frozen=True)
+class Beyond:
+    """What notebook 04 shows. Statistics in um."""
+
+    dataset: io.Dataset
+    protocol: str
+    truth: str  # the truth file, or "" for measured data
+    n_train: int
+    n_groups: int
+    geometric: object
+    compliance: tuple[float, float]  # c2, c3 of the compliance option (rad/(N m))
+    robust_outliers: int
+    exports: dict
+    parameters: pd.DataFrame
+    identifiability: Identifiability
+    comparison: dict
+    models_table: pd.DataFrame
+    compensation: pd.DataFrame | None  # simulated: errors reached (um) per model
+    compensation_note: str
+    pose_counts: pd.DataFrame | None
+    figures: dict
+
+    def best_model(self) -> str:
+        labels = [k for k in self.comparison if k != "noise_floor"]
+        return min(labels, key=lambda k: self.comparison[k]["holdout"]["mean3d_um"])
+
+    def floor_ratio(self) -> float | None:
+        """Geometric held-out MAE over the noise floor's (simulated data), else None."""
+        if "noise_floor" not in self.comparison:
+            return None
+        mae = {k: self.comparison[k]["holdout"]["mae_um"]["mean"] for k in self.comparison}
+        return mae["geometric"] / mae["noise_floor"]
+
+
+def fit_geometric_models(train, robot, seed: int) -> dict:
+    """{label: model} of the comparison's geometric labels, and the robust option."""
+    return {
+        "geometric": models.fit("geometric", train, robot),
+        "geometric+compliance": models.fit("geometric", train, robot, compliance=True),
+        "geometric+robust": models.fit("geometric", train, robot, robust=True),
+        "hybrid": models.fit("hybrid", train, robot, compliance=True, seed=seed),
+    }
+
+
+def identifiability_study(robot, train, folder: RunFolder, settings: RunSettings):
+    """This dataset's poses against random and planned tool-down and general programs."""
+    n_plan = int(np.clip(len(np.unique(train.group)), 30, 60))  # poses of the programs
+    tool_down = planning.candidate_poses(robot, settings.candidates, settings.seed, "tool-down")
+    general = planning.candidate_poses(robot, settings.candidates, settings.seed, "general")
+    plan_general = planning.plan(robot, general, n_plan)
+    programs = {
+        "this dataset": train.q,
+        f"random tool-down ({n_plan})": tool_down[:n_plan],
+        f"planned tool-down ({n_plan})": planning.plan(robot, tool_down, n_plan).q,
+        f"random general ({n_plan})": general[:n_plan],
+        f"planned general ({n_plan})": plan_general.q,
+    }
+    table = planning.program_table(robot, programs)
+    save_csv(table, folder.beyond("tables", "identifiability.csv"))
+    write_text(folder.beyond("planning", "program.csv"), planning.joint_csv(plan_general.q))
+    write_text(
+        folder.beyond("planning", "program.script"), planning.urscript(robot, plan_general.q)
+    )
+    selection, analysis, analysis_all = planning.assess(robot, train.q)
+    curves = {name: planning.assess(robot, q)[2].singular_values for name, q in programs.items()}
+    figure = identifiability_plots.singular_values(curves, identifiability.DEFAULT_TOL)
+    save_figure(figure, folder.beyond("figures", "identifiability_singular_values.png"))
+    fixed = pd.DataFrame({"fixed because": selection.reasons})
+    figures = {"singular_values": figure}
+    result = Identifiability(table, fixed, analysis, analysis_all.directions[:8], figures)
+    return result, selection
+
+
+def compensation_study(robot, fitted: dict, true_model, folder: RunFolder, settings):
+    """(errors table or None, note, figure or None): the joints that the calibrated models
+    say reach tool-down targets, and what the true robot reaches with them (simulated)."""
+    reachable = planning.candidate_poses(
+        robot, settings.compensation_targets, settings.seed + 1, "tool-down"
+    )
+    rotation, translation = fitted["geometric"].base_transform()
+    targets = kinematics.fk(robot, reachable) @ rotation.T + translation
+    if true_model is None:
+        hybrid = fitted["hybrid"]
+        result = compensation.compensate(hybrid, targets, rotation, translation)
+        path = folder.beyond("tables", "compensated_joints.csv")
+        frame = pd.DataFrame(result.q, columns=[f"q{i}" for i in range(1, 7)])
+        save_csv(frame, path, index=False)
+        predicted = np.linalg.norm(hybrid.predict(result.q_nominal) - targets, axis=1) * 1e6
+        note = (
+            f"{len(targets)} targets: the hybrid model predicts a mean 3D error of "
+            f"{predicted.mean():.1f} um for the nominal joints; largest joint correction "
+            f"{np.abs(result.q - result.q_nominal).max() * 1e3:.3f} mrad; compensated joints "
+            f"in {folder.relative(path)}"
+        )
+        return None, note, None, None
+    summary, errors = {}, {}
+    for name in ("geometric", "hybrid"):
+        study = simulated_compensation.simulation_study(
+            fitted[name], fitted["nominal"], true_model, targets
+        )
+        summary[name] = study["errors"]["compensated"]
+        reached = study["reached_compensated"]
+        errors[f"compensated ({name})"] = np.linalg.norm(reached - targets, axis=1) * 1e6
+    summary["nominal"] = study["errors"]["nominal"]
+    errors = {
+        "nominal IK": np.linalg.norm(study["reached_nominal"] - targets, axis=1) * 1e6,
+        **errors,
+    }
+    figure = accuracy.compensation(errors)
+    save_figure(figure, folder.beyond("figures", "compensation.png"))
+    keys = ("mean3d_um", "p95_um", "max_um")
+    table = pd.DataFrame({k: {key: v[key] for key in keys} for k, v in summary.items()}).T
+    note = f"{len(targets)} tool-down targets; errors reached by the true robot (um)"
+    return table, note, figure, summary
+
+
+def beyond(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> Beyond:
+    """Everything of notebook 04; writes models/, beyond/ and its metrics.json sections."""
+    static, samples = inputs.static_samples(data, folder, settings)
+    robot = static.robot
+    rows = inputs.fitting_rows(samples)
+    train = samples.subset(rows)
+    truth = noise_floor.truth_file(data.folder)
+    true_model = noise_floor.load_truth(truth) if truth else None
+    protocol = inputs.protocol_of(data, samples, settings)
+    fitted = {"nominal": paper_models(data, folder, settings)["nominal"]}
+    fitted |= fit_geometric_models(train, robot, settings.seed)
+    geometric = fitted["geometric"]
+    for name in ("geometric", "hybrid"):
+        models.save(fitted[name], folder.model(name))
+    export_files = exports.write_all(geometric, folder.beyond("exports"))
+    parameters = geometric.parameters()
+    save_csv(parameters, folder.beyond("tables", "geometric_parameters.csv"))
+    figures = {"standard_errors": identifiability_plots.standard_errors(parameters)}
+    save_figure(
+        figures["standard_errors"], folder.beyond("figures", "identifiability_standard_errors.png")
+    )
+    ident, selection = identifiability_study(robot, train, folder, settings)
+    folds = validation.folds_for(samples, protocol, k=settings.cv, seed=settings.seed)
+    with threadpool_limits(1, user_api="blas"):  # many small fits: threads only compete
+        heldout = {
+            label: inputs.heldout_predictions(label, samples, robot, folds, folder, settings)
+            for label in LABELS
+        }
+    comparison = model_comparison.compare(
+        samples,
+        robot,
+        folds,
+        LABELS,
+        settings.cv,
+        settings.seed,
+        fitting_rows=rows,
+        true_model=true_model,
+        fitted={k: v for k, v in fitted.items() if k != "mlssvr"},
+        heldout=heldout,
+    )
+    models_table = model_comparison.table(comparison)
+    save_csv(models_table, folder.beyond("tables", "models.csv"))
+    comp_table, comp_note, comp_figure, comp_summary = compensation_study(
+        robot, fitted, true_model, folder, settings
+    )
+    if comp_figure is not None:
+        figures["compensation"] = comp_figure
+    counts = None
+    if settings.pose_counts:
+        counts = pose_count.study(settings.pose_counts, settings.pose_scenario, settings.seed)
+        save_csv(counts, folder.beyond("tables", "pose_count_study.csv"), index=False)
+        figures["pose_counts"] = accuracy.pose_count(counts)
+        save_figure(figures["pose_counts"], folder.beyond("figures", "pose_count_study.png"))
+    extra = {
+        "geometric_compliance_holdout": comparison["geometric+compliance"]["holdout"],
+        "identifiability": {
+            "rank": ident.analysis.rank,
+            "condition": ident.analysis.condition,
+            "observability": ident.analysis.indices,
+            "fixed": selection.fixed_names,
+        },
+        "compensation": comp_summary,
+    }
+    if true_model is not None:
+        extra["noise_floor_holdout"] = comparison["noise_floor"]["holdout"]
+    metrics_file.update(
+        folder.metrics,
+        holdout={label: comparison[label]["holdout"] for label in ("geometric", "hybrid")},
+        beyond=extra,
+    )
+    return Beyond(
+        data,
+        protocol,
+        str(truth or ""),
+        len(train),
+        len(np.unique(train.group)),
+        geometric,
+        fitted["geometric+compliance"].compliances,
+        len(fitted["geometric+robust"].outliers),
+        export_files,
+        parameters,
+        ident,
+        comparison,
+        models_table,
+        comp_table,
+        comp_note,
+        counts,
+        figures,
+    )

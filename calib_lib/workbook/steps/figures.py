@@ -1,0 +1,132 @@
+"""Step 03: the paper's Figures 6-11 and Table 3, and the honest held-out check beside them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from calib_lib import io
+from calib_lib.calibrate.models import StaticSamples
+from calib_lib.evaluate import metrics, validation
+from calib_lib.files import write_text
+from calib_lib.paper import CITATION
+from calib_lib.plots import positions
+from calib_lib.workbook import metrics_file
+from calib_lib.workbook.describe import markdown_table, source_line
+from calib_lib.workbook.folder import RunFolder, save_figure
+from calib_lib.workbook.settings import RunSettings
+from calib_lib.workbook.steps import inputs
+from calib_lib.workbook.steps.fit import paper_models
+
+PAPER_MODELS = ("nominal", "mlssvr")  # the uncalibrated and calibrated columns
+TABLE3_PROTOCOL = "fitted and scored on the same static points (the paper's)"
+
+
+@dataclass(frozen=True)
+class PaperFigures:
+    """What notebook 03 shows. Positions in m, statistics in um."""
+
+    dataset: io.Dataset
+    points: StaticSamples  # the fitted points, as the paper scores them
+    uncalibrated: np.ndarray
+    calibrated: np.ndarray
+    figures: dict  # figure number -> matplotlib figure
+    table3: pd.DataFrame
+    protocol: str
+    heldout: dict  # model -> error statistics on held-out samples
+
+    def heldout_table(self) -> pd.DataFrame:
+        return heldout_table(self.heldout)
+
+
+def heldout_table(heldout: dict) -> pd.DataFrame:
+    """Held-out statistics per model (um): MAE per axis and 3D mean, RMS, p95, max."""
+    keys = ("mean3d_um", "rms_um", "p95_um", "max_um")
+    rows = {
+        m: {**{f"mae_{a}": v for a, v in s["mae_um"].items()}, **{k: s[k] for k in keys}}
+        for m, s in heldout.items()
+    }
+    return pd.DataFrame(rows).T
+
+
+def write_table3(table: pd.DataFrame, folder: RunFolder, dataset) -> None:
+    """table3.csv and table3.md (um)."""
+    write_text(folder.table("table3.csv"), table.round(2).to_csv())
+    lines = [
+        "# Table 3: FK error indexes (um)",
+        "",
+        source_line(dataset),
+        "",
+        "Protocol of the paper: hyperparameters by shuffled k-fold CV over all static "
+        "points, scored on the points fitted.",
+        "",
+        f"Paper: {CITATION}.",
+        "",
+    ]
+    write_text(folder.table("table3.md"), "\n".join(lines + markdown_table(table.round(1))) + "\n")
+
+
+def paper_figures(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> PaperFigures:
+    """Figures 6-11, Table 3 and the held-out nominal and MLS-SVR errors; writes them and
+    their sections of metrics.json."""
+    static, samples = inputs.static_samples(data, folder, settings)
+    fitted = paper_models(data, folder, settings)
+    points = samples.subset(inputs.fitting_rows(samples))
+    uncalibrated = fitted["nominal"].predict(points.q)
+    calibrated = fitted["mlssvr"].predict(points.q)
+    figures = {}
+    for number, axis in zip((6, 7, 8, 9, 10, 11), "xyzxyz", strict=True):
+        draw = positions.axis_positions if number < 9 else positions.axis_errors
+        figures[number] = draw(points.xyz, uncalibrated, calibrated, axis, number)
+        save_figure(figures[number], folder.figure(f"fig{number:02d}.png"))
+    stats = {
+        "uncalibrated": metrics.axis_stats(uncalibrated, points.xyz),
+        "calibrated": metrics.axis_stats(calibrated, points.xyz),
+    }
+    table3 = metrics.table3(stats["uncalibrated"], stats["calibrated"])
+    write_table3(table3, folder, data)
+    protocol = inputs.protocol_of(data, samples, settings)
+    folds = validation.folds_for(samples, protocol, k=settings.cv, seed=settings.seed)
+    heldout = {}
+    for model in PAPER_MODELS:
+        predicted = inputs.heldout_predictions(
+            model, samples, static.robot, folds, folder, settings
+        )
+        tested = np.isfinite(predicted[:, 0])
+        heldout[model] = metrics.error_stats(predicted[tested], samples.xyz[tested])
+    metrics_file.update(
+        folder.metrics,
+        **identity(data, folder),
+        table3=stats,
+        table3_protocol=TABLE3_PROTOCOL,
+        holdout=heldout,
+        holdout_protocol=protocol,
+        hyperparameters={
+            "gamma": fitted["mlssvr"].gamma,
+            "lam": fitted["mlssvr"].lam,
+            "search": fitted["mlssvr"].search,
+        },
+    )
+    return PaperFigures(data, points, uncalibrated, calibrated, figures, table3, protocol, heldout)
+
+
+def identity(data: io.Dataset, folder: RunFolder) -> dict:
+    """The metrics.json sections that say what was run on (and the sync of a recording)."""
+    sections = {
+        "dataset": data.name,
+        "data": data.source,
+        "robot": data.robot.name,
+        "citation": data.citation,
+    }
+    if data.kind == "timeseries":
+        import json
+
+        summary = json.loads((folder.static / "sync.json").read_text())
+        sections["sync"] = {
+            "offset_s": summary["offset_s"],
+            "drift_ppm": summary["drift_ppm"],
+            "static_count": summary["counts"]["static"],
+        }
+    return sections

@@ -1,0 +1,115 @@
+"""What the steps share: the run's dataset and folder, and earlier steps' results.
+
+A step that needs an earlier step's output gets it here: loaded from the run
+folder when it is there (and was made with the same settings), computed and
+saved when it is not. So every notebook also runs on its own.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from calib_lib import config, io, sync
+from calib_lib.calibrate.models import StaticSamples
+from calib_lib.evaluate import validation
+from calib_lib.files import write_text
+from calib_lib.workbook.folder import RunFolder, save_csv
+from calib_lib.workbook.settings import RunSettings
+
+DEFAULT_DATASET = "sim-paper-seed0"  # the paper scenario, seed 0
+
+
+def default_dataset() -> Path:
+    """The default dataset (paper scenario, seed 0), simulated into data/raw/ if missing."""
+    from calib_lib.simulate import simulate, write_recording
+
+    folder = config.RAW_DIR / DEFAULT_DATASET
+    if not (folder / "dataset.yaml").is_file():
+        print(f"simulating the default dataset into {folder}")
+        write_recording(simulate("paper", seed=0), config.RAW_DIR, overwrite=True)
+    return folder
+
+
+def open_run(dataset="", output_dir="") -> tuple[io.Dataset, RunFolder]:
+    """The dataset and run folder of a notebook's parameters.
+
+    dataset: a dataset folder, or "" for the default dataset; output_dir: the
+    run folder, or "" for ``reports/<dataset name>``.
+    """
+    data = io.load_dataset(dataset or default_dataset())
+    return data, RunFolder(Path(output_dir) if output_dir else config.REPORTS_DIR / data.name)
+
+
+def sync_settings(settings: RunSettings) -> sync.SyncSettings:
+    return sync.SyncSettings(speed_threshold_mm_s=settings.threshold_mm_s)
+
+
+def synchronised(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> sync.SyncResult:
+    """The recording's synchronisation: loaded from ``static/`` when made with these settings,
+    else computed and saved there."""
+    wanted = sync_settings(settings)
+    if (folder.static / sync.ARRAYS).is_file():
+        saved = sync.load(folder.static)
+        if saved.settings == wanted:
+            return saved
+    result = sync.synchronize(data.joints, data.tracker, data.robot, wanted)
+    sync.save(result, data, folder.static)
+    return result
+
+
+def static_samples(
+    data: io.Dataset, folder: RunFolder, settings: RunSettings
+) -> tuple[io.Dataset, StaticSamples]:
+    """(static dataset, its samples): a static dataset itself, a recording's ``static/``."""
+    if data.kind == "static":
+        return data, StaticSamples.from_poses(data.poses)
+    synchronised(data, folder, settings)
+    static = io.load_dataset(folder.static)
+    return static, StaticSamples.from_poses(static.poses)
+
+
+def samples_of(data: io.Dataset, settings: RunSettings) -> StaticSamples:
+    """Static samples of a dataset in memory: a recording is synchronised, nothing written."""
+    if data.kind == "static":
+        return StaticSamples.from_poses(data.poses)
+    result = sync.synchronize(data.joints, data.tracker, data.robot, sync_settings(settings))
+    return StaticSamples(result.q, result.xyz, result.group, None, result.time)
+
+
+def fitting_rows(samples: StaticSamples) -> np.ndarray:
+    """Rows a model is fitted to: the "train" rows when there is a split, else all."""
+    if samples.split is None:
+        return np.arange(len(samples))
+    return np.flatnonzero(samples.split == "train")
+
+
+def protocol_of(data: io.Dataset, samples: StaticSamples, settings: RunSettings) -> str:
+    """The held-out protocol: the settings', else by dataset kind."""
+    return settings.protocol or validation.default_protocol(samples, data.kind == "timeseries")
+
+
+def heldout_predictions(
+    label: str, samples: StaticSamples, robot, folds, folder: RunFolder, settings: RunSettings
+) -> np.ndarray:
+    """Held-out predictions (N, 3) m of a comparison label; NaN rows were never held out.
+
+    Read from ``heldout/<label>.csv`` when ``heldout/<label>.folds.json`` says it
+    was made on the same folds, else computed (``validation.heldout_predictions``)
+    and saved with its folds.
+    """
+    from calib_lib.evaluate.model_comparison import method_options
+
+    folds_file, path = folder.heldout(f"{label}.folds.json"), folder.heldout(label)
+    folds_json = json.dumps([np.asarray(f).tolist() for f in folds])
+    if path.is_file() and folds_file.is_file() and folds_file.read_text() == folds_json:
+        return pd.read_csv(path).to_numpy(dtype=float)
+    method, options = method_options(label, settings.cv, settings.seed)
+    predicted = validation.heldout_predictions(method, samples, robot, folds, **options)
+    write_text(folds_file, folds_json)
+    frame = pd.DataFrame(predicted, columns=["x_m", "y_m", "z_m"])
+    save_csv(frame, path, index=False, float_format="%.17g")
+    return predicted
