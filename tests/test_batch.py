@@ -24,8 +24,9 @@ from calib_lib.simulate import fleet_members, simulate_fleet
 from calib_lib.workbook import provenance
 from calib_lib.workbook.batch import code_fingerprint, jobs, kernels, run_batch, summary, up_to_date
 from calib_lib.workbook.cli import main
+from calib_lib.workbook.settings import RunSettings
 
-PARAMETERS = {"seed": 0, "search": "shuffled", "cv": 5, "threshold_mm_s": 2.0, "protocol": ""}
+PARAMETERS = RunSettings(cv=5).parameters()
 BROKEN = "broken-run"
 PEAK = "no clear correlation peak"
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
+from calib_lib.plots.style import finish
+
 
 def pose_count(frame):
     """Held-out mean 3D error against the number of waypoints, one line per model."""
@@ -17,13 +19,14 @@ def pose_count(frame):
     counts = sorted(set(frame["waypoints"]))
     ax.set_xticks(counts, [str(c) for c in counts])
     ax.minorticks_off()
-    ax.set_xlabel("waypoints measured")
-    ax.set_ylabel("held-out mean 3D error (um)")
-    ax.set_title("Pose-count study (simulated, grouped 10-fold)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return fig
+    return finish(
+        fig,
+        ax,
+        "waypoints measured",
+        "held-out mean 3D error (um)",
+        "Pose-count study (simulated, grouped 10-fold)",
+        grid=True,
+    )
 
 
 def compensation(errors: dict):
@@ -33,9 +36,4 @@ def compensation(errors: dict):
     bins = np.linspace(0, top, 40)
     for label, values in errors.items():
         ax.hist(values, bins=bins, alpha=0.6, label=f"{label} (mean {np.mean(values):.1f} um)")
-    ax.set_xlabel("3D positioning error (um)")
-    ax.set_ylabel("targets")
-    ax.set_title("Compensation")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return fig
+    return finish(fig, ax, "3D positioning error (um)", "targets", "Compensation")

@@ -5,6 +5,8 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
+from calib_lib.plots.style import finish
+
 
 def singular_values(curves: dict, tol: float | None = None):
     """Singular values of unit-column-scaled Jacobians, one line per label, log scale."""
@@ -14,13 +16,14 @@ def singular_values(curves: dict, tol: float | None = None):
         ax.semilogy(np.arange(1, len(values) + 1), values, "o-", ms=3, label=label)
     if tol is not None:
         ax.axhline(tol, color="grey", ls=":", lw=1, label=f"rank threshold ({tol:g} s_1)")
-    ax.set_xlabel("index")
-    ax.set_ylabel("singular value (unit-scaled columns)")
-    ax.set_title("Identification Jacobian: singular values")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return fig
+    return finish(
+        fig,
+        ax,
+        "index",
+        "singular value (unit-scaled columns)",
+        "Identification Jacobian: singular values",
+        grid=True,
+    )
 
 
 def standard_errors(table):

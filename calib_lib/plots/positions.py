@@ -5,6 +5,8 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
+from calib_lib.plots.style import finish
+
 AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
 
 
@@ -16,12 +18,13 @@ def axis_positions(measured, uncalibrated, calibrated, axis: str, figure: int):
     ax.plot(index, measured[:, k] * 1e3, "k.-", lw=0.8, ms=4, label="laser tracker")
     ax.plot(index, uncalibrated[:, k] * 1e3, "C3x", ms=4, label="uncalibrated FK")
     ax.plot(index, calibrated[:, k] * 1e3, "C0+", ms=5, label="calibrated FK")
-    ax.set_xlabel("static sample index")
-    ax.set_ylabel(f"{axis} (mm)")
-    ax.set_title(f"Figure {figure}: robot positions, {axis}-axis")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return fig
+    return finish(
+        fig,
+        ax,
+        "static sample index",
+        f"{axis} (mm)",
+        f"Figure {figure}: robot positions, {axis}-axis",
+    )
 
 
 def axis_errors(measured, uncalibrated, calibrated, axis: str, figure: int):
@@ -46,9 +49,10 @@ def axis_errors(measured, uncalibrated, calibrated, axis: str, figure: int):
         label="calibrated FK",
     )
     ax.axhline(0.0, color="0.5", lw=0.6)
-    ax.set_xlabel("static sample index")
-    ax.set_ylabel(f"error in {axis} (um)")
-    ax.set_title(f"Figure {figure}: position error, {axis}-axis")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return fig
+    return finish(
+        fig,
+        ax,
+        "static sample index",
+        f"error in {axis} (um)",
+        f"Figure {figure}: position error, {axis}-axis",
+    )

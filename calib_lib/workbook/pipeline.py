@@ -140,18 +140,22 @@ def preflight(dataset, folder: RunFolder, settings: RunSettings) -> int:
     needed = len(kinematics.regressor_names(dataset.robot))
     if dataset.kind == "timeseries":
         source = dataset.tracker.path
-        _, samples = inputs.static_samples(dataset, folder, settings)
-        what = f"static points (speed below {settings.threshold_mm_s} mm/s)"
+        found = inputs.synchronised(dataset, folder, settings).counts["static"]
+        if found < needed:
+            raise DatasetError(
+                source,
+                f"found {found} static points (speed below {settings.threshold_mm_s} mm/s), "
+                f"{needed} are needed",
+            )
     else:
         source = dataset.poses.path
-        samples = inputs.static_samples(dataset, folder, settings)[1]
-        what = "static poses"
-    if len(samples) < needed:
-        raise DatasetError(
-            source,
-            f"{len(samples)} {what}, fewer than the {needed} regressors of the calibration; "
-            "measure more poses",
-        )
+        if len(dataset.poses.q) < needed:
+            raise DatasetError(
+                source,
+                f"{len(dataset.poses.q)} static poses, fewer than the {needed} regressors of "
+                "the calibration; measure more poses",
+            )
+    samples = inputs.static_samples(dataset, folder, settings)[1]
     check_spread(kinematics.fk(dataset.robot, samples.q), source)
     protocol = inputs.protocol_of(dataset, samples, settings)
     try:
