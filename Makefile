@@ -26,7 +26,7 @@ venv: $(STAMP) ## Create .venv and install the pinned dependencies and the packa
 report: $(STAMP) ## Pipeline on the default simulated dataset (or DATASET=folder) into reports/<name>/
 	$(BIN)/calib report $(if $(DATASET),--dataset "$(DATASET)") --out reports
 
-report-real: $(STAMP) ## Pipeline on the real UR5 dataset of ../shared (converted into data/raw/)
+report-real: $(STAMP) ## Pipeline on the real UR5 dataset (data/raw/ur5-jacobi2025, Jacobi 2025)
 	$(BIN)/calib report --real --out reports
 
 batch: $(STAMP) ## calib run on many datasets: DATASETS='a b' or GLOB='data/raw/*' (default), WORKERS=N
@@ -47,8 +47,8 @@ format: $(STAMP) ## Apply ruff's formatting and safe fixes
 bench: $(STAMP) ## Run the benchmarks; results in reports/bench/
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
 
-lab: $(STAMP) ## Start JupyterLab on the project's environment
-	$(BIN)/jupyter lab --notebook-dir=notebooks
+lab: $(STAMP) ## Start JupyterLab on the project's environment (--allow-root when run as root)
+	$(BIN)/jupyter lab --notebook-dir=notebooks $(if $(filter 0,$(shell id -u)),--allow-root)
 
 lock: ## Re-resolve the dependencies of pyproject.toml into requirements.lock
 	rm -rf /tmp/calib-lock && $(PYTHON) -m venv /tmp/calib-lock
