@@ -98,11 +98,9 @@ def loop_reference_grid(X, Y, folds) -> np.ndarray:
     return np.array(mse)
 
 
-def bench_grid() -> dict | None:
+def bench_grid() -> dict:
     """The default 1210-point grid, 10 contiguous folds, on the toolbox's polymer data."""
-    folder = config.shared_path("reference", "mlssvr-polymer")
-    if folder is None:
-        return None
+    folder = config.MLSSVR_POLYMER_DIR
     X, Y = (np.loadtxt(folder / name, delimiter=",") for name in ("trnX.csv", "trnY.csv"))
     result, fast_s = timed(lambda: grid_search(X, Y, "rbf", cv=10), repeats=3)
     reference, loop_s = timed(lambda: loop_reference_grid(X, Y, make_folds(len(X), 10)))
@@ -163,15 +161,12 @@ def main() -> None:
         f"predictions differ by {rbf['prediction_relative_difference']:.1e}"
     )
     grid = bench_grid()
-    if grid is None:
-        print("grid: skipped, the shared folder reference/mlssvr-polymer is missing")
-    else:
-        print(
-            f"grid 1210 points x 10 folds on polymer: fast {grid['fast_s'] * 1e3:.0f} ms "
-            f"(goal < 1 s; Octave toolbox ~62 s), reference loop {grid['reference_loop_s']:.1f} s "
-            f"-> {grid['speedup']:.0f}x (goal >= 100x); max relative mse difference "
-            f"{grid['max_relative_difference_mse']:.1e}, same best point: {grid['same_best_point']}"
-        )
+    print(
+        f"grid 1210 points x 10 folds on polymer: fast {grid['fast_s'] * 1e3:.0f} ms "
+        f"(goal < 1 s; Octave toolbox ~62 s), reference loop {grid['reference_loop_s']:.1f} s "
+        f"-> {grid['speedup']:.0f}x (goal >= 100x); max relative mse difference "
+        f"{grid['max_relative_difference_mse']:.1e}, same best point: {grid['same_best_point']}"
+    )
     memory = bench_memory(MEMORY_N)
     print(
         f"rbf N={MEMORY_N} single fit: {memory['fit_s']:.0f} s, peak RSS "
@@ -182,8 +177,8 @@ def main() -> None:
         "linear_speedup_ge_1000": linear["speedup"] >= 1000,
         "linear_predictions_le_1e-9": linear["prediction_relative_difference"] <= 1e-9,
         "rbf_speedup_ge_10": rbf["speedup"] >= 10,
-        "grid_under_1s": grid is not None and grid["fast_s"] < 1.0,
-        "grid_speedup_ge_100": grid is not None and grid["speedup"] >= 100,
+        "grid_under_1s": grid["fast_s"] < 1.0,
+        "grid_speedup_ge_100": grid["speedup"] >= 100,
         "memory_under_8gb": memory["peak_rss_gb"] < 8.0,
     }
     report = {

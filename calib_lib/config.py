@@ -1,12 +1,10 @@
 """Project paths, from one place: never from the current directory.
 
 papermill runs kernels in other working directories, so every module asks here.
-Environment variables override the defaults:
-
-- ``CALIB_SHARED``: folder with the shared paper, datasets and references
-  (default: ``../shared`` beside the project root);
-- ``CALIB_CACHE``: cache folder for generated kinematics code
-  (default: ``~/.cache/calib_lib``).
+The data that belong to the work are committed under ``data/`` (each folder
+with its README: source, licence, citation). The environment variable
+``CALIB_CACHE`` overrides the cache folder for generated kinematics code
+(default: ``~/.cache/calib_lib``).
 """
 
 import os
@@ -17,13 +15,10 @@ DATA_DIR = PROJECT_ROOT / "data"
 RAW_DIR = DATA_DIR / "raw"
 INTERIM_DIR = DATA_DIR / "interim"
 PROCESSED_DIR = DATA_DIR / "processed"
+REFERENCE_DIR = DATA_DIR / "reference"
+REAL_UR5_DIR = RAW_DIR / "ur5-jacobi2025"  # the real UR5 dataset (Jacobi 2025)
+FACTORY_CALIBRATIONS_DIR = REFERENCE_DIR / "ur-factory-calibrations"
+MLSSVR_POLYMER_DIR = REFERENCE_DIR / "mlssvr-polymer"  # MLS-SVR toolbox outputs
 REPORTS_DIR = PROJECT_ROOT / "reports"
 NOTEBOOKS_DIR = PROJECT_ROOT / "notebooks"
-SHARED_DIR = Path(os.environ.get("CALIB_SHARED", PROJECT_ROOT.parent / "shared")).resolve()
 CACHE_DIR = Path(os.environ.get("CALIB_CACHE", Path.home() / ".cache" / "calib_lib"))
-
-
-def shared_path(*parts: str) -> Path | None:
-    """Path inside the shared folder, or None when it does not exist."""
-    path = SHARED_DIR.joinpath(*parts)
-    return path if path.exists() else None

@@ -14,10 +14,7 @@ from calib_lib.calibrate.models.geometric import GeometricModel
 from calib_lib.evaluate import metrics, noise_floor, validation
 from calib_lib.simulate import program as sim_program
 from calib_lib.simulate import simulate
-from calib_lib.simulate.truth import FACTORY_FILE
 from calib_lib.workbook.cli import main
-
-REAL_CSV = ("datasets", "ur5-jacobi2025", "3D_UR5_uncalibrated_grid_cleaned.csv")
 
 
 @pytest.fixture(scope="module", params=["paper", "factory"])
@@ -25,8 +22,6 @@ def recording(request):
     """(recording, its static samples by the pipeline's synchronisation, true model)."""
     from calib_lib.evaluate.pose_count import recording_samples
 
-    if request.param == "factory" and config.shared_path(*FACTORY_FILE) is None:
-        pytest.skip("the factory scenario needs ../shared/reference (CALIB_SHARED)")
     rec = simulate(request.param, seed=0)
     return rec, recording_samples(rec), noise_floor.from_recording(rec)
 
@@ -173,13 +168,10 @@ def test_model_files_round_trip(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def real(tmp_path_factory):
-    source = config.shared_path(*REAL_CSV)
-    if source is None:
-        pytest.skip("the real UR5 dataset needs ../shared/datasets (CALIB_SHARED)")
-    folder = io.convert_jacobi(source, tmp_path_factory.mktemp("real") / "ur5-jacobi2025")
-    dataset = io.load_dataset(folder)
-    return folder, dataset, StaticSamples.from_poses(dataset.poses)
+def real():
+    """The committed real UR5 dataset: (folder, dataset, its static samples)."""
+    dataset = io.load_dataset(config.REAL_UR5_DIR)
+    return config.REAL_UR5_DIR, dataset, StaticSamples.from_poses(dataset.poses)
 
 
 def test_real_ur5_heldout_error(real):

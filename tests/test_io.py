@@ -1,5 +1,6 @@
 """Readers, writers and validation of calib_lib.io (dataset format in data/README.md)."""
 
+import hashlib
 import math
 
 import numpy as np
@@ -14,8 +15,8 @@ from calib_lib import config
 from calib_lib.io import (
     Dataset,
     DatasetError,
-    convert_jacobi,
     load_dataset,
+    read_joint_angles,
     read_joints,
     read_poses,
     read_tracker,
@@ -24,6 +25,7 @@ from calib_lib.io import (
     write_poses,
     write_tracker,
 )
+from calib_lib.io.jacobi import read_jacobi
 from calib_lib.robot.geometry import kabsch
 from calib_lib.robot.kinematics import fk
 from calib_lib.robot.robots import UR_JOINT_NAMES
@@ -287,6 +289,109 @@ def test_extra_unknown_column_is_ignored(tmp_path):
     np.testing.assert_array_equal(got.xyz[1], [1.0, 0.2, 0.3])
 
 
+# --- headers with units ----------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "time, q1", [("Time (s)", "q1 [deg]"), ("time [s]", "Q1 (deg)"), ("TIME (sec)", "q1 [degrees]")]
+)
+def test_joints_csv_header_with_units(tmp_path, time, q1):
+    header = ",".join([time, q1] + [f"q{i} [deg]" for i in range(2, 7)])
+    rows = "0.5,90,-45,10,0,30,180\n0.75,91,-45,10,0,30,-180\n"
+    got = read_joints(write_text(tmp_path / "j.csv", f"{header}\n{rows}"), angle_unit="deg")
+    np.testing.assert_array_equal(got.t, [0.5, 0.75])
+    np.testing.assert_allclose(np.degrees(got.q[1]), [91, -45, 10, 0, 30, -180], rtol=1e-15)
+
+
+@pytest.mark.parametrize(
+    "header, unit, rows",
+    [
+        ("Time (s),X (m),Y (m),Z (m)", "m", "1,0.25,-1.5,0.75\n2,0.5,-1.25,3\n"),
+        ("time,x [mm],y [mm],z [mm]", "mm", "1,250,-1500,750\n2,500,-1250,3000\n"),
+    ],
+)
+def test_tracker_csv_header_with_units(tmp_path, header, unit, rows):
+    got = read_tracker(write_text(tmp_path / "t.csv", f"{header}\n{rows}"), length_unit=unit)
+    np.testing.assert_array_equal(got.t, [1.0, 2.0])
+    np.testing.assert_allclose(got.xyz, [[0.25, -1.5, 0.75], [0.5, -1.25, 3.0]], rtol=1e-15)
+
+
+def test_poses_and_joint_angles_header_with_units(tmp_path):
+    header = ",".join(f"q{i} [rad]" for i in range(1, 7)) + ",x (mm),y (mm),z (mm),group,time (s)"
+    rows = "0,-1.5,1.5,0,1.5,0.25,100,200,300,4,0.5\n0,-1.25,1.4,0,1.5,0,500,200,300,4,1.5\n"
+    path = write_text(tmp_path / "p.csv", f"{header}\n{rows}")
+    got = read_poses(path, angle_unit="rad", length_unit="mm")
+    np.testing.assert_array_equal(got.q[:, 1], [-1.5, -1.25])
+    np.testing.assert_allclose(got.xyz[1], [0.5, 0.2, 0.3], rtol=1e-15)
+    np.testing.assert_array_equal(got.time, [0.5, 1.5])
+    np.testing.assert_array_equal(read_joint_angles(path, "rad")[0], [0, -1.5, 1.5, 0, 1.5, 0.25])
+
+
+@pytest.mark.parametrize(
+    "call, header, kwargs, message",
+    [
+        (
+            read_joints,
+            "time,q1 [deg],q2,q3,q4,q5,q6",
+            {"angle_unit": "rad"},
+            "column 'q1': the header gives unit 'deg', but the declared angle_unit is rad",
+        ),
+        (
+            read_joint_angles,
+            "time,q1,q2,q3,q4,q5,q6 (rad)",
+            {"angle_unit": "deg"},
+            "column 'q6': the header gives unit 'rad', but the declared angle_unit is deg",
+        ),
+        (
+            read_joints,
+            "Time (ms),q1,q2,q3,q4,q5,q6",
+            {"angle_unit": "deg"},
+            "column 'time': the header gives unit 'ms', but times are read in s",
+        ),
+        (
+            read_tracker,
+            "time,x,y [m],z",
+            {"length_unit": "mm"},
+            "column 'y': the header gives unit 'm', but the declared length_unit is mm",
+        ),
+        (
+            read_poses,
+            "q1,q2,q3,q4,q5,q6,x [in],y,z",
+            {"angle_unit": "deg"},
+            "column 'x': the header gives unit 'in', but the declared length_unit is mm",
+        ),
+        (
+            read_poses,
+            "q1,q2,q3,q4,q5,q6,x,y,z,time (min)",
+            {"angle_unit": "deg"},
+            "column 'time': the header gives unit 'min', but times are read in s",
+        ),
+    ],
+)
+def test_header_unit_that_disagrees_is_an_error(tmp_path, call, header, kwargs, message):
+    width = header.count(",") + 1
+    rows = "".join(",".join(str(10 * i + r) for i in range(width)) + "\n" for r in (0, 1))
+    path = write_text(tmp_path / "f.csv", f"{header}\n{rows}")
+    assert error_of(call, path, **kwargs) == f"{path}: {message}"
+
+
+def test_static_dataset_names_the_file_whose_header_disagrees(tmp_path, rng):
+    q, xyz = rng.uniform(-3, 3, (5, 6)), rng.uniform(0, 1, (5, 3))
+    path = write_poses(tmp_path / "poses.csv", q, xyz)
+    path.write_text(path.read_text().replace("q2,", "q2 [deg],", 1))
+    poses = {"file": "poses.csv", "angle_unit": "rad", "length_unit": "mm"}
+    spec = {"name": "s", "kind": "static", "robot": "ur5", "source": "measured", "poses": poses}
+    write_dataset_yaml(tmp_path, spec)
+    assert error_of(load_dataset, tmp_path) == (
+        f"{path}: column 'q2': the header gives unit 'deg', but the declared angle_unit is rad"
+    )
+    spec["poses"] = poses | {"format": "xls"}
+    write_text(tmp_path / "dataset.yaml", yaml.safe_dump(spec))
+    assert error_of(load_dataset, tmp_path) == (
+        f"{tmp_path / 'dataset.yaml'}: poses.format 'xls' is not one of csv, jacobi"
+    )
+
+
 # --- bad input ----------------------------------------------------------------
 
 MALFORMED = "the header has 4 (truncated or malformed row)"
@@ -307,6 +412,7 @@ TRACKER_OK = "time,x,y,z\n0.0,100.0,200.0,300.0\n0.1,900.0,-50.0,310.0\n0.2,950.
         (TRACKER_OK + "0.3,951.0,-6", f"line 5: 3 fields, {MALFORMED}"),
         (TRACKER_OK.replace("0.1,", "0.1,1,"), f"line 3: 5 fields, {MALFORMED}"),
         ("time,x,x,z\n0,1,2,3\n", "line 1: column 'x' appears twice"),
+        ("time,x (m),x [mm],z\n0,1,2,3\n", "line 1: column 'x' appears twice"),
         ("time,x,y,z\n0,1,2,3\n", "a stream needs at least 2 samples, this one has 1"),
         ("time,x,y,z\n5,1,2,3\n5,100,200,300\n", "all 2 samples have the same time 5 s"),
     ],
@@ -594,24 +700,63 @@ def test_data_file_errors_name_the_data_file(csv_dataset):
 # --- the real UR5 dataset ---------------------------------------------------------
 
 
+REAL_CSV = "3D_UR5_uncalibrated_grid_cleaned.csv"
+
+
 @pytest.fixture(scope="module")
-def jacobi(tmp_path_factory):
-    src = config.shared_path("datasets", "ur5-jacobi2025", "3D_UR5_uncalibrated_grid_cleaned.csv")
-    if src is None:
-        pytest.skip("../shared/datasets/ur5-jacobi2025 not present")
-    return load_dataset(convert_jacobi(src, tmp_path_factory.mktemp("jacobi")))
+def jacobi():
+    return load_dataset(config.REAL_UR5_DIR)
 
 
-def test_jacobi_dataset_converts(jacobi):
+def test_real_dataset_is_the_original_file_with_its_licence():
+    folder = config.REAL_UR5_DIR
+    stated = yaml.safe_load((folder / "dataset.yaml").read_text())["sha256"]
+    assert list(stated) == [REAL_CSV]
+    assert hashlib.sha256((folder / REAL_CSV).read_bytes()).hexdigest() == stated[REAL_CSV]
+    licence = (folder / "LICENSE").read_text()
+    assert licence.startswith("MIT License") and "Copyright (c) 2025 Paul Jacobi" in licence
+    assert "Jacobi, P. (2025)" in (folder / "README.md").read_text()
+
+
+def test_real_dataset_is_read_in_place(jacobi):
     assert (jacobi.name, jacobi.kind, jacobi.source) == ("ur5-jacobi2025", "static", "measured")
     assert jacobi.robot.name == "ur5" and jacobi.robot.tool == (0.0, 0.0, 0.031)
     assert "Jacobi, P. (2025)" in jacobi.citation and "Tsinghua University" in jacobi.citation
+    assert jacobi.input_files == (
+        config.REAL_UR5_DIR / "dataset.yaml",
+        config.REAL_UR5_DIR / REAL_CSV,
+    )
     poses = jacobi.poses
     assert poses.q.shape == (1000, 6) and poses.split is None
     np.testing.assert_array_equal(poses.group, np.arange(1000))
     # row 0: measured = target - dif, e.g. x = -430.328 - (-2.144) = -428.184 mm
     np.testing.assert_allclose(poses.xyz[0] * 1e3, [-428.18372, -2.75280, -99.45126], atol=1e-5)
     np.testing.assert_allclose(np.degrees(poses.q[0, :2]), [-22.933297, -43.719156], atol=1e-6)
+    assert poses.time is None
+
+
+JACOBI_HEADER = "step_order,x_t,y_t,z_t,x_dif,y_dif,z_dif," + ",".join(
+    f"joint_{i}" for i in range(1, 7)
+)
+JACOBI_ROWS = "0,-430.5,-6.25,-98.5,-2.5,-3.5,0.75,-22.5,-43.5,135.5,-94.5,55.5,-5.5\n" + (
+    "1,-463.5,-3.75,-104.5,-2.0,-2.75,0.0,-19.5,-45.5,127.5,-71.5,63.25,-12.5\n"
+)
+
+
+def test_jacobi_reader_with_units_in_the_header(tmp_path):
+    header = JACOBI_HEADER.replace("_t", "_t [mm]").replace("joint_6", "joint_6 (deg)")
+    got = read_jacobi(write_text(tmp_path / "j.csv", f"{header}\n{JACOBI_ROWS}"))
+    np.testing.assert_allclose(got.xyz * 1e3, [[-428.0, -2.75, -99.25], [-461.5, -1.0, -104.5]])
+    np.testing.assert_allclose(np.degrees(got.q[:, 5]), [-5.5, -12.5], rtol=1e-15)
+    np.testing.assert_array_equal(got.group, [0, 1])
+    path = write_text(tmp_path / "j.csv", f"{header.replace('x_t [mm]', 'x_t [m]')}\n{JACOBI_ROWS}")
+    assert error_of(read_jacobi, path) == (
+        f"{path}: column 'x_t': the header gives unit 'm', but the declared length_unit is mm"
+    )
+    path = write_text(
+        tmp_path / "j.csv", f"{JACOBI_HEADER}\n{JACOBI_ROWS.replace('1,-463', '1.5,-463')}"
+    )
+    assert error_of(read_jacobi, path) == f"{path}: step_order holds values that are not integers"
 
 
 def test_nominal_ur5_reproduces_the_jacobi_positions(jacobi):

@@ -6,7 +6,7 @@ import pytest
 from numpy.linalg import LinAlgError
 from sklearn.utils.estimator_checks import check_estimator
 
-from calib_lib.config import shared_path
+from calib_lib.config import MLSSVR_POLYMER_DIR
 from calib_lib.mlssvr import (
     KERNELS,
     MLSSVR,
@@ -40,10 +40,9 @@ def assert_rel(actual, expected, rtol):
 @pytest.fixture(scope="module")
 def polymer():
     """The toolbox's polymer data and its Octave outputs, by file stem."""
-    folder = shared_path("reference", "mlssvr-polymer")
-    if folder is None:
-        pytest.skip("shared reference folder reference/mlssvr-polymer is missing")
-    return {f.stem: np.loadtxt(f, delimiter=",", ndmin=2) for f in folder.glob("*.csv")}
+    files = sorted(MLSSVR_POLYMER_DIR.glob("*.csv"))
+    assert len(files) == 10, f"the reference outputs in {MLSSVR_POLYMER_DIR} are incomplete"
+    return {f.stem: np.loadtxt(f, delimiter=",", ndmin=2) for f in files}
 
 
 def random_problem(kernel, n=30, d=4, m=3, seed=0):

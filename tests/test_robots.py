@@ -9,12 +9,11 @@ from calib_lib.errors import DatasetError
 from calib_lib.robot import kinematics
 from calib_lib.robot.robots import builtin_names, load_robot, read_calibration_conf
 
+FACTORY_YAML = config.FACTORY_CALIBRATIONS_DIR / "ur-factory-calibrations.yaml"
+
 
 def test_builtin_models_carry_published_values():
-    shared = config.shared_path("reference", "ur-factory-calibrations.yaml")
-    if shared is None:
-        pytest.skip("../shared/reference/ur-factory-calibrations.yaml not present")
-    nominal = yaml.safe_load(shared.read_text())["nominal"]
+    nominal = yaml.safe_load(FACTORY_YAML.read_text())["nominal"]
     for name in ("ur3", "ur5", "ur10", "ur3e", "ur5e", "ur10e"):
         robot = load_robot(name)
         assert robot.d == tuple(nominal[name]["d"])
@@ -96,11 +95,8 @@ def _write_conf(path, deltas):
 
 
 def test_factory_calibration_conf_applies_true_equals_nominal_plus_delta(tmp_path, rng):
-    shared = config.shared_path("reference", "ur-factory-calibrations.yaml")
-    if shared is None:
-        pytest.skip("../shared/reference/ur-factory-calibrations.yaml not present")
     entry = next(
-        c for c in yaml.safe_load(shared.read_text())["calibrations"] if c["robot"] == "ur5"
+        c for c in yaml.safe_load(FACTORY_YAML.read_text())["calibrations"] if c["robot"] == "ur5"
     )
     deltas = {k: entry[k] for k in ("delta_theta", "delta_a", "delta_d", "delta_alpha")}
     conf = _write_conf(tmp_path / "calibration.conf", deltas)

@@ -249,8 +249,6 @@ def test_geometries_and_effects():
 
 
 def test_factory_geometry_comes_from_the_reference_yaml():
-    if config.shared_path(*truth.FACTORY_FILE) is None:
-        pytest.skip("no shared reference folder")
     deltas, source = truth.factory_deltas("ur5")
     names = kinematics.param_names()
     assert deltas[names.index("d2")] == pytest.approx(278.244144925623573)
@@ -264,7 +262,7 @@ def test_factory_geometry_comes_from_the_reference_yaml():
 
 
 def test_factory_without_reference_yaml_raises_a_clear_error(monkeypatch, tmp_path):
-    monkeypatch.setattr(config, "SHARED_DIR", tmp_path)
+    monkeypatch.setattr(config, "FACTORY_CALIBRATIONS_DIR", tmp_path)
     with pytest.raises(DatasetError, match="ur-factory-calibrations.yaml.*factory"):
         simulate("factory", seed=0, waypoints=4, duration=30.0)
 

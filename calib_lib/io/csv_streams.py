@@ -1,8 +1,10 @@
 """Generic CSV streams: joints ``time,q1..q6`` and tracker ``time,x,y,z``.
 
 Time in s (robot/PC clock for joints, tracker clock for the tracker), angles in
-the declared angle_unit, positions in the declared length_unit. Extra columns
-are ignored. Writers write full float precision (shortest round-trip repr).
+the declared angle_unit, positions in the declared length_unit; a header may
+write them after the name (``Time (s)``, ``q1 [deg]``, ``x [mm]``), and any other
+unit there is an error. Extra columns are ignored. Writers write full float
+precision (shortest round-trip repr).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import pandas as pd
 
 from calib_lib.files import write_text
 from calib_lib.io.records import JointStream, TrackerStream
-from calib_lib.io.table import Table, numbered_columns, read_table, require_columns
+from calib_lib.io.table import Table, check_units, numbered_columns, read_table, require_columns
 from calib_lib.io.validate import (
     check_angles,
     joint_stream,
@@ -41,6 +43,8 @@ def read_joints_csv(path: Path, angle_unit: str, n_joints: int) -> JointStream:
     table = read_table(path, delimiter=",")
     require_columns(table, ["time"])
     names = numbered_columns(table, "q", 1, n_joints)
+    check_units(table, ["time"], "s", "time")
+    check_units(table, names, angle_unit, "angle_unit")
     cell, row = locators(table, names)
     return joint_stream(
         table.path, table.numeric("time"), columns_array(table, names), angle_unit, cell, row
@@ -51,6 +55,8 @@ def read_tracker_csv(path: Path, length_unit: str) -> TrackerStream:
     """Tracker positions from a ``time,x,y,z`` CSV, in length_unit, -> s and m."""
     table = read_table(path, delimiter=",")
     require_columns(table, ["time", *XYZ])
+    check_units(table, ["time"], "s", "time")
+    check_units(table, XYZ, length_unit, "length_unit")
     _, row = locators(table, XYZ)
     return tracker_stream(
         table.path, table.numeric("time"), columns_array(table, XYZ), length_unit, row
@@ -85,6 +91,7 @@ def read_joint_angles(path, angle_unit: str = "rad", n_joints: int = 6) -> np.nd
     """
     table = read_table(Path(path), delimiter=",")
     names = numbered_columns(table, "q", 1, n_joints)
+    check_units(table, names, angle_unit, "angle_unit")
     cell, _ = locators(table, names)
     return check_angles(table.path, columns_array(table, names), angle_unit, cell)
 

@@ -17,6 +17,7 @@ import yaml
 
 from calib_lib.errors import DatasetError
 from calib_lib.files import write_text
+from calib_lib.io.jacobi import read_jacobi
 from calib_lib.io.poses import read_poses
 from calib_lib.io.records import Dataset
 from calib_lib.io.streams import JOINT_FORMATS, TRACKER_FORMATS, read_joints, read_tracker
@@ -40,8 +41,10 @@ TOP_KEYS = (
 FILE_KEYS = {
     "joints": ("file", "format", "angle_unit", "topic"),
     "tracker": ("file", "format", "length_unit"),
-    "poses": ("file", "angle_unit", "length_unit"),
+    "poses": ("file", "format", "angle_unit", "length_unit"),
 }
+POSE_READERS = {"csv": read_poses, "jacobi": read_jacobi}
+FORMATS = {"joints": JOINT_FORMATS, "tracker": TRACKER_FORMATS, "poses": tuple(POSE_READERS)}
 FILES_OF_KIND = {"timeseries": ("joints", "tracker"), "static": ("poses",)}
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
 MAX_TOOL_OFFSET_M = 2.0
@@ -82,7 +85,7 @@ def load_dataset(folder) -> Dataset:
         )
     else:
         entry = spec["poses"]
-        data["poses"] = read_poses(
+        data["poses"] = POSE_READERS[entry.get("format", "csv")](
             files["poses"], entry["angle_unit"], entry["length_unit"], robot.n_joints
         )
     inputs = (yaml_path, *([robot_file] if robot_file else []), *files.values())
@@ -180,15 +183,15 @@ def _check_file_entry(path: Path, key: str, entry) -> None:
     if not isinstance(entry.get("file"), str) or not entry["file"]:
         raise DatasetError(path, f"{key}: missing key 'file'")
     fmt = entry.get("format", "csv")
-    if key != "poses":
-        _one_of(path, f"{key}.format", fmt, JOINT_FORMATS if key == "joints" else TRACKER_FORMATS)
+    _one_of(path, f"{key}.format", fmt, FORMATS[key])
     if "topic" in entry and not fmt.startswith("rosbag"):
         raise DatasetError(path, f"{key}.topic applies to rosbag formats, not {fmt}")
     if "angle_unit" in FILE_KEYS[key]:
-        if "angle_unit" not in entry and fmt == "csv":
+        declared = key == "poses" or fmt == "csv"  # else the format stores rad
+        if "angle_unit" not in entry and declared:
             raise DatasetError(path, f"{key}: missing key 'angle_unit' (rad or deg)")
         unit = entry.get("angle_unit", "rad")
-        _one_of(path, f"{key}.angle_unit", unit, ANGLE_UNITS if fmt == "csv" else ("rad",))
+        _one_of(path, f"{key}.angle_unit", unit, ANGLE_UNITS if declared else ("rad",))
     if "length_unit" in FILE_KEYS[key]:
         if "length_unit" not in entry:
             raise DatasetError(path, f"{key}: missing key 'length_unit' (m or mm)")

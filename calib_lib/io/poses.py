@@ -2,7 +2,9 @@
 
 Angles in the declared angle_unit, positions in the declared length_unit,
 ``group`` an integer (e.g. the waypoint), ``split`` ``train`` or ``test``,
-``time`` in s. Rows keep the file order; extra columns are ignored.
+``time`` in s; a header may write these units after the name (``q1 [deg]``,
+``x (mm)``, ``time (s)``), any other unit is an error. Rows keep the file order;
+extra columns are ignored.
 """
 
 from __future__ import annotations
@@ -15,7 +17,13 @@ from calib_lib.errors import DatasetError
 from calib_lib.files import write_text
 from calib_lib.io.csv_streams import XYZ, columns_array, frame_text, locators
 from calib_lib.io.records import StaticPoses, frozen_array
-from calib_lib.io.table import Table, numbered_columns, read_table, require_columns
+from calib_lib.io.table import (
+    Table,
+    check_units,
+    numbered_columns,
+    read_table,
+    require_columns,
+)
 from calib_lib.io.validate import check_angles, check_lengths, unit_factor, writer_arrays
 
 SPLITS = ("train", "test")
@@ -28,6 +36,9 @@ def read_poses(
     table = read_table(Path(path), delimiter=",")
     names = numbered_columns(table, "q", 1, n_joints)
     require_columns(table, XYZ)
+    check_units(table, names, angle_unit, "angle_unit")
+    check_units(table, XYZ, length_unit, "length_unit")
+    check_units(table, ["time"], "s", "time")
     cell, _ = locators(table, names)
     q = check_angles(table.path, columns_array(table, names), angle_unit, cell)
     xyz = check_lengths(table.path, columns_array(table, XYZ), length_unit)

@@ -2,6 +2,9 @@
 
 Line numbers count every line of the file from 1, header and comments included.
 Cells are kept as stripped text until a caller asks for a numeric column.
+A unit in brackets or parentheses after a header name (``X (mm)``, ``q1 [deg]``)
+is split off: columns are matched by name, and readers check the unit against
+the file's declared one with ``check_units``.
 """
 
 from __future__ import annotations
@@ -9,7 +12,7 @@ from __future__ import annotations
 import csv
 import io
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +21,15 @@ import pandas as pd
 from calib_lib.errors import DatasetError
 
 WHITESPACE = None  # delimiter value meaning "runs of spaces or tabs"
+UNIT_SUFFIX = re.compile(r"(?P<name>.*?)\s*(?:\[(?P<bracket>[^\[\]]+)\]|\((?P<paren>[^()]+)\))")
+UNIT_SPELLINGS = {
+    "s": ("s", "sec", "second", "seconds"),
+    "rad": ("rad", "radian", "radians"),
+    "deg": ("deg", "degree", "degrees", "°"),
+    "m": ("m", "meter", "meters", "metre", "metres"),
+    "mm": ("mm", "millimeter", "millimeters", "millimetre", "millimetres"),
+}
+UNIT_OF_SPELLING = {spelling: unit for unit, names in UNIT_SPELLINGS.items() for spelling in names}
 
 
 def read_lines(path: Path) -> list[str]:
@@ -52,11 +64,12 @@ def split_line(line: str, delimiter: str | None) -> list[str]:
 
 @dataclass(frozen=True)
 class Table:
-    """Text cells (a DataFrame of str) and the file line of each row."""
+    """Text cells (a DataFrame of str), the file line of each row, header units by column."""
 
     path: Path
     frame: pd.DataFrame
     lines: np.ndarray
+    units: dict[str, str] = field(default_factory=dict)
 
     @property
     def columns(self) -> list[str]:
@@ -91,7 +104,11 @@ def describe_bad_cell(text: str) -> str:
 
 
 def make_table(
-    path: Path, header: list[str], rows: list[tuple[int, str]], delimiter: str | None
+    path: Path,
+    header: list[str],
+    rows: list[tuple[int, str]],
+    delimiter: str | None,
+    units: dict[str, str] | None = None,
 ) -> Table:
     """Table from (line number, text) rows; every row must have len(header) fields."""
     width = len(header)
@@ -115,30 +132,57 @@ def make_table(
         quoting=csv.QUOTE_NONE,
     )
     frame = frame.apply(lambda column: column.str.strip())
-    return Table(path, frame, np.array([number for number, _ in rows], dtype=int))
+    lines = np.array([number for number, _ in rows], dtype=int)
+    return Table(path, frame, lines, dict(units or {}))
 
 
 def read_table(path: Path, delimiter: str | None | bool = True) -> Table:
     """A delimited file whose first non-blank line is the header (names lowercased).
 
-    ``delimiter=True`` detects it from the header line.
+    ``delimiter=True`` detects it from the header line. Units after names are
+    split off into ``Table.units`` (``Time (s)`` -> column ``time``, unit ``s``).
     """
     path = Path(path)
     rows = [(i, line) for i, line in enumerate(read_lines(path), start=1) if line.strip()]
     (header_line, header_text), rows = rows[0], rows[1:]
     if delimiter is True:
         delimiter = detect_delimiter(header_text)
-    header = [normalize_name(name) for name in split_line(header_text, delimiter)]
+    named = [split_unit(normalize_name(name)) for name in split_line(header_text, delimiter)]
+    header = [name for name, _ in named]
     duplicates = sorted({name for name in header if header.count(name) > 1})
     if duplicates:
         raise DatasetError(path, f"line {header_line}: column {duplicates[0]!r} appears twice")
     if not rows:
         raise DatasetError(path, "no data rows (header only)")
-    return make_table(path, header, rows, delimiter)
+    units = {name: unit for name, unit in named if unit is not None}
+    return make_table(path, header, rows, delimiter, units)
 
 
 def normalize_name(name: str) -> str:
     return re.sub(r"\s+", " ", name.strip().strip('"').lower())
+
+
+def split_unit(name: str) -> tuple[str, str | None]:
+    """('x', 'mm') for 'x (mm)' or 'x [mm]'; (name, None) without a unit suffix."""
+    match = UNIT_SUFFIX.fullmatch(name)
+    if match is None or not match["name"]:
+        return name, None
+    return match["name"], (match["bracket"] or match["paren"]).strip()
+
+
+def check_units(table: Table, columns, unit: str, declared: str) -> None:
+    """DatasetError when the header gives one of ``columns`` a unit other than ``unit``.
+
+    ``declared`` names what sets ``unit``: "angle_unit", "length_unit" or "time".
+    """
+    for column in columns:
+        written = table.units.get(column)
+        if written is None or UNIT_OF_SPELLING.get(written) == unit:
+            continue
+        rule = "times are read in s" if declared == "time" else f"the declared {declared} is {unit}"
+        raise DatasetError(
+            table.path, f"column {column!r}: the header gives unit {written!r}, but {rule}"
+        )
 
 
 def require_columns(table: Table, names) -> None:

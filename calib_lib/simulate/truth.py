@@ -57,7 +57,7 @@ ERROR_SIGMA = {"theta": 2e-4, "d": 150e-6, "a": 150e-6, "alpha": 2e-4, "beta": 2
 GEOMETRIES = ("paper", "random", "factory", "nominal")
 THERMAL_ALPHA = 23e-6
 THERMAL_TIME_CONSTANT = 900.0
-FACTORY_FILE = ("reference", "ur-factory-calibrations.yaml")
+FACTORY_FILE = "ur-factory-calibrations.yaml"  # in config.FACTORY_CALIBRATIONS_DIR
 
 
 def registered_mae(nominal, measured) -> np.ndarray:
@@ -128,19 +128,18 @@ def paper_deltas(
 
 
 def factory_deltas(robot: str = "ur5") -> tuple[np.ndarray, str]:
-    """The first factory calibration of ``robot`` in the shared YAML, as parameter deltas.
+    """The first factory calibration of ``robot`` in the reference YAML, as parameter deltas.
 
     Raises:
         DatasetError: the YAML is missing or holds no calibration of ``robot``.
     """
-    path = config.shared_path(*FACTORY_FILE)
-    expected = config.SHARED_DIR.joinpath(*FACTORY_FILE)
-    if path is None:
+    path = config.FACTORY_CALIBRATIONS_DIR / FACTORY_FILE
+    if not path.is_file():
         raise DatasetError(
-            expected,
+            path,
             "not found: the 'factory' scenario takes the true geometry "
-            "of a real robot from this file (set CALIB_SHARED to the shared "
-            "folder, or choose another --geometry)",
+            "of a real robot from this file (it comes with the repository; "
+            "restore it, or choose another --geometry)",
         )
     spec = yaml.safe_load(path.read_text())
     for entry in (spec or {}).get("calibrations", []):

@@ -28,22 +28,10 @@ def _default_dataset() -> Path:
 
 
 def _real_dataset() -> Path:
-    """The real UR5 dataset of ../shared, converted into data/raw/ if missing."""
-    from calib_lib import config, io
+    """The real UR5 dataset (Jacobi 2025), committed in data/raw/ur5-jacobi2025."""
+    from calib_lib import config
 
-    source = config.shared_path(
-        "datasets", "ur5-jacobi2025", "3D_UR5_uncalibrated_grid_cleaned.csv"
-    )
-    if source is None:
-        raise DatasetError(
-            config.SHARED_DIR / "datasets" / "ur5-jacobi2025",
-            "the real UR5 dataset is not there (set CALIB_SHARED)",
-        )
-    folder = config.RAW_DIR / "ur5-jacobi2025"
-    if not (folder / "dataset.yaml").is_file():
-        print(f"converting {source} into {folder}")
-        io.convert_jacobi(source, folder)
-    return folder
+    return config.REAL_UR5_DIR
 
 
 def _run_options(p) -> None:
