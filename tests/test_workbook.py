@@ -265,3 +265,30 @@ def test_default_run_equals_the_committed_expected_results(tmp_path):
     got.pop("provenance"), want.pop("provenance")
     assert _relative_difference(got, want) < 1e-9
     assert (out / "table3.csv").read_text() == (EXPECTED / "default-table3.csv").read_text()
+
+
+def test_thirty_poses_run_with_the_geometric_models_and_a_reported_mlssvr_skip(tmp_path, capsys):
+    """Fewer poses than MLS-SVR's 40 regressors: every other model runs, MLS-SVR is skipped."""
+    from beyond_data import general_joints, measure, true_robot
+
+    from calib_lib.workbook.cli import main
+
+    robot, true_model = true_robot(seed=5)
+    samples = measure(true_model, general_joints(np.random.default_rng(6), 30))
+    folder = tmp_path / "thirty"
+    io.write_poses(folder / "poses.csv", samples.q, samples.xyz, group=samples.group)
+    spec = {"name": "thirty", "kind": "static", "robot": "ur5", "source": "simulated"}
+    poses = {"file": "poses.csv", "angle_unit": "rad", "length_unit": "mm"}
+    spec |= {"tool_offset_m": list(robot.tool), "poses": poses}
+    io.write_dataset_yaml(folder, spec)
+    assert main(["run", str(folder), "--out", str(tmp_path / "out")]) == 0
+    capsys.readouterr()
+    metrics = metrics_file.read(tmp_path / "out" / "thirty" / "metrics.json")
+    assert metrics["hyperparameters"]["skipped"].startswith("MLS-SVR not identifiable: 30 ")
+    assert set(metrics["holdout"]) == {"nominal", "geometric", "hybrid"}
+    assert metrics["holdout"]["geometric"]["n"] == 30
+    assert "calibrated" not in metrics["table3"]
+    models_table = (tmp_path / "out" / "thirty" / "beyond" / "tables" / "models.csv").read_text()
+    assert "mlssvr" not in models_table and "geometric" in models_table
+    html = (tmp_path / "out" / "thirty" / "report.html").read_text()
+    assert "MLS-SVR not identifiable: 30 static samples" in html

@@ -58,11 +58,12 @@ def error_stats(predicted, measured) -> dict:
     }
 
 
-def table3(uncalibrated: dict, calibrated: dict) -> pd.DataFrame:
+def table3(uncalibrated: dict, calibrated: dict | None) -> pd.DataFrame:
     """Table 3 laid out like the paper's, with the paper's values beside ours (um).
 
     Args:
-        uncalibrated, calibrated: ``axis_stats`` results.
+        uncalibrated, calibrated: ``axis_stats`` results; without a calibrated
+            model (None) its column is left out.
     """
     rows = []
     for index, label in (("mae_um", "MAE"), ("sigma_um", "sigma")):
@@ -71,10 +72,11 @@ def table3(uncalibrated: dict, calibrated: dict) -> pd.DataFrame:
                 {
                     "index": label,
                     "axis": axis.capitalize() if axis == "mean" else axis.upper(),
-                    "calibrated_um": calibrated[index][axis],
+                    "calibrated_um": None if calibrated is None else calibrated[index][axis],
                     "uncalibrated_um": uncalibrated[index][axis],
                     "paper_calibrated_um": paper.TABLE3["calibrated"][index][axis],
                     "paper_uncalibrated_um": paper.TABLE3["uncalibrated"][index][axis],
                 }
             )
-    return pd.DataFrame(rows).set_index(["index", "axis"])
+    frame = pd.DataFrame(rows).set_index(["index", "axis"])
+    return frame.drop(columns="calibrated_um") if calibrated is None else frame

@@ -132,12 +132,13 @@ def preflight(dataset, folder: RunFolder, settings: RunSettings) -> int:
     """Check in-process, before any kernel starts, that the pipeline can run; returns N static.
 
     Synchronises a recording (once: the result goes to ``folder.static``, where
-    every later step reads it), then checks that there are at least as many
-    static points as regressors of the calibration, that they are spread in
-    space, and that the held-out protocol's folds can be formed. Raises
-    DatasetError naming the file at fault.
+    every later step reads it), then checks that there are at least
+    ``inputs.MIN_STATIC`` static samples (with fewer than the FK regressors the
+    paper's MLS-SVR is skipped, the geometric models still run), that they are
+    spread in space, and that the held-out protocol's folds can be formed.
+    Raises DatasetError naming the file at fault.
     """
-    needed = len(kinematics.regressor_names(dataset.robot))
+    needed = inputs.MIN_STATIC
     if dataset.kind == "timeseries":
         source = dataset.tracker.path
         found = inputs.synchronised(dataset, folder, settings).counts["static"]
@@ -152,8 +153,8 @@ def preflight(dataset, folder: RunFolder, settings: RunSettings) -> int:
         if len(dataset.poses.q) < needed:
             raise DatasetError(
                 source,
-                f"{len(dataset.poses.q)} static poses, fewer than the {needed} regressors of "
-                "the calibration; measure more poses",
+                f"{len(dataset.poses.q)} static poses, fewer than the {needed} a calibration "
+                "needs; measure more poses",
             )
     samples = inputs.static_samples(dataset, folder, settings)[1]
     check_spread(kinematics.fk(dataset.robot, samples.q), source)

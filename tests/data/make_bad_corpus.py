@@ -302,7 +302,7 @@ def build(root: Path) -> None:
     )
     case(
         "no-static-points",
-        r"tracker_no_dwell\.csv: found \d+ static points .* 40 are needed",
+        r"tracker_no_dwell\.csv: found \d+ static points .* 10 are needed",
         _recording_spec(
             "no-static-points",
             joints={
@@ -319,8 +319,8 @@ def build(root: Path) -> None:
     )
     own_poses(
         "fewer-static-than-parameters",
-        r"poses\.csv: 20 static poses, fewer than the 40",
-        poses[:21],
+        r"poses\.csv: 6 static poses, fewer than the 10",
+        poses[:7],
     )
     same = [poses[0]] + [poses[1]] * 50
     same = [same[0]] + [",".join(row.split(",")[:-1] + [str(k)]) for k, row in enumerate(same[1:])]

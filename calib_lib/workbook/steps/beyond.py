@@ -58,6 +58,7 @@ class Beyond:
     compensation_note: str
     pose_counts: pd.DataFrame | None
     figures: dict
+    skipped: str  # why MLS-SVR is not in the comparison, or ""
 
     def best_model(self) -> str:
         labels = [k for k in self.comparison if k != "noise_floor"]
@@ -176,16 +177,18 @@ def beyond(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> Beyond
     )
     ident, selection = identifiability_study(robot, train, folder, settings)
     folds = validation.folds_for(samples, protocol, k=settings.cv, seed=settings.seed)
+    skipped = inputs.mlssvr_skip_reason(robot, train)
+    labels = [label for label in LABELS if not (skipped and label == "mlssvr")]
     with threadpool_limits(1, user_api="blas"):  # many small fits: threads only compete
         heldout = {
             label: inputs.heldout_predictions(label, samples, robot, folds, folder, settings)
-            for label in LABELS
+            for label in labels
         }
     comparison = model_comparison.compare(
         samples,
         robot,
         folds,
-        LABELS,
+        labels,
         settings.cv,
         settings.seed,
         fitting_rows=rows,
@@ -241,4 +244,5 @@ def beyond(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> Beyond
         comp_note,
         counts,
         figures,
+        skipped,
     )

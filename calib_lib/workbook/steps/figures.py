@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,7 +32,7 @@ class PaperFigures:
     dataset: io.Dataset
     points: StaticSamples  # the fitted points, as the paper scores them
     uncalibrated: np.ndarray
-    calibrated: np.ndarray
+    calibrated: np.ndarray | None  # None when MLS-SVR was skipped
     figures: dict  # figure number -> matplotlib figure
     table3: pd.DataFrame
     protocol: str
@@ -74,23 +75,23 @@ def paper_figures(data: io.Dataset, folder: RunFolder, settings: RunSettings) ->
     static, samples = inputs.static_samples(data, folder, settings)
     fitted = paper_models(data, folder, settings)
     points = samples.subset(inputs.fitting_rows(samples))
+    mlssvr = fitted["mlssvr"]  # None when these samples cannot identify it
     uncalibrated = fitted["nominal"].predict(points.q)
-    calibrated = fitted["mlssvr"].predict(points.q)
+    calibrated = None if mlssvr is None else mlssvr.predict(points.q)
     figures = {}
     for number, axis in zip((6, 7, 8, 9, 10, 11), "xyzxyz", strict=True):
         draw = positions.axis_positions if number < 9 else positions.axis_errors
         figures[number] = draw(points.xyz, uncalibrated, calibrated, axis, number)
         save_figure(figures[number], folder.figure(f"fig{number:02d}.png"))
-    stats = {
-        "uncalibrated": metrics.axis_stats(uncalibrated, points.xyz),
-        "calibrated": metrics.axis_stats(calibrated, points.xyz),
-    }
-    table3 = metrics.table3(stats["uncalibrated"], stats["calibrated"])
+    stats = {"uncalibrated": metrics.axis_stats(uncalibrated, points.xyz)}
+    if mlssvr is not None:
+        stats["calibrated"] = metrics.axis_stats(calibrated, points.xyz)
+    table3 = metrics.table3(stats["uncalibrated"], stats.get("calibrated"))
     write_table3(table3, folder, data)
     protocol = inputs.protocol_of(data, samples, settings)
     folds = validation.folds_for(samples, protocol, k=settings.cv, seed=settings.seed)
     heldout = {}
-    for model in PAPER_MODELS:
+    for model in PAPER_MODELS if mlssvr is not None else PAPER_MODELS[:1]:
         predicted = inputs.heldout_predictions(
             model, samples, static.robot, folds, folder, settings
         )
@@ -103,11 +104,11 @@ def paper_figures(data: io.Dataset, folder: RunFolder, settings: RunSettings) ->
         table3_protocol=TABLE3_PROTOCOL,
         holdout=heldout,
         holdout_protocol=protocol,
-        hyperparameters={
-            "gamma": fitted["mlssvr"].gamma,
-            "lam": fitted["mlssvr"].lam,
-            "search": fitted["mlssvr"].search,
-        },
+        hyperparameters=(
+            {"skipped": inputs.mlssvr_skip_reason(static.robot, points)}
+            if mlssvr is None
+            else {"gamma": mlssvr.gamma, "lam": mlssvr.lam, "search": mlssvr.search}
+        ),
     )
     return PaperFigures(data, points, uncalibrated, calibrated, figures, table3, protocol, heldout)
 
@@ -121,8 +122,6 @@ def identity(data: io.Dataset, folder: RunFolder) -> dict:
         "citation": data.citation,
     }
     if data.kind == "timeseries":
-        import json
-
         summary = json.loads((folder.static / "sync.json").read_text())
         sections["sync"] = {
             "offset_s": summary["offset_s"],

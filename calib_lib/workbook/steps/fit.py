@@ -12,7 +12,7 @@ from calib_lib.calibrate import models
 from calib_lib.calibrate.models import StaticSamples
 from calib_lib.workbook.folder import RunFolder, save_csv
 from calib_lib.workbook.settings import RunSettings
-from calib_lib.workbook.steps.inputs import fitting_rows, static_samples
+from calib_lib.workbook.steps.inputs import fitting_rows, mlssvr_skip_reason, static_samples
 
 
 @dataclass(frozen=True)
@@ -23,8 +23,9 @@ class PaperFit:
     fitting: StaticSamples
     split: bool
     nominal: object
-    mlssvr: object
+    mlssvr: object | None  # None when skipped (``skipped`` says why)
     edges: tuple[str, ...]  # grid axes on whose edge the best point lies
+    skipped: str = ""
 
     def summary_line(self) -> str:
         return (
@@ -33,6 +34,8 @@ class PaperFit:
         )
 
     def best_line(self) -> str:
+        if self.mlssvr is None:
+            return self.skipped
         m = self.mlssvr
         line = f"best: gamma = 2^{math.log2(m.gamma):g}, lambda = 2^{math.log2(m.lam):g}"
         if self.edges:
@@ -63,21 +66,25 @@ def fit_paper_models(data: io.Dataset, folder: RunFolder, settings: RunSettings)
     static, samples = static_samples(data, folder, settings)
     fitting = samples.subset(fitting_rows(samples))
     nominal = models.fit("nominal", fitting, static.robot)
+    models.save(nominal, folder.model("nominal"))
+    split = samples.split is not None
+    skipped = mlssvr_skip_reason(static.robot, fitting)
+    if skipped:
+        return PaperFit(data, fitting, split, nominal, None, (), skipped)
     mlssvr = models.fit(
         "mlssvr", fitting, static.robot, search=settings.search, cv=settings.cv, seed=settings.seed
     )
-    for model in (nominal, mlssvr):
-        models.save(model, folder.model(model.method))
+    models.save(mlssvr, folder.model("mlssvr"))
     save_csv(mlssvr.search_table, folder.table("hyperparameters.csv"), index=False)
     save_csv(mlssvr.coefficients(), folder.table("coefficients.csv"))
-    edges = grid_edges(mlssvr.search_table)
-    return PaperFit(data, fitting, samples.split is not None, nominal, mlssvr, edges)
+    return PaperFit(data, fitting, split, nominal, mlssvr, grid_edges(mlssvr.search_table))
 
 
 def paper_models(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> dict:
-    """{"nominal", "mlssvr"}: step 02's models, loaded when saved, else fitted here."""
-    paths = {m: folder.model(m) for m in ("nominal", "mlssvr")}
-    if all(p.is_file() for p in paths.values()):
-        return {m: models.load(p) for m, p in paths.items()}
+    """{"nominal", "mlssvr"}: step 02's models, loaded when saved, else fitted here;
+    "mlssvr" is None when these samples cannot identify it (``mlssvr_skip_reason``)."""
+    nominal, mlssvr = folder.model("nominal"), folder.model("mlssvr")
+    if nominal.is_file() and mlssvr.is_file():
+        return {"nominal": models.load(nominal), "mlssvr": models.load(mlssvr)}
     step = fit_paper_models(data, folder, settings)
     return {"nominal": step.nominal, "mlssvr": step.mlssvr}

@@ -21,6 +21,7 @@ from calib_lib.workbook.folder import RunFolder, save_csv
 from calib_lib.workbook.settings import RunSettings
 
 DEFAULT_DATASET = "sim-paper-seed0"  # the paper scenario, seed 0
+MIN_STATIC = 10  # fewest static samples a run calibrates (the hybrid's residual fit needs 10)
 
 
 def default_dataset() -> Path:
@@ -78,6 +79,23 @@ def samples_of(data: io.Dataset, settings: RunSettings) -> StaticSamples:
         return StaticSamples.from_poses(data.poses)
     result = sync.synchronize(data.joints, data.tracker, data.robot, sync_settings(settings))
     return StaticSamples(result.q, result.xyz, result.group, None, result.time)
+
+
+def mlssvr_skip_reason(robot, samples: StaticSamples) -> str:
+    """Why the paper's MLS-SVR cannot be fitted to these samples, or "" when it can.
+
+    Its linear model has one coefficient per FK regressor (40 for a UR5): with
+    fewer static samples than regressors they are not identifiable.
+    """
+    from calib_lib.robot import kinematics
+
+    needed = len(kinematics.regressor_names(robot))
+    if len(samples) >= needed:
+        return ""
+    return (
+        f"MLS-SVR not identifiable: {len(samples)} static samples, fewer than its "
+        f"{needed} regressors; skipped (the geometric models need fewer poses)"
+    )
 
 
 def fitting_rows(samples: StaticSamples) -> np.ndarray:
