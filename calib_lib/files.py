@@ -1,36 +1,203 @@
-"""Writing outputs under a temporary name and renaming, so a failed write leaves no file."""
+"""The one safe writer: every output is written under a staging name, then renamed.
+
+Rules (issue 13, never destroy a user's data):
+
+- a failed write leaves no output, and an earlier file or folder at the
+  target stays as it was;
+- a staging folder is named ``.<name>.staging-<pid>-<hex>``, beside the
+  target ``<name>``; those of killed runs (their pid no longer alive) are
+  removed on the next write of the same target;
+- file contents are fsynced before the rename, and the folder after it;
+- files and folders get the user's umask (0644 / 0755 with umask 022);
+- a file target is replaced only by a file (the caller named it); a folder
+  is never replaced, except by ``staged_folder(final, kind, replace=True)``
+  when it carries the marker ``.calib-output`` naming the same ``kind``: an
+  earlier output of that kind, written by this module.
+
+The marker ``.calib-output`` is a one-line text file (the kind, e.g.
+``report``) that ``staged_folder`` writes into every folder it publishes.
+Remove a folder's marker to protect it from being replaced.
+"""
 
 from __future__ import annotations
 
+import json
 import os
+import re
+import secrets
 import shutil
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+MARKER = ".calib-output"
+
+
+def _staging_name(final: Path) -> Path:
+    """A fresh staging path beside ``final`` (not created)."""
+    return final.with_name(f".{final.name}.staging-{os.getpid()}-{secrets.token_hex(4)}")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # a process of another user
+        return True
+    return True
+
+
+def remove_stale_staging(final: str | Path) -> list[Path]:
+    """Remove the staging folders of ``final`` left by dead processes; returns them."""
+    final = Path(final)
+    pattern = re.compile(rf"\.{re.escape(final.name)}\.staging-(\d+)-[0-9a-f]+")
+    removed = []
+    if not final.parent.is_dir():
+        return removed
+    for entry in final.parent.iterdir():
+        match = pattern.fullmatch(entry.name)
+        if match is None or not entry.is_dir() or entry.is_symlink():
+            continue
+        if not _alive(int(match.group(1))):
+            shutil.rmtree(entry)
+            removed.append(entry)
+    return removed
+
+
+def _fsync(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _fsync_tree(path: Path) -> None:
+    """fsync a file, or every file and folder under a folder."""
+    if not path.is_dir():
+        _fsync(path)
+        return
+    for folder, _, names in os.walk(path):
+        for name in names:
+            _fsync(Path(folder) / name)
+        _fsync(Path(folder))
+
 
 @contextmanager
 def atomic_target(path: str | Path) -> Iterator[Path]:
-    """A path of the same name in a temporary folder beside ``path``, moved there on success.
+    """A path named like ``path`` in a staging folder beside it, renamed to ``path`` on success.
 
-    Works for files and folders (a rosbag2 bag); an existing target is replaced.
+    The caller creates a file or a folder (a ROS 2 bag, which takes its
+    folder's name) at the yielded path. An existing file at ``path`` is
+    replaced by a file; an existing folder is never replaced, nor a file by
+    a folder (FileExistsError; checked before the caller writes anything).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp_dir = path.parent / f".tmp-{path.name}-{os.getpid()}"
-    shutil.rmtree(tmp_dir, ignore_errors=True)
-    tmp_dir.mkdir()
+    remove_stale_staging(path)
+    if path.is_dir():
+        raise FileExistsError(f"{path}: a folder exists there; it is never replaced")
+    staging = _staging_name(path)
+    staging.mkdir()
     try:
-        yield tmp_dir / path.name
-        if path.is_dir():
-            shutil.rmtree(path)
-        os.replace(tmp_dir / path.name, path)
+        tmp = staging / path.name
+        yield tmp
+        if path.is_dir() or (tmp.is_dir() and os.path.lexists(path)):
+            raise FileExistsError(f"{path}: exists; a folder never replaces or is replaced")
+        _fsync_tree(tmp)
+        os.replace(tmp, path)
+        _fsync(path.parent)
     finally:
-        shutil.rmtree(tmp_dir, ignore_errors=True)
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write bytes atomically (see ``atomic_target``); returns the path."""
+    with atomic_target(path) as tmp, open(tmp, "xb") as out:
+        out.write(data)
+    return Path(path)
 
 
 def write_text(path: str | Path, text: str) -> Path:
-    """Write text atomically; returns the path."""
-    with atomic_target(path) as tmp:
-        tmp.write_text(text, encoding="utf-8")
-    return Path(path)
+    """Write UTF-8 text atomically (newlines as given); returns the path."""
+    return write_bytes(path, text.encode("utf-8"))
+
+
+def write_json(path: str | Path, value, indent: int = 2, sort_keys: bool = True) -> Path:
+    """Write ``json.dumps(value, indent, sort_keys)`` and a newline atomically; returns the path."""
+    return write_text(path, json.dumps(value, indent=indent, sort_keys=sort_keys) + "\n")
+
+
+def output_kind(folder: str | Path) -> str | None:
+    """The kind named by a folder's ``.calib-output`` marker, or None without one."""
+    marker = Path(folder) / MARKER
+    if Path(folder).is_symlink() or not marker.is_file():
+        return None
+    return marker.read_text(encoding="utf-8").strip()
+
+
+def _check_replaceable(final: Path, kind: str, replace: bool) -> None:
+    """FileExistsError unless ``final`` is absent, or replaceable as an output of ``kind``."""
+    if not os.path.lexists(final):
+        return
+    if not replace:
+        raise FileExistsError(f"{final}: exists; not replaced (replacing was not asked for)")
+    found = output_kind(final) if final.is_dir() else None
+    if found != kind:
+        what = (
+            f"is not an output of calib (no {MARKER} marker)"
+            if found is None
+            else f"is a calib output of kind {found!r}, not {kind!r}"
+        )
+        raise FileExistsError(
+            f"{final}: exists and {what}; it is not replaced: move it away or choose another output"
+        )
+
+
+@contextmanager
+def staged_folder(final: str | Path, kind: str, replace: bool = False) -> Iterator[Path]:
+    """A fresh, empty staging folder beside ``final``, published as ``final`` on success.
+
+    Args:
+        final: the folder to publish.
+        kind: the output's kind (e.g. "report", "simulated-dataset"), written
+            into the marker ``.calib-output`` of the published folder.
+        replace: allow replacing an existing ``final`` that carries a marker
+            of the same kind; anything else at ``final`` raises
+            FileExistsError (checked on entry, before any work, and again
+            before publishing).
+
+    On failure only the staging folder is removed. On success an earlier
+    output is moved to a staging name, the new folder renamed into place,
+    then the earlier one removed.
+    """
+    final = Path(final)
+    if not kind or "\n" in kind:
+        raise ValueError(f"kind: expected a one-line name, got {kind!r}")
+    final.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_staging(final)
+    _check_replaceable(final, kind, replace)
+    staging = _staging_name(final)
+    staging.mkdir()
+    retired = None
+    try:
+        yield staging
+        write_text(staging / MARKER, kind + "\n")
+        _fsync_tree(staging)
+        _check_replaceable(final, kind, replace)
+        if os.path.lexists(final):
+            retired = _staging_name(final)
+            final.rename(retired)
+        try:
+            staging.rename(final)
+        except BaseException:
+            if retired is not None:
+                retired.rename(final)
+                retired = None
+            raise
+        _fsync(final.parent)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+        if retired is not None:
+            shutil.rmtree(retired, ignore_errors=True)
