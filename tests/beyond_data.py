@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from calib_lib.calibrate.models import StaticSamples
 from calib_lib.evaluate.noise_floor import TrueModel
+from calib_lib.io import StaticSamples
 from calib_lib.robot import kinematics
 from calib_lib.robot.robots import load_robot
 from calib_lib.simulate import truth

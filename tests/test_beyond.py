@@ -9,6 +9,7 @@ from beyond_data import TOOL
 from calib_lib import config, io
 from calib_lib.calibrate import identifiability, planning
 from calib_lib.evaluate import noise_floor, pose_count
+from calib_lib.io.truth import read_truth
 from calib_lib.robot.robots import load_robot
 from calib_lib.simulate import simulate, write_recording
 from calib_lib.workbook import pipeline
@@ -76,9 +77,9 @@ def test_program_exports(tmp_path):
 def test_truth_yaml_gives_the_recordings_true_model(tmp_path):
     rec = simulate("quick", seed=3, compliance=2e5)
     folder = write_recording(rec, tmp_path)
-    path = noise_floor.truth_file(folder)
-    assert path == tmp_path / f"{rec.name}.truth.yaml"
-    from_file, direct = noise_floor.load_truth(path), noise_floor.from_recording(rec)
+    truth = read_truth(folder)
+    assert truth.path == tmp_path / f"{rec.name}.truth.yaml"
+    from_file, direct = noise_floor.from_truth(truth), noise_floor.from_recording(rec)
     q = rec.tracker_q[::50]
     np.testing.assert_allclose(from_file.predict(q), direct.predict(q), atol=1e-12)
     assert from_file.stiffness == 2e5
@@ -86,7 +87,7 @@ def test_truth_yaml_gives_the_recordings_true_model(tmp_path):
     static = rec.static_mask()
     error = np.linalg.norm(direct.predict(rec.tracker_q[static]) - rec.tracker_xyz[static], axis=1)
     assert error.mean() < 40e-6
-    assert noise_floor.truth_file(tmp_path / "elsewhere") is None
+    assert read_truth(tmp_path / "elsewhere") is None
 
 
 def test_pose_count_study_has_a_floor_and_converges():

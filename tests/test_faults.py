@@ -5,12 +5,11 @@ import json
 import nbformat
 import numpy as np
 import pytest
-import yaml
 
 from calib_lib import io, sync
-from calib_lib.calibrate import models
 from calib_lib.evaluate import metrics, validation
-from calib_lib.simulate import faults, simulate, truth_path, write_recording
+from calib_lib.io.truth import read_truth
+from calib_lib.simulate import faults, simulate, write_recording
 from calib_lib.workbook import pipeline
 
 
@@ -21,7 +20,7 @@ def _synchronised(tmp_path, rec, joint_fault=None):
         t, q = joint_fault(rec.joint_t, rec.joint_q)
         io.write_joints(folder / "joints.csv", t, q)
     data = io.load_dataset(folder)
-    truth = yaml.safe_load(truth_path(tmp_path, rec.name).read_text())["clock"]
+    truth = read_truth(folder).spec["clock"]
     return data, sync.synchronize(data.joints, data.tracker, data.robot), truth
 
 
@@ -114,7 +113,7 @@ def test_pipeline_completes_on_a_faulty_recording_and_says_so(tmp_path):
 
 
 def _geometric_heldout_mae(data, result, robust):
-    samples = models.StaticSamples(result.q, result.xyz, result.group)
+    samples = io.StaticSamples(result.q, result.xyz, result.group)
     folds = validation.leave_one_group_out(samples.group)
     predicted = validation.heldout_predictions(
         "geometric", samples, data.robot, folds, robust=robust

@@ -9,9 +9,9 @@ from beyond_data import general_joints, measure, true_robot
 from calib_lib import config, io
 from calib_lib.calibrate import models, planning
 from calib_lib.calibrate.measurement import matrix_rotation_vector
-from calib_lib.calibrate.models import StaticSamples
 from calib_lib.calibrate.models.geometric import GeometricModel
 from calib_lib.evaluate import metrics, noise_floor, validation
+from calib_lib.io import StaticSamples
 from calib_lib.simulate import program as sim_program
 from calib_lib.simulate import simulate
 from calib_lib.simulate.truth import FACTORY_FILE
@@ -179,7 +179,7 @@ def real(tmp_path_factory):
         pytest.skip("the real UR5 dataset needs ../shared/datasets (CALIB_SHARED)")
     folder = io.convert_jacobi(source, tmp_path_factory.mktemp("real") / "ur5-jacobi2025")
     dataset = io.load_dataset(folder)
-    return folder, dataset, StaticSamples.from_poses(dataset.poses)
+    return folder, dataset, dataset.poses
 
 
 def test_real_ur5_heldout_error(real):

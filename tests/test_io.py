@@ -186,7 +186,8 @@ def test_static_poses_round_trip(tmp_path, rng):
     np.testing.assert_array_equal(got.split, split)
     np.testing.assert_array_equal(got.time, time)
     bare = read_poses(write_poses(tmp_path / "bare.csv", q, xyz))
-    assert bare.group is None and bare.split is None and bare.time is None
+    assert bare.split is None and bare.time is None
+    np.testing.assert_array_equal(bare.group, np.arange(len(q)))  # each pose its own group
 
 
 def timeseries_spec(**changes):

@@ -9,10 +9,10 @@ import yaml
 
 from calib_lib import io
 from calib_lib.calibrate import models
-from calib_lib.calibrate.models import StaticSamples
 from calib_lib.errors import DatasetError
 from calib_lib.evaluate import metrics
-from calib_lib.simulate import simulate, truth_path, write_recording
+from calib_lib.io.truth import read_truth
+from calib_lib.simulate import simulate, write_recording
 from calib_lib.workbook import pipeline
 from calib_lib.workbook.cli import main
 
@@ -62,7 +62,7 @@ def test_metrics_keys_and_values(quick_run):
     folder, out, root = quick_run
     m = json.loads((out / "metrics.json").read_text())
     assert m["dataset"] == folder.name and m["data"] == "simulated" and m["robot"] == "ur5"
-    truth = yaml.safe_load(truth_path(root / "raw", folder.name).read_text())["clock"]
+    truth = read_truth(folder).spec["clock"]
     assert abs(m["sync"]["offset_s"] - truth["offset_s"]) < 2e-3
     assert m["sync"]["static_count"] == len(io.load_dataset(out / "static").poses.q)
     for column in ("uncalibrated", "calibrated"):
@@ -119,7 +119,7 @@ def test_failed_run_leaves_no_output(quick_run, tmp_path):
 def test_fit_and_predict_round_trip(quick_run, tmp_path, capsys):
     _, out, _ = quick_run
     static = io.load_dataset(out / "static")
-    samples = StaticSamples.from_poses(static.poses)
+    samples = static.poses
     for method in ("nominal", "mlssvr"):
         model_file = tmp_path / f"{method}.json"
         assert (

@@ -11,9 +11,9 @@ import pytest
 
 from calib_lib import io
 from calib_lib.calibrate import models
-from calib_lib.calibrate.models import StaticSamples
 from calib_lib.errors import DatasetError
 from calib_lib.evaluate import metrics
+from calib_lib.io import StaticSamples
 from calib_lib.robot import kinematics
 from calib_lib.workbook import pipeline
 from calib_lib.workbook.cli import main

@@ -9,7 +9,9 @@ import yaml
 
 from calib_lib import config
 from calib_lib.errors import DatasetError
+from calib_lib.files import MARKER
 from calib_lib.io import load_dataset
+from calib_lib.io.truth import read_truth, truth_path
 from calib_lib.robot import kinematics
 from calib_lib.robot.geometry import kabsch
 from calib_lib.simulate import (
@@ -21,7 +23,6 @@ from calib_lib.simulate import (
     static_mask,
     streams,
     truth,
-    truth_path,
     write_recording,
 )
 from calib_lib.simulate import program as programs
@@ -168,7 +169,7 @@ def test_static_samples_lie_in_the_dwells(paper):
 
 def test_clock_convention_in_truth_yaml(quick, tmp_path):
     write_recording(quick, tmp_path)
-    spec = yaml.safe_load(truth_path(tmp_path, quick.name).read_text())
+    spec = read_truth(tmp_path / quick.name).spec
     clock = spec["clock"]
     assert clock["offset_s"] == -1.25 and clock["drift_ppm"] == 40.0
     assert clock["t_ref_s"] == quick.joint_t[0]
@@ -321,7 +322,7 @@ def short():
 def test_every_format_round_trips(short, tmp_path, joints_format, tracker_format):
     folder = write_recording(short, tmp_path, joints_format, tracker_format)
     assert folder == tmp_path / short.name
-    assert truth_path(tmp_path, short.name).is_file()
+    assert truth_path(folder) == tmp_path / f"{short.name}.truth.yaml"
     assert sorted(p.name for p in tmp_path.iterdir()) == [short.name, f"{short.name}.truth.yaml"]
     ds = load_dataset(folder)
     assert ds.name == short.name and ds.kind == "timeseries" and ds.source == "simulated"
@@ -346,8 +347,18 @@ def test_existing_output_is_kept_unless_overwrite(short, tmp_path):
         write_recording(short, tmp_path, joints_format="rtde")
     write_recording(short, tmp_path, joints_format="rtde", overwrite=True)
     names = sorted(p.name for p in (tmp_path / short.name).iterdir())
-    assert names == ["dataset.yaml", "joints.txt", "tracker.csv"]
-    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".tmp")]
+    assert names == [MARKER, "dataset.yaml", "joints.txt", "tracker.csv"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [short.name, f"{short.name}.truth.yaml"]
+
+
+def test_overwrite_never_replaces_a_folder_it_did_not_write(short, tmp_path):
+    mine = tmp_path / short.name
+    mine.mkdir()
+    (mine / "notes.txt").write_text("measured by hand\n")
+    with pytest.raises(FileExistsError, match="no .calib-output marker"):
+        write_recording(short, tmp_path, overwrite=True)
+    assert [p.name for p in mine.iterdir()] == ["notes.txt"]
+    assert [p.name for p in tmp_path.iterdir()] == [short.name]
 
 
 def test_cli_choices_match_the_simulator():

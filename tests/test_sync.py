@@ -6,10 +6,10 @@ import json
 import nbformat
 import numpy as np
 import pytest
-import yaml
 
 from calib_lib import io, sync
-from calib_lib.simulate import simulate, truth_path, write_recording
+from calib_lib.io.truth import read_truth
+from calib_lib.simulate import simulate, write_recording
 from calib_lib.workbook.cli import main
 
 
@@ -21,7 +21,7 @@ def _recorded(
     folder = write_recording(
         rec, tmp_path, joints_format=joints_format, tracker_format=tracker_format
     )
-    truth = yaml.safe_load(truth_path(tmp_path, rec.name).read_text())["clock"]
+    truth = read_truth(folder).spec["clock"]
     return rec, io.load_dataset(folder), truth
 
 

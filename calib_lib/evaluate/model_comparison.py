@@ -15,8 +15,8 @@ import pandas as pd
 from threadpoolctl import threadpool_limits
 
 from calib_lib.calibrate import models
-from calib_lib.calibrate.models import StaticSamples
 from calib_lib.evaluate import metrics, validation
+from calib_lib.io import StaticSamples
 
 #: the methods of the comparison, as (label, method, options builder)
 METHOD_LABELS = ("nominal", "mlssvr", "geometric", "geometric+compliance", "hybrid")

@@ -15,9 +15,8 @@ import numpy as np
 import pandas as pd
 
 from calib_lib import sync
-from calib_lib.calibrate.models import StaticSamples
 from calib_lib.evaluate import model_comparison, noise_floor
-from calib_lib.io.records import JointStream, TrackerStream
+from calib_lib.io.records import JointStream, StaticSamples, TrackerStream
 
 FULL_COUNTS = (10, 20, 38, 75, 150, 200)
 QUICK_COUNTS = (10, 38, 75)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from calib_lib.calibrate import models
-from calib_lib.calibrate.models import StaticSamples
+from calib_lib.io import StaticSamples
 
 PROTOCOLS = ("leave-one-group-out", "group-kfold", "split")
 

@@ -2,7 +2,8 @@
 
 One module per format: csv_streams (generic CSV), rtde (UR RTDE recordings),
 rosbag (ROS 1/2 bags), spatial_analyzer (SA point exports), poses (static
-poses), dataset (dataset.yaml), jacobi (the real UR5 dataset converter).
+poses), dataset (dataset.yaml), truth (simulated truth files), jacobi (the
+real UR5 dataset converter).
 Every problem with a user's file raises DatasetError naming the file.
 """
 
@@ -11,7 +12,7 @@ from calib_lib.io.csv_streams import read_joint_angles, write_positions
 from calib_lib.io.dataset import load_dataset, write_dataset_yaml
 from calib_lib.io.jacobi import convert_jacobi
 from calib_lib.io.poses import read_poses, write_poses
-from calib_lib.io.records import Dataset, JointStream, StaticPoses, TrackerStream
+from calib_lib.io.records import Dataset, JointStream, StaticSamples, TrackerStream
 from calib_lib.io.streams import read_joints, read_tracker, write_joints, write_tracker
 
 __all__ = [
@@ -19,7 +20,7 @@ __all__ = [
     "Dataset",
     "JointStream",
     "TrackerStream",
-    "StaticPoses",
+    "StaticSamples",
     "load_dataset",
     "read_joints",
     "read_tracker",

@@ -14,7 +14,7 @@ import numpy as np
 from calib_lib.errors import DatasetError
 from calib_lib.files import write_text
 from calib_lib.io.csv_streams import XYZ, columns_array, frame_text, locators
-from calib_lib.io.records import StaticPoses, frozen_array
+from calib_lib.io.records import StaticSamples, frozen_array
 from calib_lib.io.table import Table, numbered_columns, read_table, require_columns
 from calib_lib.io.validate import check_angles, check_lengths, unit_factor, writer_arrays
 
@@ -23,8 +23,11 @@ SPLITS = ("train", "test")
 
 def read_poses(
     path, angle_unit: str = "rad", length_unit: str = "mm", n_joints: int = 6
-) -> StaticPoses:
-    """Static poses q (N, n) rad, xyz (N, 3) m, optional group, split, time."""
+) -> StaticSamples:
+    """Static samples q (N, n) rad, xyz (N, 3) m, group, optional split, time.
+
+    Without a group column each pose is its own group (0, 1, ...).
+    """
     table = read_table(Path(path), delimiter=",")
     names = numbered_columns(table, "q", 1, n_joints)
     require_columns(table, XYZ)
@@ -32,10 +35,10 @@ def read_poses(
     q = check_angles(table.path, columns_array(table, names), angle_unit, cell)
     xyz = check_lengths(table.path, columns_array(table, XYZ), length_unit)
     has = set(table.columns).__contains__
-    return StaticPoses(
+    return StaticSamples(
         frozen_array(q),
         frozen_array(xyz),
-        _groups(table) if has("group") else None,
+        _groups(table) if has("group") else frozen_array(np.arange(len(q)), dtype=np.int64),
         _splits(table) if has("split") else None,
         frozen_array(table.numeric("time")) if has("time") else None,
         table.path,

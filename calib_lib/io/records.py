@@ -44,19 +44,49 @@ class TrackerStream:
 
 
 @dataclass(frozen=True, eq=False)
-class StaticPoses:
-    """Static poses in file order: q (N, n) in rad, xyz (N, 3) in m.
+class StaticSamples:
+    """Static samples: q (N, n) rad, xyz (N, 3) m in the tracker frame.
 
-    ``group`` (N,) int (e.g. waypoint), ``split`` (N,) str ("train" or "test")
-    and ``time`` (N,) s are None when the file has no such column.
+    group (N,) int: the waypoint or pose each sample belongs to (samples of
+    one group are never split between fitting and testing); split (N,) str
+    "train"/"test" or None; time (N,) s on the tracker clock or None; path:
+    the file they were read from, or None.
     """
 
     q: np.ndarray
     xyz: np.ndarray
-    group: np.ndarray | None
-    split: np.ndarray | None
-    time: np.ndarray | None
-    path: Path
+    group: np.ndarray
+    split: np.ndarray | None = None
+    time: np.ndarray | None = None
+    path: Path | None = None
+
+    def __post_init__(self):
+        n = len(self.q)
+        optional = [a.shape for a in (self.split, self.time) if a is not None]
+        if self.xyz.shape != (n, 3) or self.group.shape != (n,) or any(s != (n,) for s in optional):
+            raise ValueError(
+                f"StaticSamples: q {self.q.shape}, xyz {self.xyz.shape}, group "
+                f"{self.group.shape} and split/time {optional} do not describe the same "
+                "N samples"
+            )
+
+    def __len__(self) -> int:
+        return len(self.q)
+
+    def subset(self, index) -> StaticSamples:
+        """The samples at an index array or boolean mask (same path)."""
+
+        def pick(a):
+            return None if a is None else a[index]
+
+        return StaticSamples(
+            self.q[index],
+            self.xyz[index],
+            self.group[index],
+            pick(self.split),
+            pick(self.time),
+            self.path,
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,7 +95,8 @@ class Dataset:
 
     ``robot`` has the dataset's tool offset applied; ``spec`` is the parsed
     yaml; a timeseries dataset has ``joints`` and ``tracker``, a static one
-    ``poses``; ``input_files`` lists every file read (yaml, data, robot file).
+    ``poses`` (its static samples, ready to fit); ``input_files`` lists
+    every file read (yaml, data, robot file).
     """
 
     folder: Path
@@ -77,5 +108,5 @@ class Dataset:
     spec: dict
     joints: JointStream | None
     tracker: TrackerStream | None
-    poses: StaticPoses | None
+    poses: StaticSamples | None
     input_files: tuple[Path, ...]

@@ -14,7 +14,10 @@ Rules (documented in data/README.md):
   (metres read as mm: a robot's workspace, seen from a tracker up to 20 m
   away); with length_unit m, the box is above 100 m (the file is in mm).
   Checked when there are at least 2 positions. Points that all sit at one
-  place far from the origin pass here; the calibration rejects them later.
+  place far from the origin pass here; ``check_spread`` rejects them.
+- spread: static positions (of the robot's nominal FK, m) whose second
+  largest RMS spread about their mean is below 1 mm lie at one place or on a
+  line; no registration to the tracker can be fitted to them.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ MIN_SPAN_MM = 10.0
 MAX_COORD_MM = 20.0
 MAX_SPAN_M = 100.0
 MAX_BACKWARD_FRACTION = 0.01
+MIN_SPREAD_M = 1e-3
 
 Locate = Callable[[int, int], str]  # (row, column index) -> "line 5, column 'q2'"
 
@@ -85,6 +89,19 @@ def check_lengths(path: Path, xyz_file: np.ndarray, unit: str) -> np.ndarray:
             path, f"positions span {span:.3g} m; are they in mm? (declared length_unit: m)"
         )
     return xyz
+
+
+def check_spread(positions: np.ndarray, path=None) -> None:
+    """DatasetError naming ``path`` when positions (N, 3) m lie at one place or on a line."""
+    centred = positions - positions.mean(axis=0)
+    spread = np.linalg.svd(centred, compute_uv=False) / np.sqrt(len(positions))
+    if len(spread) < 2 or spread[1] < MIN_SPREAD_M:
+        raise DatasetError(
+            path,
+            f"the static points lie at one place or on a line (spread "
+            f"{1e3 * spread[:2].round(6)} mm); a registration to the tracker "
+            "needs poses spread in space",
+        )
 
 
 def time_order(path: Path, t: np.ndarray, locate_row: Callable[[int], str]):

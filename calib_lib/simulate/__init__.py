@@ -4,9 +4,9 @@
 tracker streams as arrays in SI units, with their truth);
 ``write_recording(recording, out_dir, joints_format, tracker_format)`` writes
 it as a dataset folder ``out_dir/<name>/`` that ``calib_lib.io.load_dataset``
-reads, and ``out_dir/<name>.truth.yaml`` beside it. The same seed gives the
-same bytes. On the command line: ``calib simulate --scenario paper --seed 0
---out DIR``.
+reads, and ``out_dir/<name>.truth.yaml`` beside it (``calib_lib.io.truth``
+reads it). The same seed gives the same bytes. On the command line:
+``calib simulate --scenario paper --seed 0 --out DIR``.
 
 Modules: ``program`` (waypoints and trapezoidal linear moves), ``truth``
 (true geometry, compliance, thermal growth), ``streams`` (sampling, clocks,
@@ -28,7 +28,6 @@ from calib_lib.simulate.writer import (
     JOINT_FILES,
     TRACKER_FILES,
     truth_dict,
-    truth_path,
     write_recording,
 )
 
@@ -47,6 +46,5 @@ __all__ = [
     "simulate_fleet",
     "static_mask",
     "truth_dict",
-    "truth_path",
     "write_recording",
 ]

@@ -11,25 +11,26 @@ Layout under the output folder DIR::
                                     waypoint times (outside the dataset folder,
                                     so no stage can read it by accident)
 
-Both are written under temporary names in DIR and renamed at the end (truth
-first, the dataset folder last), so a failed run never leaves a dataset that
-looks finished. The files hold no wall-clock time and the YAML is written
-with sorted keys and Python's shortest round-trip floats: the same seed
-gives the same bytes.
+Both are written under staging names in DIR and renamed at the end (truth
+first, the dataset folder last, by ``calib_lib.files.staged_folder``), so a
+failed run never leaves a dataset that looks finished. The dataset folder
+carries the marker ``.calib-output`` (kind ``simulated-dataset``): with
+``overwrite`` only such a folder is replaced, never another one. The files
+hold no wall-clock time and the truth is written by ``calib_lib.io.truth``
+(sorted keys, shortest round-trip floats): the same seed gives the same
+bytes.
 """
 
 from __future__ import annotations
 
 import math
-import os
-import shutil
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from calib_lib.files import write_text
+from calib_lib.files import staged_folder
 from calib_lib.io import write_dataset_yaml, write_joints, write_tracker
+from calib_lib.io.truth import truth_path, write_truth
 from calib_lib.robot import kinematics
 from calib_lib.simulate import streams, truth
 from calib_lib.simulate.recording import STATIC_SPEED, Recording
@@ -41,14 +42,10 @@ JOINT_FILES = {
     "rosbag2": "joints_bag2",
 }
 TRACKER_FILES = {"csv": "tracker.csv", "sa": "tracker.txt"}
+OUTPUT_KIND = "simulated-dataset"  # the .calib-output marker of a dataset folder written here
 CLOCK_CONVENTION = (
     "tracker_time = robot_time + offset_s + drift_ppm * 1e-6 * (robot_time - t_ref_s)"
 )
-
-
-def truth_path(out_dir, name: str) -> Path:
-    """Where ``write_recording`` puts the truth of dataset ``name``."""
-    return Path(out_dir) / f"{name}.truth.yaml"
 
 
 def _plain(value):
@@ -215,7 +212,9 @@ def write_recording(
         tracker_format: csv | sa.
         angle_unit: rad or deg (csv joints only; the other formats are rad).
         length_unit: mm or m of the tracker file.
-        overwrite: replace an existing dataset of that name (else FileExistsError).
+        overwrite: replace an existing dataset of that name that this function
+            wrote (else FileExistsError; a folder without the marker is
+            never replaced).
     """
     if joints_format not in JOINT_FILES:
         raise ValueError(f"joints_format {joints_format!r}: choose one of {', '.join(JOINT_FILES)}")
@@ -223,16 +222,11 @@ def write_recording(
         raise ValueError(
             f"tracker_format {tracker_format!r}: choose one of {', '.join(TRACKER_FILES)}"
         )
-    out_dir = Path(out_dir)
-    final, final_truth = out_dir / rec.name, truth_path(out_dir, rec.name)
-    if (final.exists() or final_truth.exists()) and not overwrite:
+    final = Path(out_dir) / rec.name
+    if (final.exists() or truth_path(final).exists()) and not overwrite:
         raise FileExistsError(f"{final}: exists; pass overwrite=True (--overwrite) to replace it")
-    out_dir.mkdir(parents=True, exist_ok=True)
-    tmp = out_dir / f".tmp-{rec.name}-{os.getpid()}"
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir()
-    try:
-        spec = dataset_spec(rec, joints_format, tracker_format, angle_unit, length_unit)
+    spec = dataset_spec(rec, joints_format, tracker_format, angle_unit, length_unit)
+    with staged_folder(final, OUTPUT_KIND, replace=overwrite) as tmp:
         write_joints(
             tmp / spec["joints"]["file"],
             rec.joint_t,
@@ -250,12 +244,5 @@ def write_recording(
             length_unit=length_unit,
         )
         write_dataset_yaml(tmp, spec)
-        text = yaml.safe_dump(truth_dict(rec), sort_keys=True, default_flow_style=None, width=100)
-        write_text(tmp / "truth.yaml", text)
-        os.replace(tmp / "truth.yaml", final_truth)
-        if final.exists():
-            shutil.rmtree(final)
-        os.replace(tmp, final)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        write_truth(final, truth_dict(rec))
     return final

@@ -247,6 +247,7 @@ def _add_sync(sub) -> None:
 
 def _simulate(args) -> None:
     from calib_lib import simulate
+    from calib_lib.io.truth import truth_path
 
     overrides = {
         "waypoints": args.waypoints,
@@ -280,7 +281,7 @@ def _simulate(args) -> None:
     print(
         f"{len(rec.joint_t)} joint and {len(rec.tracker_t)} tracker samples, "
         f"{rec.static_count()} static, {len(rec.program.waypoints)} waypoints -> {folder} "
-        f"(truth: {simulate.truth_path(args.out, rec.name)})"
+        f"(truth: {truth_path(folder)})"
     )
 
 

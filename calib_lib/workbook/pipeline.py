@@ -128,9 +128,9 @@ def preflight(
     naming the file at fault.
     """
     from calib_lib import sync
-    from calib_lib.calibrate.models import StaticSamples
-    from calib_lib.calibrate.models.nominal import check_spread
     from calib_lib.evaluate import validation
+    from calib_lib.io import StaticSamples
+    from calib_lib.io.validate import check_spread
     from calib_lib.robot import kinematics
 
     needed = len(kinematics.regressor_names(dataset.robot))
@@ -141,7 +141,7 @@ def preflight(
         samples = StaticSamples(result.q, result.xyz, result.group, None, result.time)
     else:
         source = dataset.poses.path
-        samples = StaticSamples.from_poses(dataset.poses)
+        samples = dataset.poses
         if len(samples) < needed:
             raise DatasetError(
                 source,

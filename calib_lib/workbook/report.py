@@ -15,8 +15,8 @@ import numpy as np
 
 from calib_lib import io
 from calib_lib.calibrate import models
-from calib_lib.calibrate.models import StaticSamples
 from calib_lib.evaluate import metrics, validation
+from calib_lib.io import StaticSamples
 
 PAPER_CITATION = (
     "Khanesar et al., Improving the Positional Accuracy of Industrial Robots by Forward "
@@ -37,13 +37,13 @@ def load_static(dataset, output_dir):
     """
     original = io.load_dataset(dataset)
     static = original if original.kind == "static" else io.load_dataset(static_folder(output_dir))
-    return original, static, StaticSamples.from_poses(static.poses)
+    return original, static, static.poses
 
 
 def samples_of(dataset) -> StaticSamples:
     """Static samples of a dataset; a recording is synchronised with default settings."""
     if dataset.kind == "static":
-        return StaticSamples.from_poses(dataset.poses)
+        return dataset.poses
     from calib_lib import sync
 
     result = sync.synchronize(dataset.joints, dataset.tracker, dataset.robot)

@@ -13,12 +13,13 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from calib_lib.calibrate.models.base import StaticSamples
 from calib_lib.calibrate.models.geometric import GeometricModel
 from calib_lib.calibrate.models.hybrid import HybridModel
 from calib_lib.calibrate.models.nominal import NominalModel
 from calib_lib.calibrate.models.regression import RegressionModel
 from calib_lib.errors import DatasetError
+from calib_lib.files import write_json
+from calib_lib.io import StaticSamples
 
 METHODS = {
     "nominal": NominalModel,
@@ -27,7 +28,7 @@ METHODS = {
     "hybrid": HybridModel,
 }
 
-__all__ = ["METHODS", "StaticSamples", "fit", "from_dict", "load", "save"]
+__all__ = ["METHODS", "fit", "from_dict", "load", "save"]
 
 
 def fit(method: str, samples: StaticSamples, robot, **options):
@@ -45,13 +46,8 @@ def from_dict(spec: dict):
 
 
 def save(model, path) -> Path:
-    """Write a model as JSON (written to a temporary name, then renamed)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(model.to_dict(), indent=1) + "\n")
-    tmp.replace(path)
-    return path
+    """Write a model as JSON (staged, then renamed: ``calib_lib.files.write_json``)."""
+    return write_json(path, model.to_dict(), indent=1, sort_keys=False)
 
 
 def load(path):

@@ -29,8 +29,9 @@ from scipy.optimize import least_squares
 
 from calib_lib.calibrate import identifiability
 from calib_lib.calibrate.measurement import MeasurementModel, priority
-from calib_lib.calibrate.models.base import StaticSamples, require_samples
-from calib_lib.calibrate.models.nominal import check_spread
+from calib_lib.calibrate.models.base import require_samples
+from calib_lib.io import StaticSamples
+from calib_lib.io.validate import check_spread
 from calib_lib.robot import kinematics
 from calib_lib.robot.robots import Robot, robot_from_dict, robot_to_dict
 
@@ -106,7 +107,7 @@ class GeometricModel:
         """
         loss = _loss(robust)
         require_samples(samples, 3, "a geometric calibration")
-        check_spread(kinematics.fk(robot, samples.q))
+        check_spread(kinematics.fk(robot, samples.q), samples.path)
         model = MeasurementModel.registered(robot, samples.q, samples.xyz, compliance)
         x0 = model.initial(samples.q, samples.xyz)
         selection = identifiability.select(

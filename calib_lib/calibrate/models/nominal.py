@@ -6,26 +6,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calib_lib.calibrate.models.base import StaticSamples, require_samples
-from calib_lib.errors import DatasetError
+from calib_lib.calibrate.models.base import require_samples
+from calib_lib.io import StaticSamples
+from calib_lib.io.validate import check_spread
 from calib_lib.robot import kinematics
 from calib_lib.robot.geometry import kabsch
 from calib_lib.robot.robots import Robot, robot_from_dict, robot_to_dict
-
-MIN_SPREAD_M = 1e-3  # registration needs points spread over more than a line
-
-
-def check_spread(positions: np.ndarray, path=None) -> None:
-    """DatasetError when the points lie at one place or on a line (no 3D registration)."""
-    centred = positions - positions.mean(axis=0)
-    spread = np.linalg.svd(centred, compute_uv=False) / np.sqrt(len(positions))
-    if len(spread) < 2 or spread[1] < MIN_SPREAD_M:
-        raise DatasetError(
-            path,
-            f"the static points lie at one place or on a line (spread "
-            f"{1e3 * spread[:2].round(6)} mm); a registration to the tracker "
-            "needs poses spread in space",
-        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -42,7 +28,7 @@ class NominalModel:
         """Register the nominal FK to the measured positions (Kabsch)."""
         require_samples(samples, 3, "a rigid registration")
         positions = kinematics.fk(robot, samples.q)
-        check_spread(positions)
+        check_spread(positions, samples.path)
         rotation, translation = kabsch(positions, samples.xyz)
         return cls(robot, rotation, translation)
 

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from calib_lib.calibrate.models.base import StaticSamples, require_samples
+from calib_lib.calibrate.models.base import require_samples
+from calib_lib.io import StaticSamples
 from calib_lib.mlssvr import MLSSVR, grid_search
 from calib_lib.robot import kinematics
 from calib_lib.robot.robots import Robot, robot_from_dict, robot_to_dict
