@@ -119,6 +119,12 @@ class SyncResult:
     tracker_speed: np.ndarray = field(repr=False)
     static: np.ndarray = field(repr=False)
 
+    def samples(self, path=None):
+        """The static samples as the one static-sample record (``io.StaticSamples``)."""
+        from calib_lib.io import StaticSamples
+
+        return StaticSamples(self.q, self.xyz, self.group, None, self.time, path)
+
     @property
     def groups(self) -> int:
         return int(self.group.max()) + 1 if self.group.size else 0

@@ -9,9 +9,9 @@ from beyond_data import general_joints, measure, true_robot
 from calib_lib import config, io
 from calib_lib.calibrate import models, planning
 from calib_lib.calibrate.measurement import matrix_rotation_vector
-from calib_lib.calibrate.models import StaticSamples
 from calib_lib.calibrate.models.geometric import GeometricModel
 from calib_lib.evaluate import metrics, noise_floor, validation
+from calib_lib.io import StaticSamples
 from calib_lib.simulate import program as sim_program
 from calib_lib.simulate import simulate
 from calib_lib.workbook.cli import main
@@ -171,7 +171,7 @@ def test_model_files_round_trip(tmp_path):
 def real():
     """The committed real UR5 dataset: (folder, dataset, its static samples)."""
     dataset = io.load_dataset(config.REAL_UR5_DIR)
-    return config.REAL_UR5_DIR, dataset, StaticSamples.from_poses(dataset.poses)
+    return config.REAL_UR5_DIR, dataset, dataset.poses
 
 
 def test_real_ur5_heldout_error(real):

@@ -15,9 +15,8 @@ import numpy as np
 import pandas as pd
 
 from calib_lib import sync
-from calib_lib.calibrate.models import StaticSamples
 from calib_lib.evaluate import model_comparison, noise_floor, validation
-from calib_lib.io.records import JointStream, TrackerStream
+from calib_lib.io.records import JointStream, StaticSamples, TrackerStream
 
 FULL_COUNTS = (10, 20, 38, 75, 150, 200)
 PAPER_WAYPOINTS, PAPER_DURATION = 38, 600.0
@@ -31,7 +30,7 @@ def recording_samples(rec) -> StaticSamples:
         TrackerStream(rec.tracker_t, rec.tracker_xyz, source),
         rec.robot,
     )
-    return StaticSamples(result.q, result.xyz, result.group, None, result.time)
+    return result.samples()
 
 
 def simulate_count(scenario: str, seed: int, waypoints: int, **overrides):

@@ -15,7 +15,7 @@ import numpy as np
 
 from calib_lib.errors import DatasetError
 from calib_lib.io.csv_streams import columns_array, locators
-from calib_lib.io.records import StaticPoses, frozen_array
+from calib_lib.io.records import StaticSamples, frozen_array
 from calib_lib.io.table import check_units, numbered_columns, read_table, require_columns
 from calib_lib.io.validate import check_angles, check_lengths
 
@@ -25,7 +25,7 @@ DIF = ["x_dif", "y_dif", "z_dif"]
 
 def read_jacobi(
     path, angle_unit: str = "deg", length_unit: str = "mm", n_joints: int = 6
-) -> StaticPoses:
+) -> StaticSamples:
     """Static poses q (N, n) rad, xyz (N, 3) m and group = step_order from a Jacobi CSV."""
     table = read_table(Path(path), delimiter=",")
     require_columns(table, ["step_order", *TARGET, *DIF])
@@ -39,7 +39,7 @@ def read_jacobi(
     q = check_angles(table.path, columns_array(table, joints), angle_unit, cell)
     measured = columns_array(table, TARGET) - columns_array(table, DIF)
     xyz = check_lengths(table.path, measured, length_unit)
-    return StaticPoses(
+    return StaticSamples(
         q=frozen_array(q),
         xyz=frozen_array(xyz),
         group=frozen_array(step, dtype=np.int64),

@@ -21,9 +21,9 @@ import papermill
 from nbconvert import HTMLExporter
 
 from calib_lib import config, io
-from calib_lib.calibrate.models.nominal import check_spread
 from calib_lib.errors import DatasetError
 from calib_lib.evaluate import validation
+from calib_lib.io.validate import check_spread
 from calib_lib.robot import kinematics
 from calib_lib.robot.robots import load_robot
 from calib_lib.workbook import metrics_file, provenance

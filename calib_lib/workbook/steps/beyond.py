@@ -14,6 +14,7 @@ from calib_lib.calibrate import compensation, exports, identifiability, models, 
 from calib_lib.evaluate import compensation as simulated_compensation
 from calib_lib.evaluate import model_comparison, noise_floor, pose_count, validation
 from calib_lib.files import write_text
+from calib_lib.io.truth import read_truth
 from calib_lib.plots import accuracy
 from calib_lib.plots import identifiability as identifiability_plots
 from calib_lib.robot import kinematics
@@ -160,8 +161,8 @@ def beyond(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> Beyond
     robot = static.robot
     rows = inputs.fitting_rows(samples)
     train = samples.subset(rows)
-    truth = noise_floor.truth_file(data.folder)
-    true_model = noise_floor.load_truth(truth) if truth else None
+    truth = read_truth(data.folder)
+    true_model = noise_floor.from_truth(truth) if truth else None
     protocol = inputs.protocol_of(data, samples, settings)
     fitted = {"nominal": paper_models(data, folder, settings)["nominal"]}
     fitted |= fit_geometric_models(train, robot, settings.seed)
@@ -229,7 +230,7 @@ def beyond(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> Beyond
     return Beyond(
         data,
         protocol,
-        str(truth or ""),
+        str(truth.path) if truth else "",
         len(train),
         len(np.unique(train.group)),
         geometric,

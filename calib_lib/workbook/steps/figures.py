@@ -9,9 +9,9 @@ import numpy as np
 import pandas as pd
 
 from calib_lib import io
-from calib_lib.calibrate.models import StaticSamples
 from calib_lib.evaluate import metrics, validation
 from calib_lib.files import write_text
+from calib_lib.io import StaticSamples
 from calib_lib.paper import CITATION
 from calib_lib.plots import positions
 from calib_lib.workbook import metrics_file

@@ -9,7 +9,7 @@ import pandas as pd
 
 from calib_lib import io
 from calib_lib.calibrate import models
-from calib_lib.calibrate.models import StaticSamples
+from calib_lib.io import StaticSamples
 from calib_lib.workbook.folder import RunFolder, save_csv
 from calib_lib.workbook.settings import RunSettings
 from calib_lib.workbook.steps.inputs import fitting_rows, mlssvr_skip_reason, static_samples

@@ -14,9 +14,9 @@ import numpy as np
 import pandas as pd
 
 from calib_lib import config, io, sync
-from calib_lib.calibrate.models import StaticSamples
 from calib_lib.evaluate import validation
 from calib_lib.files import write_text
+from calib_lib.io import StaticSamples
 from calib_lib.workbook.folder import RunFolder, save_csv
 from calib_lib.workbook.settings import RunSettings
 
@@ -67,18 +67,18 @@ def static_samples(
 ) -> tuple[io.Dataset, StaticSamples]:
     """(static dataset, its samples): a static dataset itself, a recording's ``static/``."""
     if data.kind == "static":
-        return data, StaticSamples.from_poses(data.poses)
+        return data, data.poses
     synchronised(data, folder, settings)
     static = io.load_dataset(folder.static)
-    return static, StaticSamples.from_poses(static.poses)
+    return static, static.poses
 
 
 def samples_of(data: io.Dataset, settings: RunSettings) -> StaticSamples:
     """Static samples of a dataset in memory: a recording is synchronised, nothing written."""
     if data.kind == "static":
-        return StaticSamples.from_poses(data.poses)
+        return data.poses
     result = sync.synchronize(data.joints, data.tracker, data.robot, sync_settings(settings))
-    return StaticSamples(result.q, result.xyz, result.group, None, result.time)
+    return result.samples(data.tracker.path)
 
 
 def mlssvr_skip_reason(robot, samples: StaticSamples) -> str:
