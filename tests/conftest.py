@@ -1,7 +1,26 @@
-"""Shared test helpers."""
+"""Shared test helpers, and a private code-generation cache for the test session.
+
+``CALIB_CACHE`` is set before anything imports ``calib_lib`` (whose config reads
+it once), so the tests and the notebook kernels they start (which inherit the
+environment) never read or write the user's cache.
+"""
+
+import os
+import shutil
+import sys
+import tempfile
 
 import numpy as np
 import pytest
+
+if "calib_lib" in sys.modules:
+    raise RuntimeError("calib_lib was imported before tests/conftest.py set CALIB_CACHE")
+SESSION_CACHE = tempfile.mkdtemp(prefix="calib-test-cache-")
+os.environ["CALIB_CACHE"] = SESSION_CACHE
+
+
+def pytest_unconfigure(config):
+    shutil.rmtree(SESSION_CACHE, ignore_errors=True)
 
 
 @pytest.fixture

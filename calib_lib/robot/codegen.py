@@ -4,24 +4,34 @@
 whose inputs are arrays: common subexpressions are shared (``sympy.cse``),
 every operation is an elementwise NumPy call over the samples, and evaluating
 the result never calls SymPy. Generated sources are cached in memory and on
-disk (``config.CACHE_DIR``), keyed by a hash of the expressions, so each
-robot structure is generated once.
+disk (``config.CACHE_DIR``/codegen), so each robot structure is generated once.
+
+The cache key is the function name, the caller's structure key and the
+``fingerprint`` of everything that determines the generated source: the
+package and SymPy versions and the source code of the derivation and of the
+code generation (``DERIVATION_SOURCES``). Any edit of those files, or another
+SymPy, gives new keys, so a changed derivation never serves old functions.
 """
 
 from __future__ import annotations
 
 import hashlib
-import os
-import tempfile
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
+from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
 
-from calib_lib import config
+from calib_lib import __version__, config
+from calib_lib.files import write_text
 
-CODEGEN_VERSION = "1"
+#: modules whose source determines the generated functions: the SymPy derivation,
+#: the expressions built from it (kinematics) and this code generator
+DERIVATION_SOURCES = tuple(
+    Path(__file__).with_name(name) for name in ("symbolic.py", "kinematics.py", "codegen.py")
+)
 _MEMORY: dict[str, Callable] = {}
 
 
@@ -52,12 +62,24 @@ def _namespace() -> dict:
     return {"asarray": np.asarray, **{n: getattr(np, n) for n in names}, "pi": np.pi}
 
 
-def _write_atomic(path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    with os.fdopen(fd, "w") as handle:
-        handle.write(text)
-    os.replace(tmp, path)
+def fingerprint(sources: Iterable[Path] = DERIVATION_SOURCES) -> str:
+    """Hex SHA-256 of the package and SymPy versions and the given source files."""
+    digest = hashlib.sha256(f"calib_lib {__version__}|sympy {sp.__version__}".encode())
+    for path in sources:
+        digest.update(f"|{Path(path).name}|".encode())
+        digest.update(Path(path).read_bytes())
+    return digest.hexdigest()
+
+
+@lru_cache(maxsize=1)
+def _current_fingerprint() -> str:
+    """``fingerprint()`` of the running code, read once per process."""
+    return fingerprint()
+
+
+def cache_key(name: str, key: str, code_fingerprint: str) -> str:
+    """The 24 hex digits naming a generated function's cache entry."""
+    return hashlib.sha256(f"{code_fingerprint}|{name}|{key}".encode()).hexdigest()[:24]
 
 
 def compile_function(
@@ -74,13 +96,13 @@ def compile_function(
             last axis holds the values of its symbols in order.
         build_exprs: returns the expressions; called only when neither cache
             holds the function, since building may be slow.
-        key: identifies the expressions (a structure description); it is
-            hashed together with the code generator's version.
+        key: identifies the expressions among those of the same code (a
+            structure description); it is hashed with ``fingerprint()``.
     Returns:
         f(*arrays) -> list of arrays, one per expression, broadcast over the
         leading axes of the inputs (constants stay scalars).
     """
-    digest = hashlib.sha256(f"{CODEGEN_VERSION}|{name}|{key}".encode()).hexdigest()[:24]
+    digest = cache_key(name, key, _current_fingerprint())
     if digest in _MEMORY:
         return _MEMORY[digest]
     path = config.CACHE_DIR / "codegen" / f"{name}_{digest}.py"
@@ -89,7 +111,7 @@ def compile_function(
     except OSError:
         source = _source(name, inputs, build_exprs())
         try:
-            _write_atomic(path, source)
+            write_text(path, source)
         except OSError:
             pass  # a read-only cache only costs the regeneration next time
     namespace = _namespace()
