@@ -56,6 +56,6 @@ lock: ## Re-resolve the dependencies of pyproject.toml into requirements.lock
 	(echo "# Pinned lock file for pip: every direct and indirect dependency (Python 3.11)."; \
 	 echo "# Regenerate with: make lock"; /tmp/calib-lock/bin/pip freeze --exclude-editable) > requirements.lock
 
-clean: ## Remove generated outputs (reports, interim/processed data, caches); never data/raw
-	rm -rf reports/* data/interim/* data/processed/* .pytest_cache .ruff_cache
+clean: ## Remove generated outputs (reports, caches); never data/raw
+	rm -rf reports/* .pytest_cache .ruff_cache
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -19,7 +19,7 @@
 
 A model with the compliance option keeps its compliances as a field: the
 exported geometry is the robot's at q + C tau(q) (``calib_lib.robot.gravity``).
-``fk_from_*`` evaluate each export independently of the model, to check it.
+The tests check each export with their own FK code, independent of this module.
 """
 
 from __future__ import annotations
@@ -103,14 +103,6 @@ def parameters_json(model) -> dict:
         if model is geo
         else "geometric part of a hybrid model: the MLS-SVR residual map is not exported",
     }
-
-
-def fk_from_json(spec: dict, q) -> np.ndarray:
-    """Tracker-frame positions (N, 3) from ``parameters_json`` (geometry only)."""
-    names = kinematics.param_names(6)
-    chain = np.array([spec["parameters"][n]["value"] for n in names])
-    frame = spec["tracker_from_base"]
-    return kinematics.fk_params(q, chain) @ np.array(frame["R"]).T + np.array(frame["t_m"])
 
 
 # --------------------------------------------------------------------------- DH / UR
@@ -233,13 +225,6 @@ def rpy(rotation) -> tuple[float, float, float]:
     return math.atan2(r[2, 1], r[2, 2]), pitch, math.atan2(r[1, 0], r[0, 0])
 
 
-def from_xyz_rpy(entry: dict) -> np.ndarray:
-    """4x4 of a URDF origin {x, y, z, roll, pitch, yaw}."""
-    out = rot("z", entry["yaw"]) @ rot("y", entry["pitch"]) @ rot("x", entry["roll"])
-    out[:3, 3] = (entry["x"], entry["y"], entry["z"])
-    return out
-
-
 def ros_kinematics(model, hash_name: str = "calib_lib") -> dict:
     """ur_description style kinematics (joint origins), plus tool point and base transform."""
     geo = _geometric(model)
@@ -276,22 +261,6 @@ def ros_kinematics(model, hash_name: str = "calib_lib") -> dict:
 
 def ros_yaml(spec: dict) -> str:
     return yaml.safe_dump(spec, sort_keys=False, default_flow_style=False)
-
-
-def fk_from_ros(spec: dict, q) -> np.ndarray:
-    """Tracker-frame positions (N, 3) from ``ros_kinematics`` (a loop of 4x4 products)."""
-    q = np.atleast_2d(np.asarray(q, dtype=float))
-    extra = spec["calib_lib"]
-    tool = np.append(extra["tool_point_in_wrist_3_m"], 1.0)
-    origins = [from_xyz_rpy(spec["kinematics"][name]) for name in ROS_LINKS]
-    out = np.empty((len(q), 3))
-    for k, joints in enumerate(q):
-        chain = np.eye(4)
-        for origin, angle in zip(origins, joints, strict=True):
-            chain = chain @ origin @ rot("z", angle)
-        out[k] = (chain @ tool)[:3]
-    frame = extra["tracker_from_base"]
-    return out @ np.array(frame["R"]).T + np.array(frame["t_m"])
 
 
 def write_all(model, folder) -> dict:
