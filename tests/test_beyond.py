@@ -62,8 +62,8 @@ def test_program_exports(tmp_path):
     assert sum("sleep(" in line for line in lines) == 5
     assert "set_tcp(p[0.000000, 0.000000, 0.169500, 0, 0, 0])" in script
     # the movel poses: position and rotation vector of the nominal TCP
-    from calib_lib.calibrate.measurement import rotation_vector_matrix
     from calib_lib.robot import kinematics
+    from calib_lib.robot.geometry import rotation_vector_matrix
 
     pose = kinematics.pose(ROBOT, q[1:2])[0]
     values = [float(v) for v in lines[5].split("p[")[1].split("]")[0].split(",")]

@@ -8,10 +8,10 @@ from beyond_data import general_joints, measure, true_robot
 
 from calib_lib import config, io
 from calib_lib.calibrate import models, planning
-from calib_lib.calibrate.measurement import matrix_rotation_vector
 from calib_lib.calibrate.models import StaticSamples
 from calib_lib.calibrate.models.geometric import GeometricModel
 from calib_lib.evaluate import metrics, noise_floor, validation
+from calib_lib.robot.geometry import matrix_rotation_vector
 from calib_lib.simulate import program as sim_program
 from calib_lib.simulate import simulate
 from calib_lib.simulate.truth import FACTORY_FILE

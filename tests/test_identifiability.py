@@ -6,6 +6,7 @@ from beyond_data import general_joints
 
 from calib_lib.calibrate import identifiability, measurement, planning
 from calib_lib.robot import kinematics
+from calib_lib.robot.geometry import rotation_vector_matrix
 from calib_lib.robot.robots import load_robot
 
 ON_AXIS = load_robot("ur5").with_tool([0.0, 0.0, 0.1695])
@@ -119,9 +120,7 @@ def test_compliance_columns_are_identifiable_with_general_poses():
 def test_measurement_jacobian_matches_finite_differences():
     rng = np.random.default_rng(7)
     q = general_joints(rng, 15)
-    model = measurement.MeasurementModel(
-        OFF_AXIS, measurement.rotation_vector_matrix([0.3, -1, 2]), True
-    )
+    model = measurement.MeasurementModel(OFF_AXIS, rotation_vector_matrix([0.3, -1, 2]), True)
     x = model.initial(q, rng.normal(size=(15, 3))) + 1e-3 * rng.normal(size=41)
     x[-2:] = [4e-6, 6e-6]
     jac = model.jacobian(q, x)

@@ -29,8 +29,9 @@ import math
 import numpy as np
 import yaml
 
-from calib_lib.calibrate.measurement import is_angle, matrix_rotation_vector
+from calib_lib.calibrate.measurement import is_angle
 from calib_lib.robot import kinematics
+from calib_lib.robot.geometry import matrix_rotation_vector, matrix_rpy, rotate, translate
 from calib_lib.robot.robots import Robot
 
 ROS_LINKS = ("shoulder", "upper_arm", "forearm", "wrist_1", "wrist_2", "wrist_3")
@@ -42,26 +43,11 @@ def _geometric(model):
     return getattr(model, "geometric", model)
 
 
-def rot(axis: str, angle: float) -> np.ndarray:
-    """4x4 rotation about x, y or z."""
-    c, s = math.cos(angle), math.sin(angle)
-    out = np.eye(4)
-    i, j = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}[axis]
-    out[i, i], out[i, j], out[j, i], out[j, j] = c, -s, s, c
-    return out
-
-
-def trans(x=0.0, y=0.0, z=0.0) -> np.ndarray:
-    out = np.eye(4)
-    out[:3, 3] = (x, y, z)
-    return out
-
-
 def link_parts(chain) -> list[tuple[np.ndarray, np.ndarray]]:
     """Per joint (Rz(theta) Tz(d), Tx(a) Rx(alpha) Ry(beta)) of the parametric chain."""
     rows = np.asarray(chain, dtype=float)[:-3].reshape(-1, 5)
     return [
-        (rot("z", th) @ trans(z=d), trans(x=a) @ rot("x", al) @ rot("y", be))
+        (rotate("z", th) @ translate(z=d), translate(x=a) @ rotate("x", al) @ rotate("y", be))
         for th, d, a, al, be in rows
     ]
 
@@ -162,10 +148,10 @@ def dh_chain(chain, nominal: Robot) -> tuple[np.ndarray, np.ndarray]:
         theta = _signed_angle(x_prev, x, z_prev)
         alpha = _signed_angle(z_prev, z, x)
         table[i] = (theta, s, a, alpha)
-        dh = dh @ rot("z", theta) @ trans(z=s) @ trans(x=a) @ rot("x", alpha)
+        dh = dh @ rotate("z", theta) @ translate(z=s) @ translate(x=a) @ rotate("x", alpha)
         dh[:3, 3] = foot_a + a * x  # the same point, without accumulated rounding
     table[5] = (nominal.theta_offset[5], nominal.d[5], 0.0, 0.0)
-    dh = dh @ rot("z", table[5, 0]) @ trans(z=table[5, 1])
+    dh = dh @ rotate("z", table[5, 0]) @ translate(z=table[5, 1])
     tool_world = frames[6] @ np.append(np.asarray(chain)[-3:], 1.0)
     tool = np.linalg.solve(dh, tool_world)[:3]
     return table, tool
@@ -218,13 +204,6 @@ def fk_from_deltas(nominal: Robot, deltas: dict, q) -> np.ndarray:
 # --------------------------------------------------------------------------- ROS
 
 
-def rpy(rotation) -> tuple[float, float, float]:
-    """URDF roll, pitch, yaw of a rotation: R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    r = np.asarray(rotation)
-    pitch = math.atan2(-r[2, 0], math.hypot(r[0, 0], r[1, 0]))
-    return math.atan2(r[2, 1], r[2, 2]), pitch, math.atan2(r[1, 0], r[0, 0])
-
-
 def ros_kinematics(model, hash_name: str = "calib_lib") -> dict:
     """ur_description style kinematics (joint origins), plus tool point and base transform."""
     geo = _geometric(model)
@@ -233,7 +212,7 @@ def ros_kinematics(model, hash_name: str = "calib_lib") -> dict:
     previous = np.eye(4)
     for name, (rz, rest) in zip(ROS_LINKS, parts, strict=True):
         origin = previous @ rz
-        roll, pitch, yaw = rpy(origin[:3, :3])
+        roll, pitch, yaw = matrix_rpy(origin[:3, :3])
         x, y, z = origin[:3, 3]
         kin[name] = {
             "x": float(x),

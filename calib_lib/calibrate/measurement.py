@@ -27,70 +27,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from calib_lib.robot import gravity, kinematics
-from calib_lib.robot.geometry import kabsch
+from calib_lib.robot.geometry import kabsch, left_jacobian, rotation_vector_matrix, skew
 from calib_lib.robot.robots import Robot
 
 BASE_NAMES = ("base_rx", "base_ry", "base_rz", "base_x", "base_y", "base_z")
 COMPLIANCE_NAMES = ("c2", "c3")
 N_CHAIN = 33
-
-
-def skew(v) -> np.ndarray:
-    """Cross-product matrices [v]x, (..., 3, 3)."""
-    v = np.asarray(v, dtype=float)
-    out = np.zeros(v.shape[:-1] + (3, 3))
-    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
-    return out
-
-
-def rotation_vector_matrix(w) -> np.ndarray:
-    """exp([w]x): the rotation (3, 3) of a rotation vector w (rad)."""
-    w = np.asarray(w, dtype=float)
-    angle = float(np.linalg.norm(w))
-    k = skew(w)
-    if angle < 1e-8:
-        return np.eye(3) + k + 0.5 * k @ k
-    return np.eye(3) + np.sin(angle) / angle * k + (1 - np.cos(angle)) / angle**2 * k @ k
-
-
-def matrix_rotation_vector(rotation) -> np.ndarray:
-    """The rotation vector (3,) of a rotation matrix, angle in [0, pi]."""
-    rotation = np.asarray(rotation, dtype=float)
-    cos = np.clip((np.trace(rotation) - 1) / 2, -1.0, 1.0)
-    axis = np.array(
-        [
-            rotation[2, 1] - rotation[1, 2],
-            rotation[0, 2] - rotation[2, 0],
-            rotation[1, 0] - rotation[0, 1],
-        ]
-    )
-    angle = float(np.arctan2(np.linalg.norm(axis) / 2, cos))
-    if angle < 1e-8:
-        return 0.5 * axis
-    if np.pi - angle > 1e-6:
-        return angle / (2 * np.sin(angle)) * axis
-    # near pi: the axis from the symmetric part, R + I = 2 u u' (+ small terms)
-    sym = (rotation + rotation.T) / 2 - cos * np.eye(3)  # = (1 - cos) u u'
-    k = int(np.argmax(np.diag(sym)))
-    u = sym[:, k] / np.sqrt(sym[k, k])
-    u /= np.linalg.norm(u)
-    if u @ axis < 0:
-        u = -u
-    return angle * u
-
-
-def left_jacobian(w) -> np.ndarray:
-    """Left Jacobian of SO(3) at w: exp([w + dw]x) = exp([J dw]x) exp([w]x) to first order."""
-    w = np.asarray(w, dtype=float)
-    angle = float(np.linalg.norm(w))
-    k = skew(w)
-    if angle < 1e-8:
-        return np.eye(3) + 0.5 * k + k @ k / 6
-    return (
-        np.eye(3) + (1 - np.cos(angle)) / angle**2 * k + (angle - np.sin(angle)) / angle**3 * k @ k
-    )
 
 
 def names(compliance: bool = False) -> list[str]:

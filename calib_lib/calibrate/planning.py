@@ -24,8 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from calib_lib.calibrate import identifiability
-from calib_lib.calibrate.measurement import MeasurementModel, matrix_rotation_vector, priority
+from calib_lib.calibrate.measurement import MeasurementModel, priority
 from calib_lib.robot import ik, kinematics
+from calib_lib.robot.geometry import matrix_rotation_vector, rotation_vector_matrix
 from calib_lib.robot.robots import Robot
 from calib_lib.robot.workspace import DEFAULT_REGION, HOME_Q, Region
 
@@ -49,13 +50,8 @@ def _tilted_down(rng, n: int, max_tilt: float) -> np.ndarray:
     for k in range(n):
         down = ik.tool_down_pose(np.zeros(3), yaw[k])[0, :3, :3]
         axis = np.array([math.cos(heading[k]), math.sin(heading[k]), 0.0])
-        out[k] = _axis_angle(axis, tilt[k]) @ down
+        out[k] = rotation_vector_matrix(tilt[k] * axis) @ down
     return out
-
-
-def _axis_angle(axis, angle: float) -> np.ndarray:
-    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
 
 
 def candidate_poses(

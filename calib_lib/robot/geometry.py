@@ -1,8 +1,127 @@
-"""Small rigid-body geometry helpers (units follow the inputs, e.g. m)."""
+"""Rigid-body geometry: rotations, homogeneous transforms and point registration.
+
+Angles are in rad; rotation vectors w are axis * angle (rad); lengths follow
+the inputs (e.g. m). Rotation matrices act on column vectors (p' = R p);
+homogeneous transforms are 4x4 with the translation in the last column.
+"""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+_AXES = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}
+
+
+def skew(v) -> np.ndarray:
+    """Cross-product matrices [v]x, (..., 3, 3), of vectors v (..., 3): [v]x u = v x u."""
+    v = np.asarray(v, dtype=float)
+    out = np.zeros(v.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
+    return out
+
+
+def rotation_vector_matrix(w) -> np.ndarray:
+    """exp([w]x): the rotation (3, 3) of a rotation vector w (3,) in rad (Rodrigues)."""
+    w = np.asarray(w, dtype=float)
+    angle = float(np.linalg.norm(w))
+    k = skew(w)
+    if angle < 1e-8:
+        return np.eye(3) + k + 0.5 * k @ k
+    return np.eye(3) + np.sin(angle) / angle * k + (1 - np.cos(angle)) / angle**2 * k @ k
+
+
+def matrix_rotation_vector(rotation) -> np.ndarray:
+    """The rotation vector (3,) in rad of a rotation matrix (3, 3), angle in [0, pi]."""
+    rotation = np.asarray(rotation, dtype=float)
+    cos = np.clip((np.trace(rotation) - 1) / 2, -1.0, 1.0)
+    axis = np.array(
+        [
+            rotation[2, 1] - rotation[1, 2],
+            rotation[0, 2] - rotation[2, 0],
+            rotation[1, 0] - rotation[0, 1],
+        ]
+    )
+    angle = float(np.arctan2(np.linalg.norm(axis) / 2, cos))
+    if angle < 1e-8:
+        return 0.5 * axis
+    if np.pi - angle > 1e-6:
+        return angle / (2 * np.sin(angle)) * axis
+    # near pi: the axis from the symmetric part, R + I = 2 u u' (+ small terms)
+    sym = (rotation + rotation.T) / 2 - cos * np.eye(3)  # = (1 - cos) u u'
+    k = int(np.argmax(np.diag(sym)))
+    u = sym[:, k] / np.sqrt(sym[k, k])
+    u /= np.linalg.norm(u)
+    if u @ axis < 0:
+        u = -u
+    return angle * u
+
+
+def left_jacobian(w) -> np.ndarray:
+    """Left Jacobian J (3, 3) of SO(3) at w (rad).
+
+    To first order in dw: exp([w + dw]x) = exp([J dw]x) exp([w]x).
+    """
+    w = np.asarray(w, dtype=float)
+    angle = float(np.linalg.norm(w))
+    k = skew(w)
+    if angle < 1e-8:
+        return np.eye(3) + 0.5 * k + k @ k / 6
+    return (
+        np.eye(3) + (1 - np.cos(angle)) / angle**2 * k + (angle - np.sin(angle)) / angle**3 * k @ k
+    )
+
+
+def random_rotation(rng: np.random.Generator) -> np.ndarray:
+    """A rotation matrix (3, 3) uniform over SO(3): the unit quaternion of 4 standard normals."""
+    w, x, y, z = (v := rng.standard_normal(4)) / np.linalg.norm(v)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def rotate(axis: str, angle: float) -> np.ndarray:
+    """Homogeneous transform (4, 4) of a rotation by angle (rad) about the x, y or z axis."""
+    c, s = math.cos(angle), math.sin(angle)
+    out = np.eye(4)
+    i, j = _AXES[axis]
+    out[i, i], out[i, j], out[j, i], out[j, j] = c, -s, s, c
+    return out
+
+
+def translate(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> np.ndarray:
+    """Homogeneous transform (4, 4) of a translation (units of x, y, z)."""
+    out = np.eye(4)
+    out[:3, 3] = (x, y, z)
+    return out
+
+
+def invert_transform(transform) -> np.ndarray:
+    """Inverses (..., 4, 4) of rigid homogeneous transforms (..., 4, 4): [R' | -R' t]."""
+    transform = np.asarray(transform, dtype=float)
+    out = np.zeros_like(transform)
+    rt = np.swapaxes(transform[..., :3, :3], -1, -2)
+    out[..., :3, :3] = rt
+    out[..., :3, 3] = -np.einsum("...ij,...j->...i", rt, transform[..., :3, 3])
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def matrix_rpy(rotation) -> tuple[float, float, float]:
+    """URDF (fixed-axis) roll, pitch, yaw in rad of a rotation: R = Rz(yaw) Ry(pitch) Rx(roll).
+
+    Pitch lies in [-pi/2, pi/2]; roll and yaw in (-pi, pi].
+    """
+    r = np.asarray(rotation)
+    pitch = math.atan2(-r[2, 0], math.hypot(r[0, 0], r[1, 0]))
+    return math.atan2(r[2, 1], r[2, 2]), pitch, math.atan2(r[1, 0], r[0, 0])
 
 
 def kabsch(src, dst) -> tuple[np.ndarray, np.ndarray]:
@@ -12,7 +131,7 @@ def kabsch(src, dst) -> tuple[np.ndarray, np.ndarray]:
         src, dst: (N, 3) corresponding points, N >= 3 and not collinear.
 
     Returns:
-        R (3, 3), a proper rotation (det +1), and t (3,).
+        R (3, 3), a proper rotation (det +1), and t (3,) in the units of the points.
     """
     src = np.asarray(src, dtype=float)
     dst = np.asarray(dst, dtype=float)

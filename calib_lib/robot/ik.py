@@ -29,6 +29,7 @@ import math
 
 import numpy as np
 
+from calib_lib.robot.geometry import invert_transform
 from calib_lib.robot.robots import Robot, load_robot
 
 _UR_ALPHA = (math.pi / 2, 0.0, 0.0, math.pi / 2, -math.pi / 2, 0.0)
@@ -60,16 +61,6 @@ def _link(theta, d, a, alpha) -> np.ndarray:
     out[..., 0, 0], out[..., 0, 1], out[..., 0, 2], out[..., 0, 3] = ct, -st * ca, st * sa, a * ct
     out[..., 1, 0], out[..., 1, 1], out[..., 1, 2], out[..., 1, 3] = st, ct * ca, -ct * sa, a * st
     out[..., 2, 1], out[..., 2, 2], out[..., 2, 3] = sa, ca, d
-    out[..., 3, 3] = 1.0
-    return out
-
-
-def _inverse(t: np.ndarray) -> np.ndarray:
-    """Inverse of rigid transforms (..., 4, 4)."""
-    out = np.zeros_like(t)
-    rt = np.swapaxes(t[..., :3, :3], -1, -2)
-    out[..., :3, :3] = rt
-    out[..., :3, 3] = -np.einsum("...ij,...j->...i", rt, t[..., :3, 3])
     out[..., 3, 3] = 1.0
     return out
 
@@ -141,7 +132,7 @@ def ik_all(robot: Robot | str, pose) -> tuple[np.ndarray, np.ndarray]:
     a1 = _link(theta1[:, :, None] + 0 * theta5, d1, 0.0, _UR_ALPHA[0])  # (N,2,2,4,4)
     a5 = _link(theta5, d5, 0.0, _UR_ALPHA[4])
     a6 = _link(theta6, d6, 0.0, 0.0)
-    t14 = _inverse(a1) @ flange[:, None, None] @ _inverse(a6) @ _inverse(a5)
+    t14 = invert_transform(a1) @ flange[:, None, None] @ invert_transform(a6) @ invert_transform(a5)
     px, py = t14[..., 0, 3], t14[..., 1, 3]
     c3 = (px**2 + py**2 - a2**2 - a3**2) / (2 * a2 * a3)
     ok3 = np.abs(c3) <= 1 + _EDGE

@@ -28,6 +28,8 @@ import math
 
 import numpy as np
 
+from calib_lib.robot.geometry import random_rotation, rotation_vector_matrix
+
 JOINT_PERIOD = 0.008
 JOINT_JITTER = 0.001
 NOISE_MODELS = ("typical", "mpe")
@@ -64,29 +66,6 @@ def clock_to_robot(t_tracker, offset_s: float, drift_ppm: float, t_ref_s: float)
     return t_ref_s + (t_tracker - offset_s - t_ref_s) / (1.0 + drift_ppm * 1e-6)
 
 
-def random_rotation(rng: np.random.Generator) -> np.ndarray:
-    """A rotation matrix uniform over SO(3) (unit quaternion from 4 normals)."""
-    w, x, y, z = (v := rng.standard_normal(4)) / np.linalg.norm(v)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def small_rotation(angles) -> np.ndarray:
-    """Rotation matrix of a rotation vector (rad), by Rodrigues' formula."""
-    angles = np.asarray(angles, dtype=float)
-    theta = float(np.linalg.norm(angles))
-    if theta == 0.0:
-        return np.eye(3)
-    k = angles / theta
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + math.sin(theta) * kx + (1 - math.cos(theta)) * kx @ kx
-
-
 def tracker_setup(rng: np.random.Generator, frame: str, work_azimuth: float):
     """Where the tracker stands and how its measurement frame lies.
 
@@ -110,7 +89,7 @@ def tracker_setup(rng: np.random.Generator, frame: str, work_azimuth: float):
         [distance * math.cos(azimuth), distance * math.sin(azimuth), rng.uniform(-0.5, 0.8)]
     )
     if frame == "aligned":
-        rot = small_rotation(5e-5 * rng.standard_normal(3))
+        rot = rotation_vector_matrix(5e-5 * rng.standard_normal(3))
         origin = rng.uniform(-0.05, 0.05, 3)
     elif frame == "arbitrary":
         rot = random_rotation(rng)
