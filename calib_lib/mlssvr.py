@@ -45,9 +45,8 @@ import pandas as pd
 import scipy.linalg
 from numpy.linalg import LinAlgError
 from scipy.spatial.distance import cdist
-from sklearn.base import BaseEstimator, MultiOutputMixin, RegressorMixin, _fit_context
+from sklearn.base import BaseEstimator, MultiOutputMixin, RegressorMixin
 from sklearn.utils import check_array
-from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.validation import check_is_fitted, validate_data
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
@@ -475,6 +474,8 @@ class MLSSVR(MultiOutputMixin, RegressorMixin, BaseEstimator):
         ``Pi = (pi_0 + v_1, ..., pi_0 + v_m)``, so ``predict(X) = X @ coef_ + b_``.
     X_fit_ : ndarray of shape (n_samples, n_features)
         Training inputs, needed by the kernel at prediction.
+    single_output_ : bool
+        Whether y was 1-D, so that ``predict`` returns shape (n_samples,).
     n_features_in_ : int
         Number of features seen during fit.
     feature_names_in_ : ndarray of shape (n_features_in_,)
@@ -504,14 +505,6 @@ class MLSSVR(MultiOutputMixin, RegressorMixin, BaseEstimator):
     1.0
     """
 
-    _parameter_constraints: dict = {
-        "gamma": [Interval(Real, 0, None, closed="neither")],
-        "lam": [Interval(Real, 0, None, closed="neither")],
-        "kernel": [StrOptions(set(KERNELS))],
-        "p": [Interval(Real, 0, None, closed="neither")],
-        "p2": [Interval(Real, None, None, closed="neither")],
-    }
-
     def __init__(self, gamma=1.0, lam=1.0, kernel="rbf", p=1.0, p2=0.0):
         self.gamma = gamma
         self.lam = lam
@@ -519,11 +512,17 @@ class MLSSVR(MultiOutputMixin, RegressorMixin, BaseEstimator):
         self.p = p
         self.p2 = p2
 
-    @_fit_context(prefer_skip_nested_validation=True)
+    def _check_params(self) -> None:
+        """ValueError naming a hyperparameter out of its range."""
+        _check_positive("gamma", self.gamma)
+        _check_positive("lam", self.lam)
+        _check_kernel(self.kernel, self.p, self.p2)
+
     def fit(self, X, y):
         """Fit to X (n_samples, n_features) and y (n_samples,) or (n_samples, n_outputs)."""
+        self._check_params()
         X, y = validate_data(self, X, y, dtype=np.float64, multi_output=True, y_numeric=True)
-        self._single_output = y.ndim == 1
+        self.single_output_ = y.ndim == 1
         if self.kernel == "linear":
             Y = y.reshape(len(y), -1)
             self.coef_, self.b_ = _linear_primal(X, Y, self.gamma, self.lam)
@@ -545,7 +544,46 @@ class MLSSVR(MultiOutputMixin, RegressorMixin, BaseEstimator):
             Y = predict_dual(
                 X, self.X_fit_, self.alpha_, self.b_, self.lam, self.kernel, self.p, self.p2
             )
-        return Y.ravel() if self._single_output else Y
+        return Y.ravel() if self.single_output_ else Y
+
+    @classmethod
+    def from_dual(cls, X_fit, alpha, b, **params) -> MLSSVR:
+        """A fitted model rebuilt from its saved state, e.g. read back from a file.
+
+        Parameters
+        ----------
+        X_fit : array of shape (n_samples, n_features)
+            The ``X_fit_`` of the fitted model.
+        alpha : array of shape (n_samples, n_outputs), or (n_samples,) for a 1-D y
+            Its ``alpha_`` (a 1-D alpha gives a model whose ``predict`` is 1-D).
+        b : array of shape (n_outputs,)
+            Its ``b_``.
+        **params
+            The hyperparameters it was fitted with (see the class).
+
+        Returns
+        -------
+        The fitted model: ``predict`` gives the original's predictions (for the
+        linear kernel ``coef_`` is rebuilt from the dual weights, equal to rounding).
+        """
+        model = cls(**params)
+        model._check_params()
+        X_fit = _check_matrix(X_fit, "X_fit")
+        alpha = np.asarray(alpha, dtype=np.float64)
+        single_output = alpha.ndim == 1
+        alpha = alpha.reshape(len(alpha), -1)
+        if len(alpha) != len(X_fit) or not np.all(np.isfinite(alpha)):
+            raise ValueError(f"alpha must be finite with {len(X_fit)} rows, got {alpha.shape}")
+        b = np.asarray(b, dtype=np.float64).ravel()
+        if b.shape != (alpha.shape[1],) or not np.all(np.isfinite(b)):
+            raise ValueError(f"b must be {alpha.shape[1]} finite numbers, got {b.shape}")
+        model.X_fit_, model.alpha_, model.b_ = X_fit, alpha, b
+        model.single_output_ = single_output
+        model.n_features_in_ = X_fit.shape[1]
+        if model.kernel == "linear":  # the paper's eq. (12): Pi = Phi (sum_t alpha_t 1' + c A)
+            m = alpha.shape[1]
+            model.coef_ = X_fit.T @ (alpha.sum(axis=1, keepdims=True) + (m / model.lam) * alpha)
+        return model
 
 
 # --------------------------------------------------------------------------- cross-validation

@@ -248,12 +248,70 @@ X_OK, Y_OK = random_problem("rbf", n=12)
         (lambda: grid_search(X_OK, Y_OK, folds="random"), "folds"),
         (lambda: toolbox_metrics(Y_OK, Y_OK[:-1]), "Y_pred"),
         (lambda: MLSSVR(gamma=-1.0).fit(X_OK, Y_OK), "gamma"),
+        (lambda: MLSSVR(kernel="linear", lam=0).fit(X_OK, Y_OK), "lam"),
+        (lambda: MLSSVR(kernel="linear", p=np.inf).fit(X_OK, Y_OK), "p"),
+        (lambda: MLSSVR(kernel="cubic").fit(X_OK, Y_OK), "kernel"),
+        (lambda: MLSSVR.from_dual(X_OK, np.zeros((12, 3)), np.zeros(3), gamma=0), "gamma"),
         (lambda: MLSSVR(kernel="linear").fit(X_OK, Y_OK).predict(X_OK[:, :2]), "features"),
     ],
 )
 def test_bad_input_names_the_argument(call, name):
     with pytest.raises(ValueError, match=name):
         call()
+
+
+@pytest.mark.parametrize("kernel", ["rbf", "erbf", "linear"])
+def test_from_dual_rebuilds_the_fitted_model(kernel):
+    """A model rebuilt from saved X_fit_, alpha_, b_ predicts what the original does."""
+    X, Y = random_problem(kernel, n=40, d=4, m=3, seed=5)
+    params = {"gamma": 8.0, "lam": 0.7, "kernel": kernel, "p": 0.4, "p2": 0.2}
+    X_new = np.random.default_rng(6).normal(size=(25, 4))
+    for y in (Y, Y[:, 0]):
+        model = MLSSVR(**params).fit(X, y)
+        saved = [model.X_fit_.tolist(), model.alpha_.tolist(), model.b_.tolist()]
+        if y.ndim == 1:
+            saved[1] = model.alpha_.ravel().tolist()
+        again = MLSSVR.from_dual(*saved, **params)
+        assert again.get_params() == model.get_params()
+        assert again.predict(X_new).shape == model.predict(X_new).shape
+        assert_rel(again.predict(X_new), model.predict(X_new), 1e-12)
+        assert_rel(again.alpha_, model.alpha_, 0.0)
+        if kernel == "linear":
+            assert_rel(again.coef_, model.coef_, 1e-10)  # rebuilt by eq. (12)
+    with pytest.raises(ValueError, match="features"):
+        again.predict(X_new[:, :3])
+
+
+@pytest.mark.parametrize(
+    "args, name",
+    [
+        ((X_OK, np.zeros((11, 3)), np.zeros(3)), "alpha"),
+        ((X_OK, np.zeros((12, 3)), np.zeros(2)), "b"),
+        ((X_OK, np.full((12, 3), np.nan), np.zeros(3)), "alpha"),
+        ((X_OK[:, 0], np.zeros((12, 3)), np.zeros(3)), "2D"),
+    ],
+)
+def test_from_dual_checks_the_state(args, name):
+    with pytest.raises(ValueError, match=name):
+        MLSSVR.from_dual(*args, kernel="rbf")
+
+
+def test_no_private_scikit_learn_helpers():
+    """Only public sklearn API, which pyproject's lower bound (1.6: validate_data) provides."""
+    import ast
+
+    import calib_lib.mlssvr as module
+
+    tree = ast.parse(open(module.__file__).read())
+    names = [
+        (node.module, alias.name)
+        for node in ast.walk(tree)
+        if isinstance(node, ast.ImportFrom) and node.module.startswith("sklearn")
+        for alias in node.names
+    ]
+    assert names and not [
+        n for n in names if any(p.startswith("_") for p in ".".join(n).split("."))
+    ]
 
 
 def test_non_finite_kernel_is_reported():

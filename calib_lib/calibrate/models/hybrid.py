@@ -38,8 +38,9 @@ class HybridModel:
 
     Attributes:
         geometric: the fitted geometric model.
-        svr: the fitted rbf MLS-SVR (inputs q in rad, outputs residual in mm).
-        gamma, lam, p: its hyperparameters; search_table: the CV grid (or None).
+        svr: the fitted rbf MLS-SVR (inputs q in rad, outputs residual in mm);
+            ``hyperparameters`` gives its gamma, lam and p.
+        search_table: the CV grid of the hyperparameter search (or None).
     """
 
     geometric: GeometricModel
@@ -134,10 +135,7 @@ class HybridModel:
     def from_dict(cls, spec: dict) -> HybridModel:
         geometric = GeometricModel.from_dict(spec["geometric"])
         s = spec["svr"]
-        svr = MLSSVR(gamma=s["gamma"], lam=s["lam"], kernel="rbf", p=s["p"])
-        svr.X_fit_ = np.array(s["X_fit"], dtype=float)
-        svr.alpha_ = np.array(s["alpha"], dtype=float)
-        svr.b_ = np.array(s["b"], dtype=float)
-        svr.n_features_in_ = svr.X_fit_.shape[1]
-        svr._single_output = False
+        svr = MLSSVR.from_dual(
+            s["X_fit"], s["alpha"], s["b"], gamma=s["gamma"], lam=s["lam"], kernel="rbf", p=s["p"]
+        )
         return cls(geometric, svr)
