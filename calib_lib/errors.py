@@ -1,4 +1,8 @@
-"""The one exception type for problems in a user's input files."""
+"""Exception types for problems in a user's input: files and command-line arguments.
+
+The ``calib`` command prints either as one line ``error: <message>`` and exits
+with status 2; any other exception is a defect of the code (status 1).
+"""
 
 from pathlib import Path
 
@@ -15,3 +19,11 @@ class DatasetError(ValueError):
         self.path = None if path is None else Path(path)
         self.message = message
         super().__init__(f"{self.path if path is not None else '<input>'}: {message}")
+
+
+class UsageError(ValueError):
+    """A bad argument or option value: names it and says what is wrong.
+
+    ``str(err)`` is the text the ``calib`` command prints after ``error:``, e.g.
+    ``"--exports: only geometric and hybrid models have parameters"``.
+    """

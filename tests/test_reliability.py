@@ -61,9 +61,11 @@ def test_calib_run_on_the_corpus(case, tmp_path, capsys):
     assert _tree_hashes(BAD) == before  # raw inputs are only read
 
 
-def test_debug_shows_the_traceback():
-    with pytest.raises(DatasetError, match="unknown robot|neither a built-in"):
-        main(["--debug", "run", str(BAD / "unknown-robot"), "--out", "unused"])
+def test_debug_shows_the_traceback(capsys):
+    assert main(["--debug", "run", str(BAD / "unknown-robot"), "--out", "unused"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("Traceback (most recent call last):") and "DatasetError" in err
+    assert re.match("error: .*(unknown robot|neither a built-in)", err.splitlines()[-1])
 
 
 DAMAGE = ["", "x", "nan", "-inf", "1e999", "--", "0x1F", "12,5", "\u0661\u0662", "1.0.0", " "]

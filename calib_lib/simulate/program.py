@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
+from calib_lib.errors import UsageError
 from calib_lib.robot import ik
 from calib_lib.robot.robots import Robot
 from calib_lib.robot.workspace import HOME_Q, Region
@@ -144,7 +145,7 @@ def cruise_speed(lengths, move_total: float, accel: float) -> float:
     lengths = np.asarray(lengths, dtype=float)
     fastest = float(np.sum(2 * np.sqrt(lengths / accel)))
     if move_total <= fastest:
-        raise ValueError(
+        raise UsageError(
             f"program too short: the moves need at least {fastest:.1f} s at "
             f"{accel} m/s^2, {move_total:.1f} s are left after the dwells"
         )

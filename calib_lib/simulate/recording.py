@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from calib_lib.errors import UsageError
 from calib_lib.robot import ik, kinematics
 from calib_lib.robot.robots import Robot, load_robot
 from calib_lib.simulate import program as programs
@@ -243,7 +244,7 @@ def simulate(
     robot_t = streams.clock_to_robot(tracker_t, offset, cfg.drift_ppm, t_ref)
     tau_k = robot_t - t0
     if tau_k[-1] > cfg.duration + cfg.margin:
-        raise ValueError(
+        raise UsageError(
             f"drift_ppm {cfg.drift_ppm}: the tracker recording outlasts the joint "
             f"stream by {tau_k[-1] - cfg.duration - cfg.margin:.3f} s; raise margin"
         )

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields, replace
 
+from calib_lib.errors import UsageError
 from calib_lib.simulate.streams import NOISE_MODELS, TRACKER_FRAMES
 from calib_lib.simulate.truth import GEOMETRIES
 
@@ -109,7 +110,7 @@ class SimConfig:
         ]
         for ok, message in checks:
             if not ok:
-                raise ValueError(f"simulation settings: {message}")
+                raise UsageError(f"simulation settings: {message}")
 
     def to_dict(self) -> dict:
         out = asdict(self)

@@ -1,18 +1,25 @@
 """The ``calib`` command: one subcommand per stage of the workbook.
 
-User-input problems (DatasetError, and ValueError from argument checks) print
-one line ``error: <file>: <what is wrong>`` to stderr and exit with status 2;
-``--debug`` shows the full traceback instead.
+Exit status and messages on stderr:
+
+- 2, user input: a DatasetError prints ``error: <file>: <what is wrong>``, a
+  UsageError (a bad argument) ``error: <what is wrong>``; argparse's own
+  checks print its usage line and exit 2 too;
+- 1, any other exception: a defect in calib_lib, one line that says so;
+- ``--debug`` prints the full traceback before that line.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import traceback
 from pathlib import Path
 
 from calib_lib import __version__
-from calib_lib.errors import DatasetError
+from calib_lib.errors import DatasetError, UsageError
+
+INTERNAL_ERROR = "calib: internal error (a defect in calib_lib, please report it)"
 
 
 def _default_dataset() -> Path:
@@ -149,7 +156,7 @@ def _fit_extras(model, args) -> None:
             print(f"{len(geometric.outliers)} outliers flagged: rows {geometric.outliers.tolist()}")
     if args.exports:
         if args.method not in ("geometric", "hybrid"):
-            raise ValueError("--exports: only geometric and hybrid models have parameters")
+            raise UsageError("--exports: only geometric and hybrid models have parameters")
         from calib_lib.calibrate import exports
 
         files = exports.write_all(model, args.exports)
@@ -276,7 +283,7 @@ def _simulate(args) -> None:
             overwrite=args.overwrite,
         )
     except FileExistsError as err:
-        raise ValueError(str(err)) from None
+        raise UsageError(str(err)) from None
     print(
         f"{len(rec.joint_t)} joint and {len(rec.tracker_t)} tracker samples, "
         f"{rec.static_count()} static, {len(rec.program.waypoints)} waypoints -> {folder} "
@@ -376,7 +383,7 @@ def _simulate_fleet(args) -> None:
     try:
         folders = simulate_fleet(args.n, args.seed, args.out, args.scenario, args.overwrite)
     except FileExistsError as err:
-        raise ValueError(str(err)) from None
+        raise UsageError(str(err)) from None
     print(f"{len(folders)} simulated robots ({args.scenario}) -> {Path(args.out)}:")
     for folder in folders:
         print(f"  {folder.name}")
@@ -470,19 +477,54 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _check_args(args) -> None:
+    """UsageError for option values that no dataset can satisfy."""
+    if getattr(args, "cv", 2) < 2:
+        raise UsageError(f"--cv {args.cv}: the cross-validations need at least 2 folds")
+    if getattr(args, "workers", None) is not None and args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: give at least 1")
+    if args.command == "batch" and not args.datasets and not args.glob:
+        raise UsageError("no datasets: give dataset folders or --glob PATTERN")
+    if args.command == "simulate-fleet" and args.n < 1:
+        raise UsageError(f"--n {args.n}: simulate at least 1 robot")
+    if args.command == "plan" and not 1 <= args.n <= args.candidates:
+        raise UsageError(f"--n {args.n}: choose between 1 and --candidates ({args.candidates})")
+
+
+def _one_line(err: BaseException) -> str:
+    """The exception's message on one line; a failed notebook cell's own error only."""
+    if hasattr(err, "ename") and hasattr(err, "evalue"):  # papermill's PapermillExecutionError
+        return f"in a notebook cell: {err.ename}: {' '.join(str(err.evalue).split())}"
+    return " ".join(str(err).split())
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run one ``calib`` command; returns the exit status (0, 2 bad input, 1 defect)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
     try:
+        _check_args(args)
         args.func(args)
-    except (DatasetError, ValueError, FileNotFoundError) as err:
+    except (DatasetError, UsageError) as err:
         if args.debug:
-            raise
-        print(f"error: {err}", file=sys.stderr)
+            traceback.print_exc()
+        print(f"error: {_one_line(err)}", file=sys.stderr)
         return 2
+    except OSError as err:  # a path of the user's that the system refuses (--out in /proc)
+        if args.debug:
+            traceback.print_exc()
+        where = f"{err.filename}: " if err.filename else ""
+        print(f"error: {where}{err.strerror or _one_line(err)}", file=sys.stderr)
+        return 2
+    except Exception as err:
+        if args.debug:
+            traceback.print_exc()
+        hint = "" if args.debug else "; run with --debug for the traceback"
+        print(f"{INTERNAL_ERROR}: {type(err).__name__}: {_one_line(err)}{hint}", file=sys.stderr)
+        return 1
     return 0
 
 

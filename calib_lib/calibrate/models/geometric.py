@@ -31,6 +31,7 @@ from calib_lib.calibrate import identifiability
 from calib_lib.calibrate.measurement import MeasurementModel, priority
 from calib_lib.calibrate.models.base import StaticSamples, require_samples
 from calib_lib.calibrate.models.nominal import check_spread
+from calib_lib.errors import DatasetError
 from calib_lib.robot import kinematics
 from calib_lib.robot.robots import Robot, robot_from_dict, robot_to_dict
 
@@ -128,7 +129,7 @@ class GeometricModel:
             norm = np.linalg.norm(residual, axis=1)
             keep = np.flatnonzero(norm <= outlier_k * scale / 3)
             if len(keep) < free.sum() // 3 + 3:
-                raise ValueError("robust fit: too few samples left after flagging outliers")
+                raise DatasetError(None, "robust fit: too few samples left after flagging outliers")
         q, xyz = samples.q[keep], samples.xyz[keep]
         x = _solve(model, q, xyz, x, free, "linear", 1.0)
         residual = model.predict(q, x) - xyz

@@ -20,6 +20,7 @@ from threadpoolctl import threadpool_limits
 
 from calib_lib.calibrate.models.base import StaticSamples, require_samples
 from calib_lib.calibrate.models.geometric import GeometricModel
+from calib_lib.errors import DatasetError, UsageError
 from calib_lib.mlssvr import MLSSVR, grid_search
 from calib_lib.robot.robots import Robot
 
@@ -87,9 +88,13 @@ class HybridModel:
         table = None
         if gamma is None or lam is None or p is None:
             groups = samples.group[inliers]
+            if cv < 2:
+                raise UsageError(f"cv={cv}: the hybrid model's search needs at least 2 folds")
             folds = min(cv, len(np.unique(groups)))
             if folds < 2:
-                raise ValueError("hybrid model: the search needs at least 2 groups")
+                raise DatasetError(
+                    None, "hybrid model: the search needs samples of at least 2 groups, got 1"
+                )
             search = grid_search(
                 q,
                 residual,

@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from calib_lib.calibrate.models.base import StaticSamples, require_samples
+from calib_lib.errors import DatasetError, UsageError
 from calib_lib.mlssvr import MLSSVR, grid_search
 from calib_lib.robot import kinematics
 from calib_lib.robot.robots import Robot, robot_from_dict, robot_to_dict
@@ -27,9 +28,14 @@ def choose_hyperparameters(phi, xyz, groups, search: str, cv: int, seed: int):
     """(gamma, lam, table): the best grid point by CV MSE; table has every point."""
     if search not in ("shuffled", "grouped"):
         raise ValueError(f"search: expected one of {', '.join(SEARCHES)}, got {search!r}")
+    if cv < 2:
+        raise UsageError(f"cv={cv}: the search needs at least 2 folds")
     folds = min(cv, len(np.unique(groups)) if search == "grouped" else len(phi))
     if folds < 2:
-        raise ValueError(f"search {search!r}: needs at least 2 folds, the data allow {folds}")
+        what = "groups" if search == "grouped" else "samples"
+        raise DatasetError(
+            None, f"search {search!r}: needs at least 2 folds, the {what} allow {folds}"
+        )
     result = grid_search(
         phi,
         xyz,
