@@ -13,8 +13,6 @@ from pathlib import Path
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
 DATA_DIR = PROJECT_ROOT / "data"
 RAW_DIR = DATA_DIR / "raw"
-INTERIM_DIR = DATA_DIR / "interim"
-PROCESSED_DIR = DATA_DIR / "processed"
 REFERENCE_DIR = DATA_DIR / "reference"
 REAL_UR5_DIR = RAW_DIR / "ur5-jacobi2025"  # the real UR5 dataset (Jacobi 2025)
 FACTORY_CALIBRATIONS_DIR = REFERENCE_DIR / "ur-factory-calibrations"

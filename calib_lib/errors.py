@@ -1,4 +1,8 @@
-"""The one exception type for problems in a user's input files."""
+"""Exception types for problems in a user's input: files and command-line arguments.
+
+The ``calib`` command prints either as one line ``error: <message>`` and exits
+with status 2; any other exception is a defect of the code (status 1).
+"""
 
 from pathlib import Path
 
@@ -18,4 +22,8 @@ class DatasetError(ValueError):
 
 
 class UsageError(ValueError):
-    """A problem with a command's arguments or a run setting; ``str(err)`` says what."""
+    """A bad argument or option value: names it and says what is wrong.
+
+    ``str(err)`` is the text the ``calib`` command prints after ``error:``, e.g.
+    ``"--exports: only geometric and hybrid models have parameters"``.
+    """

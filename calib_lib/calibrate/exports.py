@@ -19,7 +19,7 @@
 
 A model with the compliance option keeps its compliances as a field: the
 exported geometry is the robot's at q + C tau(q) (``calib_lib.robot.gravity``).
-``fk_from_*`` evaluate each export independently of the model, to check it.
+The tests check each export with their own FK code, independent of this module.
 """
 
 from __future__ import annotations
@@ -29,8 +29,9 @@ import math
 import numpy as np
 import yaml
 
-from calib_lib.calibrate.measurement import is_angle, matrix_rotation_vector
+from calib_lib.calibrate.measurement import is_angle
 from calib_lib.robot import kinematics
+from calib_lib.robot.geometry import matrix_rotation_vector, matrix_rpy, rotate, translate
 from calib_lib.robot.robots import Robot
 
 ROS_LINKS = ("shoulder", "upper_arm", "forearm", "wrist_1", "wrist_2", "wrist_3")
@@ -42,26 +43,11 @@ def _geometric(model):
     return getattr(model, "geometric", model)
 
 
-def rot(axis: str, angle: float) -> np.ndarray:
-    """4x4 rotation about x, y or z."""
-    c, s = math.cos(angle), math.sin(angle)
-    out = np.eye(4)
-    i, j = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}[axis]
-    out[i, i], out[i, j], out[j, i], out[j, j] = c, -s, s, c
-    return out
-
-
-def trans(x=0.0, y=0.0, z=0.0) -> np.ndarray:
-    out = np.eye(4)
-    out[:3, 3] = (x, y, z)
-    return out
-
-
 def link_parts(chain) -> list[tuple[np.ndarray, np.ndarray]]:
     """Per joint (Rz(theta) Tz(d), Tx(a) Rx(alpha) Ry(beta)) of the parametric chain."""
     rows = np.asarray(chain, dtype=float)[:-3].reshape(-1, 5)
     return [
-        (rot("z", th) @ trans(z=d), trans(x=a) @ rot("x", al) @ rot("y", be))
+        (rotate("z", th) @ translate(z=d), translate(x=a) @ rotate("x", al) @ rotate("y", be))
         for th, d, a, al, be in rows
     ]
 
@@ -103,14 +89,6 @@ def parameters_json(model) -> dict:
         if model is geo
         else "geometric part of a hybrid model: the MLS-SVR residual map is not exported",
     }
-
-
-def fk_from_json(spec: dict, q) -> np.ndarray:
-    """Tracker-frame positions (N, 3) from ``parameters_json`` (geometry only)."""
-    names = kinematics.param_names(6)
-    chain = np.array([spec["parameters"][n]["value"] for n in names])
-    frame = spec["tracker_from_base"]
-    return kinematics.fk_params(q, chain) @ np.array(frame["R"]).T + np.array(frame["t_m"])
 
 
 # --------------------------------------------------------------------------- DH / UR
@@ -170,10 +148,10 @@ def dh_chain(chain, nominal: Robot) -> tuple[np.ndarray, np.ndarray]:
         theta = _signed_angle(x_prev, x, z_prev)
         alpha = _signed_angle(z_prev, z, x)
         table[i] = (theta, s, a, alpha)
-        dh = dh @ rot("z", theta) @ trans(z=s) @ trans(x=a) @ rot("x", alpha)
+        dh = dh @ rotate("z", theta) @ translate(z=s) @ translate(x=a) @ rotate("x", alpha)
         dh[:3, 3] = foot_a + a * x  # the same point, without accumulated rounding
     table[5] = (nominal.theta_offset[5], nominal.d[5], 0.0, 0.0)
-    dh = dh @ rot("z", table[5, 0]) @ trans(z=table[5, 1])
+    dh = dh @ rotate("z", table[5, 0]) @ translate(z=table[5, 1])
     tool_world = frames[6] @ np.append(np.asarray(chain)[-3:], 1.0)
     tool = np.linalg.solve(dh, tool_world)[:3]
     return table, tool
@@ -226,20 +204,6 @@ def fk_from_deltas(nominal: Robot, deltas: dict, q) -> np.ndarray:
 # --------------------------------------------------------------------------- ROS
 
 
-def rpy(rotation) -> tuple[float, float, float]:
-    """URDF roll, pitch, yaw of a rotation: R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    r = np.asarray(rotation)
-    pitch = math.atan2(-r[2, 0], math.hypot(r[0, 0], r[1, 0]))
-    return math.atan2(r[2, 1], r[2, 2]), pitch, math.atan2(r[1, 0], r[0, 0])
-
-
-def from_xyz_rpy(entry: dict) -> np.ndarray:
-    """4x4 of a URDF origin {x, y, z, roll, pitch, yaw}."""
-    out = rot("z", entry["yaw"]) @ rot("y", entry["pitch"]) @ rot("x", entry["roll"])
-    out[:3, 3] = (entry["x"], entry["y"], entry["z"])
-    return out
-
-
 def ros_kinematics(model, hash_name: str = "calib_lib") -> dict:
     """ur_description style kinematics (joint origins), plus tool point and base transform."""
     geo = _geometric(model)
@@ -248,7 +212,7 @@ def ros_kinematics(model, hash_name: str = "calib_lib") -> dict:
     previous = np.eye(4)
     for name, (rz, rest) in zip(ROS_LINKS, parts, strict=True):
         origin = previous @ rz
-        roll, pitch, yaw = rpy(origin[:3, :3])
+        roll, pitch, yaw = matrix_rpy(origin[:3, :3])
         x, y, z = origin[:3, 3]
         kin[name] = {
             "x": float(x),
@@ -276,22 +240,6 @@ def ros_kinematics(model, hash_name: str = "calib_lib") -> dict:
 
 def ros_yaml(spec: dict) -> str:
     return yaml.safe_dump(spec, sort_keys=False, default_flow_style=False)
-
-
-def fk_from_ros(spec: dict, q) -> np.ndarray:
-    """Tracker-frame positions (N, 3) from ``ros_kinematics`` (a loop of 4x4 products)."""
-    q = np.atleast_2d(np.asarray(q, dtype=float))
-    extra = spec["calib_lib"]
-    tool = np.append(extra["tool_point_in_wrist_3_m"], 1.0)
-    origins = [from_xyz_rpy(spec["kinematics"][name]) for name in ROS_LINKS]
-    out = np.empty((len(q), 3))
-    for k, joints in enumerate(q):
-        chain = np.eye(4)
-        for origin, angle in zip(origins, joints, strict=True):
-            chain = chain @ origin @ rot("z", angle)
-        out[k] = (chain @ tool)[:3]
-    frame = extra["tracker_from_base"]
-    return out @ np.array(frame["R"]).T + np.array(frame["t_m"])
 
 
 def write_all(model, folder) -> dict:

@@ -20,6 +20,7 @@ from threadpoolctl import threadpool_limits
 
 from calib_lib.calibrate.models.base import StaticSamples, require_samples
 from calib_lib.calibrate.models.geometric import GeometricModel
+from calib_lib.errors import DatasetError, UsageError
 from calib_lib.mlssvr import MLSSVR, grid_search
 from calib_lib.robot.robots import Robot
 
@@ -38,8 +39,9 @@ class HybridModel:
 
     Attributes:
         geometric: the fitted geometric model.
-        svr: the fitted rbf MLS-SVR (inputs q in rad, outputs residual in mm).
-        gamma, lam, p: its hyperparameters; search_table: the CV grid (or None).
+        svr: the fitted rbf MLS-SVR (inputs q in rad, outputs residual in mm);
+            ``hyperparameters`` gives its gamma, lam and p.
+        search_table: the CV grid of the hyperparameter search (or None).
     """
 
     geometric: GeometricModel
@@ -86,9 +88,13 @@ class HybridModel:
         table = None
         if gamma is None or lam is None or p is None:
             groups = samples.group[inliers]
+            if cv < 2:
+                raise UsageError(f"cv={cv}: the hybrid model's search needs at least 2 folds")
             folds = min(cv, len(np.unique(groups)))
             if folds < 2:
-                raise ValueError("hybrid model: the search needs at least 2 groups")
+                raise DatasetError(
+                    None, "hybrid model: the search needs samples of at least 2 groups, got 1"
+                )
             search = grid_search(
                 q,
                 residual,
@@ -134,10 +140,7 @@ class HybridModel:
     def from_dict(cls, spec: dict) -> HybridModel:
         geometric = GeometricModel.from_dict(spec["geometric"])
         s = spec["svr"]
-        svr = MLSSVR(gamma=s["gamma"], lam=s["lam"], kernel="rbf", p=s["p"])
-        svr.X_fit_ = np.array(s["X_fit"], dtype=float)
-        svr.alpha_ = np.array(s["alpha"], dtype=float)
-        svr.b_ = np.array(s["b"], dtype=float)
-        svr.n_features_in_ = svr.X_fit_.shape[1]
-        svr._single_output = False
+        svr = MLSSVR.from_dual(
+            s["X_fit"], s["alpha"], s["b"], gamma=s["gamma"], lam=s["lam"], kernel="rbf", p=s["p"]
+        )
         return cls(geometric, svr)
