@@ -4,7 +4,7 @@ The link transform is the paper's eq. (1), T_i = Rz(theta_i + q_i) Tz(d_i)
 Tx(a_i) Rx(alpha_i), lengths in m and angles in rad; the tool point is a fixed
 offset in the flange (last link) frame. Built-in models carry the published
 nominal values of Universal Robots (listed in
-../shared/reference/ur-factory-calibrations.yaml) and the paper's eq. (6)-(8).
+data/reference/ur-factory-calibrations/ur-factory-calibrations.yaml) and the paper's eq. (6)-(8).
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ Example::
     from calib_lib.simulate import simulate, write_recording
     rec = simulate("paper", seed=0)
     rec.static_count()            # samples with true tool speed < 2 mm/s
-    folder = write_recording(rec, "data/interim/sim", joints_format="rosbag1")
+    folder = write_recording(rec, "/tmp/sim", joints_format="rosbag1")
 """
 
 from calib_lib.simulate.fleet import FleetMember, fleet_members, simulate_fleet

@@ -12,7 +12,7 @@ defaults, and ``simulate(scenario, seed, **overrides)`` replaces any of them.
   each), geometric errors sized like ``paper`` on its own waypoints, an
   arbitrary tracker frame: small and fast, for tests;
 - ``factory``: like ``paper``, but the true geometry of a real UR5 (the
-  factory calibration in ../shared/reference/ur-factory-calibrations.yaml)
+  factory calibration in data/reference/ur-factory-calibrations/ur-factory-calibrations.yaml)
   and an arbitrary tracker frame.
 """
 

@@ -18,7 +18,7 @@ are possible. Geometries:
   another error vector with about the same figures (under 4 waypoints: as
   ``random``);
 - ``factory``: nominal + the UR5 factory calibration deltas of
-  ../shared/reference/ur-factory-calibrations.yaml (a real robot, millimetre
+  data/reference/ur-factory-calibrations/ur-factory-calibrations.yaml (a real robot, millimetre
   errors vs nominal; the huge d deltas of joints 2-4 cancel in the FK).
 
 Non-geometric effects (off by default):
