@@ -57,9 +57,13 @@ class RunFolder:
     def model(self, method: str) -> Path:
         return self._inside("models", f"{method}.json")
 
+    def table3(self, suffix: str) -> Path:
+        """``table3.csv`` or ``table3.md`` (suffix "csv" or "md")."""
+        return self._inside(f"table3.{suffix}")
+
     def table(self, name: str) -> Path:
-        """Step 02's tables, and table3.csv / table3.md at the top."""
-        return self._inside(name) if name.startswith("table3") else self._inside("tables", name)
+        """Step 02's tables ``tables/<name>``."""
+        return self._inside("tables", name)
 
     def figure(self, name: str) -> Path:
         return self._inside("figures", name)

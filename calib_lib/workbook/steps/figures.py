@@ -54,7 +54,7 @@ def heldout_table(heldout: dict) -> pd.DataFrame:
 
 def write_table3(table: pd.DataFrame, folder: RunFolder, dataset) -> None:
     """table3.csv and table3.md (um)."""
-    write_text(folder.table("table3.csv"), table.round(2).to_csv())
+    write_text(folder.table3("csv"), table.round(2).to_csv())
     lines = [
         "# Table 3: FK error indexes (um)",
         "",
@@ -66,7 +66,7 @@ def write_table3(table: pd.DataFrame, folder: RunFolder, dataset) -> None:
         f"Paper: {CITATION}.",
         "",
     ]
-    write_text(folder.table("table3.md"), "\n".join(lines + markdown_table(table.round(1))) + "\n")
+    write_text(folder.table3("md"), "\n".join(lines + markdown_table(table.round(1))) + "\n")
 
 
 def paper_figures(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> PaperFigures:
