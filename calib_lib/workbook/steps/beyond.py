@@ -44,7 +44,7 @@ class Beyond:
 
     dataset: io.Dataset
     protocol: str
-    truth: str  # the truth file, or "" for measured data
+    truth: str  # the truth file beside the dataset, or "" for measured data
     n_train: int
     n_groups: int
     geometric: object
@@ -230,7 +230,7 @@ def beyond(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> Beyond
     return Beyond(
         data,
         protocol,
-        str(truth.path) if truth else "",
+        truth.path.name if truth else "",
         len(train),
         len(np.unique(train.group)),
         geometric,
