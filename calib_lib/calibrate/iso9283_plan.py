@@ -77,9 +77,7 @@ class IsoPlan:
             "ik_branch": self.branch,
             "cycles": CYCLES,
             "order": "P1, P2, P3, P4, P5 per cycle; the program starts at P5",
-            "line_of_sight": None
-            if self.sight is None
-            else self.sight_check.summary(self.sight),
+            "line_of_sight": None if self.sight is None else self.sight_check.summary(self.sight),
             "rejected_attempts": self.rejected,
         }
 

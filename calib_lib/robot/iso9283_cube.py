@@ -28,7 +28,16 @@ POSE_NAMES = ("P1", "P2", "P3", "P4", "P5")
 CYCLES = 30
 CORNER_FRACTION = 0.1  # P2-P5 at 0.1 L from the corners along the plane's diagonals
 _SIGNS = np.array(
-    [[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1], [-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1]]
+    [
+        [-1, -1, -1],
+        [1, -1, -1],
+        [1, 1, -1],
+        [-1, 1, -1],
+        [-1, -1, 1],
+        [1, -1, 1],
+        [1, 1, 1],
+        [-1, 1, 1],
+    ]
 )
 PLANE_CORNERS = (0, 1, 6, 7)  # C1, C2, C7, C8 (0-based) in the order of P2..P5
 

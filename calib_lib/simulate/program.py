@@ -24,8 +24,9 @@ from scipy.optimize import brentq
 
 from calib_lib.errors import UsageError
 from calib_lib.robot import ik
+from calib_lib.robot.iso9283_cube import POSE_NAMES, cycle_order, largest_cube, test_positions
 from calib_lib.robot.robots import Robot
-from calib_lib.robot.workspace import HOME_Q, Region
+from calib_lib.robot.workspace import DEFAULT_REGION, HOME_Q, Region
 
 
 @dataclass(frozen=True)
@@ -231,6 +232,19 @@ def draw_waypoints(
     else:
         raise ValueError(f"could not place {n} reachable waypoints in {max_tries} tries")
     return np.array(points), np.array(configs)
+
+
+def iso9283_waypoints(robot: Robot, cycles: int, region: Region = DEFAULT_REGION):
+    """ISO 9283 test waypoints (1 + 5 cycles, 3) m and joints: P5, then P1..P5 per cycle.
+
+    P1-P5 of the largest test cube in the region (``robot.iso9283_cube``), tool
+    down, on the IK branch of HOME_Q; P5 first so that every cycle approaches
+    P1 from P5.
+    """
+    positions = test_positions(largest_cube(region))
+    q = ik.ik(robot, ik.tool_down_pose(positions), HOME_Q)
+    index = [len(POSE_NAMES) - 1] + [POSE_NAMES.index(name) for name, _ in cycle_order(cycles)]
+    return positions[index], q[index]
 
 
 def plan(robot: Robot, waypoints, waypoint_q, duration: float, dwell, accel: float) -> Program:

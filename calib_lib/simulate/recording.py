@@ -181,7 +181,7 @@ def simulate(
     """Simulate a recording of a scenario.
 
     Args:
-        scenario: ``paper``, ``quick`` or ``factory`` (see ``scenarios``).
+        scenario: ``paper``, ``quick``, ``factory`` or ``iso9283`` (see ``scenarios``).
         seed: seed of every random draw; the same seed gives the same recording.
         name: dataset name (default ``sim-<scenario>-seed<seed>``).
         **overrides: any ``SimConfig`` field, e.g. ``waypoints=12``,
@@ -196,7 +196,10 @@ def simulate(
     robot = load_robot(cfg.robot).with_tool(cfg.tool)
     nominal = kinematics.param_vector(robot)
 
-    waypoints, waypoint_q = programs.draw_waypoints(rng["waypoints"], robot, cfg.waypoints)
+    if cfg.program == "iso9283":
+        waypoints, waypoint_q = programs.iso9283_waypoints(robot, (cfg.waypoints - 1) // 5)
+    else:
+        waypoints, waypoint_q = programs.draw_waypoints(rng["waypoints"], robot, cfg.waypoints)
     program = programs.plan(robot, *_with_stop(robot, waypoints, waypoint_q, cfg), cfg.accel)
 
     work_azimuth = float(np.arctan2(waypoints[:, 1].mean(), waypoints[:, 0].mean()))

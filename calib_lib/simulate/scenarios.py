@@ -13,7 +13,14 @@ defaults, and ``simulate(scenario, seed, **overrides)`` replaces any of them.
   arbitrary tracker frame: small and fast, for tests;
 - ``factory``: like ``paper``, but the true geometry of a real UR5 (the
   factory calibration in data/reference/ur-factory-calibrations/ur-factory-calibrations.yaml)
-  and an arbitrary tracker frame.
+  and an arbitrary tracker frame;
+- ``iso9283``: an ISO 9283 pose accuracy and repeatability test: the
+  program visits P1-P5 of the largest test cube in the measurement region
+  30 times (151 waypoints: P5 first, then P1..P5 per cycle; 2 s dwells),
+  with the true geometry of ``factory``, the tracker frame of ``paper``
+  (aligned: the same seed gives the same frame, so a model calibrated on
+  ``factory --tracker-frame aligned`` of that seed predicts in it) and a
+  repeatability of 25 um (1 sigma per axis per visit).
 """
 
 from __future__ import annotations
@@ -24,13 +31,17 @@ from calib_lib.errors import UsageError
 from calib_lib.simulate.streams import NOISE_MODELS, TRACKER_FRAMES
 from calib_lib.simulate.truth import GEOMETRIES
 
+PROGRAMS = ("random", "iso9283")
+
 
 @dataclass(frozen=True)
 class SimConfig:
     """Settings of one simulation (s, m, rad unless said otherwise).
 
     Attributes:
-        waypoints: number of waypoints of the program.
+        waypoints: number of waypoints of the program (``iso9283``: 1 + 5 x cycles).
+        program: ``random`` (waypoints drawn in the workspace) or ``iso9283``
+            (P5, then P1..P5 per cycle, tool down).
         duration: program length, start of the first dwell to the end of the
             last; also the span of the tracker recording.
         dwell: stop at each waypoint.
@@ -61,6 +72,7 @@ class SimConfig:
     """
 
     waypoints: int = 38
+    program: str = "random"
     duration: float = 600.0
     dwell: float = 0.54
     accel: float = 0.8
@@ -86,6 +98,11 @@ class SimConfig:
         object.__setattr__(self, "tool", tuple(float(v) for v in self.tool))
         checks = [
             (self.waypoints >= 2, "waypoints must be at least 2"),
+            (self.program in PROGRAMS, f"program must be one of {', '.join(PROGRAMS)}"),
+            (
+                self.program != "iso9283" or (self.waypoints >= 11 and self.waypoints % 5 == 1),
+                "an iso9283 program has 1 + 5 x cycles waypoints (2 cycles or more: 11, 16, ...)",
+            ),
             (
                 self.duration > 0 and self.dwell >= 0 and self.accel > 0,
                 "duration and accel must be positive, dwell not negative",
@@ -122,6 +139,14 @@ SCENARIOS: dict[str, dict] = {
     "paper": {},
     "quick": {"waypoints": 10, "duration": 75.0, "dwell": 1.0, "tracker_frame": "arbitrary"},
     "factory": {"geometry": "factory", "tracker_frame": "arbitrary"},
+    "iso9283": {
+        "program": "iso9283",
+        "waypoints": 151,
+        "duration": 600.0,
+        "dwell": 2.0,
+        "geometry": "factory",
+        "repeatability": 25e-6,
+    },
 }
 
 

@@ -1,0 +1,195 @@
+"""ISO 9283 pose accuracy AP and pose repeatability RP, before and after calibration.
+
+ISO 9283:1998, "Pose accuracy (AP)": for a pose j with commanded position
+(x_c, y_c, z_c) and n attained positions (x_i, y_i, z_i), the barycentre is
+(x̄, ȳ, z̄), the means of the attained positions, and
+
+    AP_x = x̄ - x_c,  AP_y = ȳ - y_c,  AP_z = z̄ - z_c,
+    AP_p = sqrt(AP_x^2 + AP_y^2 + AP_z^2).
+
+"Pose repeatability (RP)": with l_i the distance of attained position i to
+the barycentre, l̄ = mean(l_i) and S_l = sqrt(sum (l_i - l̄)^2 / (n - 1)),
+
+    RP_l = l̄ + 3 S_l.
+
+Here the attained positions are the tracker's (a static dataset whose
+poses.csv labels each row with ``pose`` and ``cycle``) and the commanded
+position of a pose is a model's prediction for its rows' joint angles,
+averaged over the rows (the same commanded joints give one position):
+"before" the nominal model (nominal FK with its best-fit registration to
+these measurements), "after" a calibrated model (its prediction, in the
+tracker frame of its own calibration: the tracker must not have moved).
+RP depends on the attained positions only, so it is the same before and
+after. All results in mm.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from calib_lib.calibrate.models.nominal import NominalModel
+from calib_lib.errors import DatasetError
+from calib_lib.io import Dataset, StaticSamples
+from calib_lib.io.poses import read_pose_labels
+from calib_lib.robot.robots import Robot
+
+MIN_CYCLES = 2  # S_l needs n - 1 > 0
+STANDARD_CYCLES = 30
+MAX_COMMANDED_SPREAD_M = 1e-3  # rows of one pose commanded further apart: not one pose
+COLUMNS = ("n_cycles", "AP_p", "AP_x", "AP_y", "AP_z", "RP_l", "l_mean", "S_l")
+
+
+@dataclass(frozen=True, eq=False)
+class IsoTest:
+    """A repeated-pose test: static samples, and per row its pose name and cycle."""
+
+    samples: StaticSamples
+    pose: np.ndarray
+    cycle: np.ndarray
+    robot: Robot
+    name: str
+
+    @property
+    def pose_names(self) -> list[str]:
+        """Pose names in the order they first appear."""
+        return list(dict.fromkeys(self.pose.tolist()))
+
+
+def iso_test(dataset: Dataset) -> IsoTest | None:
+    """The dataset as an ISO 9283 test, or None when its poses carry no pose/cycle columns."""
+    if dataset.kind != "static" or dataset.spec["poses"].get("format", "csv") != "csv":
+        return None
+    labels = read_pose_labels(dataset.poses.path)
+    if labels is None:
+        return None
+    return IsoTest(dataset.poses, *labels, dataset.robot, dataset.name)
+
+
+def pose_accuracy(commanded, attained) -> np.ndarray:
+    """(AP_x, AP_y, AP_z, AP_p) of one pose: commanded (3,), attained (n, 3), same unit."""
+    ap = np.mean(attained, axis=0) - np.asarray(commanded)
+    return np.append(ap, np.linalg.norm(ap))
+
+
+def pose_repeatability(attained) -> np.ndarray:
+    """(RP_l, l̄, S_l) of one pose from its attained positions (n, 3), n >= 2."""
+    attained = np.asarray(attained, dtype=float)
+    distance = np.linalg.norm(attained - attained.mean(axis=0), axis=1)
+    mean = distance.mean()
+    spread = np.sqrt(np.sum((distance - mean) ** 2) / (len(distance) - 1))
+    return np.array([mean + 3 * spread, mean, spread])
+
+
+@dataclass(frozen=True, eq=False)
+class Iso9283Result:
+    """Per pose and stage (before, after): ``table`` (iso9283.csv, mm), and for the figure
+    the attained positions and the commanded position of each stage (m, tracker frame)."""
+
+    name: str
+    table: pd.DataFrame
+    attained: dict
+    commanded: dict
+
+    def stage(self, stage: str) -> pd.DataFrame:
+        """The rows of one stage, indexed by pose."""
+        return self.table[self.table["stage"] == stage].set_index("pose")
+
+    def markdown(self) -> str:
+        """iso9283.md: the table and how to read it."""
+        lines = [
+            f"# ISO 9283 pose accuracy and repeatability: {self.name}",
+            "",
+            "AP_p: distance from the commanded position to the barycentre of the attained "
+            "positions; RP_l = mean distance to the barycentre + 3 sample standard deviations "
+            "(ISO 9283, Pose accuracy and Pose repeatability). mm. Before: nominal model with "
+            "its best-fit registration; after: the calibrated model's prediction as the "
+            "commanded position. RP does not depend on the model.",
+            "",
+            "| pose | stage | cycles | AP_p | AP_x | AP_y | AP_z | RP_l |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for _, row in self.table.iterrows():
+            values = " | ".join(f"{row[c]:.4f}" for c in ("AP_p", "AP_x", "AP_y", "AP_z", "RP_l"))
+            lines.append(f"| {row['pose']} | {row['stage']} | {row['n_cycles']} | {values} |")
+        notes = []
+        cycles = sorted(set(self.table["n_cycles"]))
+        if cycles != [STANDARD_CYCLES]:
+            notes.append(
+                f"ISO 9283 asks for {STANDARD_CYCLES} cycles per pose; this test has "
+                f"{', '.join(map(str, cycles))}."
+            )
+        stages = set(self.table["stage"])
+        if "after" in stages:
+            before, after = self.stage("before")["AP_p"], self.stage("after")["AP_p"]
+            if (after > before).all():
+                notes.append(
+                    "AP after calibration exceeds AP before at every pose: was the tracker "
+                    "moved after the calibration? The model predicts in the tracker frame of "
+                    "its own calibration data."
+                )
+        return "\n".join(lines + [""] + notes) + "\n"
+
+
+def _pose_rows(test: IsoTest, commanded: np.ndarray, stage: str) -> list[dict]:
+    rows = []
+    for name in test.pose_names:
+        mask = test.pose == name
+        spread = np.linalg.norm(commanded[mask] - commanded[mask].mean(axis=0), axis=1).max()
+        if spread > MAX_COMMANDED_SPREAD_M:
+            raise DatasetError(
+                test.samples.path,
+                f"pose {name}: its rows' joint angles command positions "
+                f"{1e3 * spread:.3f} mm apart; the rows of one pose need the same commanded joints",
+            )
+        attained = test.samples.xyz[mask]
+        ap = pose_accuracy(commanded[mask].mean(axis=0), attained)
+        rp = pose_repeatability(attained)
+        values = dict(
+            zip(
+                ("AP_x", "AP_y", "AP_z", "AP_p", "RP_l", "l_mean", "S_l"),
+                1e3 * np.r_[ap, rp],
+                strict=True,
+            )
+        )
+        rows.append({"pose": name, "stage": stage, "n_cycles": int(mask.sum()), **values})
+    return rows
+
+
+def evaluate_iso9283(test: IsoTest | Dataset, model=None) -> Iso9283Result:
+    """AP and RP per pose before (nominal + best-fit registration) and, with a model, after.
+
+    Raises:
+        DatasetError: the dataset is not an ISO test (no pose/cycle columns), a pose
+            has fewer than 2 cycles, or its rows command different positions.
+    """
+    if isinstance(test, Dataset):
+        folder = test.folder
+        test = iso_test(test)
+        if test is None:
+            raise DatasetError(
+                folder / "dataset.yaml",
+                "not an ISO 9283 test: a static dataset whose poses.csv has pose and "
+                "cycle columns (data/README.md)",
+            )
+    for name in test.pose_names:
+        n = int(np.sum(test.pose == name))
+        if n < MIN_CYCLES:
+            raise DatasetError(
+                test.samples.path,
+                f"pose {name}: {n} cycle; repeatability needs at least {MIN_CYCLES}",
+            )
+    nominal = NominalModel.fit(test.samples, test.robot)
+    stages = {"before": nominal.predict(test.samples.q)}
+    if model is not None:
+        stages["after"] = np.asarray(model.predict(test.samples.q), dtype=float)
+    rows = [row for stage, cmd in stages.items() for row in _pose_rows(test, cmd, stage)]
+    table = pd.DataFrame(rows, columns=["pose", "stage", *COLUMNS])
+    attained = {name: test.samples.xyz[test.pose == name] for name in test.pose_names}
+    commanded = {
+        stage: {name: cmd[test.pose == name].mean(axis=0) for name in test.pose_names}
+        for stage, cmd in stages.items()
+    }
+    return Iso9283Result(test.name, table, attained, commanded)
