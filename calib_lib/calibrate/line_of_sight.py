@@ -98,6 +98,13 @@ def check(robot: Robot, q, sight: LineOfSight) -> SightCheck:
     return check_poses(kinematics.pose(robot, np.atleast_2d(q)), sight)
 
 
+def keep_visible(robot: Robot, q, sight: LineOfSight) -> tuple[np.ndarray, SightCheck]:
+    """(the visible configurations of q (N, 6), the check of all N)."""
+    q = np.atleast_2d(q)
+    result = check(robot, q, sight)
+    return q[result.visible], result
+
+
 def aim_rotation(direction, turn: float = 0.0) -> np.ndarray:
     """A rotation (3, 3) whose z axis points along ``direction``, turned by ``turn`` rad about it.
 

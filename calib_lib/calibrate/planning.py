@@ -4,9 +4,10 @@
    of the workspace, either tool-down (the paper's programs: TCP rotation
    vector (pi, 0, 0)) or general (the tool tilted up to ``max_tilt`` from
    down about a random horizontal axis, and a random turn about itself), by
-   the analytic IK on the branch of a seed configuration. Line of sight to
-   the tracker is not checked: use a 360-degree reflector, or restrict the
-   tilt.
+   the analytic IK on the branch of a seed configuration. With ``aim`` (the
+   tracker head) general orientations tilt from the tool z axis pointing at
+   it instead of down; ``line_of_sight.keep_visible`` then drops the poses
+   the tracker cannot see.
 2. ``plan``: choose N of them to maximise O1 (equivalently the determinant of
    the information matrix of the identifiable parameters, D-optimal; scale
    invariant): greedy additions, then exchange passes (each selected pose
@@ -23,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calib_lib.calibrate import identifiability
+from calib_lib.calibrate import identifiability, line_of_sight
 from calib_lib.calibrate.measurement import MeasurementModel, priority
 from calib_lib.robot import ik, kinematics
 from calib_lib.robot.geometry import matrix_rotation_vector, rotation_vector_matrix
@@ -54,6 +55,20 @@ def _tilted_down(rng, n: int, max_tilt: float) -> np.ndarray:
     return out
 
 
+def _tilted_from(rng, n: int, max_tilt: float, origins, aim) -> np.ndarray:
+    """Rotations (n, 3, 3): z axis from each origin (n, 3) towards ``aim``, a random turn
+    about it, tilted by up to max_tilt about an axis normal to it."""
+    out = np.empty((n, 3, 3))
+    turn = rng.uniform(-math.pi, math.pi, n)
+    tilt = max_tilt * np.sqrt(rng.uniform(0, 1, n))  # uniform over the spherical cap
+    heading = rng.uniform(-math.pi, math.pi, n)
+    for k in range(n):
+        centre = line_of_sight.aim_rotation(np.asarray(aim) - origins[k], turn[k])
+        axis = centre @ np.array([math.cos(heading[k]), math.sin(heading[k]), 0.0])
+        out[k] = rotation_vector_matrix(tilt[k] * axis) @ centre
+    return out
+
+
 def candidate_poses(
     robot: Robot,
     n: int,
@@ -62,6 +77,7 @@ def candidate_poses(
     max_tilt: float = math.radians(45),
     region: Region = DEFAULT_REGION,
     q_seed=HOME_Q,
+    aim=None,
 ) -> np.ndarray:
     """Joint angles (n, 6) rad of random reachable poses in ``region``.
 
@@ -72,6 +88,8 @@ def candidate_poses(
         max_tilt: general orientation: largest tilt of the tool from down (rad).
         region: where the tool point goes (base frame).
         q_seed: the IK branch (nearest solution to this configuration).
+        aim: general orientation: a point (3,) m in the base frame (the tracker
+            head) the untilted tool z axis points at; None: straight down.
     """
     if orientation not in ORIENTATIONS:
         raise ValueError(f"orientation: expected one of {', '.join(ORIENTATIONS)}")
@@ -80,7 +98,9 @@ def candidate_poses(
     while sum(len(b) for b in out) < n:
         m = 2 * n
         poses = ik.tool_down_pose(region_points(m, region=region, rng=rng))
-        if orientation == "general":
+        if orientation == "general" and aim is not None:
+            poses[:, :3, :3] = _tilted_from(rng, m, max_tilt, poses[:, :3, 3], aim)
+        elif orientation == "general":
             poses[:, :3, :3] = _tilted_down(rng, m, max_tilt)
         solutions, valid = ik.ik_all(robot, poses)
         seed_q = np.broadcast_to(np.asarray(q_seed, dtype=float), (m, 6))[:, None, :]

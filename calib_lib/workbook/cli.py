@@ -263,6 +263,9 @@ def _simulate(args) -> None:
         "stop": args.stop,
     }
     rec = simulate.simulate(args.scenario, args.seed, name=args.name, **overrides)
+    if rec.config.program == "iso9283":
+        _iso9283_simulate(rec, args)
+        return
     try:
         folder = simulate.write_recording(
             rec,
@@ -285,7 +288,7 @@ def _simulate(args) -> None:
 def _add_simulate(sub) -> None:
     # choices spelled out so that building the parser does not import the simulator
     p = sub.add_parser("simulate", help="simulate a robot + laser-tracker recording")
-    p.add_argument("--scenario", default="paper", choices=["paper", "quick", "factory"])
+    p.add_argument("--scenario", default="paper", choices=["paper", "quick", "factory", "iso9283"])
     p.add_argument("--seed", type=int, default=0, help="seed of every random draw")
     p.add_argument("--out", required=True, help="writes OUT/<name>/ and OUT/<name>.truth.yaml")
     p.add_argument("--name", help="dataset name (default sim-<scenario>-seed<seed>)")
@@ -398,14 +401,30 @@ def _plan(args) -> None:
     robot = load_robot(args.robot)
     if args.tool is not None:
         robot = robot.with_tool(args.tool)
+    sight = _iso9283_sight(args)
     candidates = planning.candidate_poses(
         robot,
         args.candidates,
         args.seed,
         args.orientation,
         max_tilt=np.radians(args.max_tilt_deg),
+        aim=None if sight is None else sight.tracker,
     )
+    sight_summary = None
+    if sight is not None:
+        from calib_lib.calibrate import line_of_sight
+
+        candidates, check = line_of_sight.keep_visible(robot, candidates, sight)
+        sight_summary = check.summary(sight)
+        if len(candidates) < args.n:
+            raise UsageError(
+                f"{check.describe(sight)}: {len(candidates)} visible candidates, fewer than "
+                f"--n {args.n}; use --orientation general, a wider --acceptance-deg or "
+                "more --candidates"
+            )
     chosen = planning.plan(robot, candidates, args.n, compliance=args.compliance)
+    if sight is not None:
+        print(check.describe(sight))
     out = Path(args.out)
     write_text(out / "program.csv", planning.joint_csv(chosen.q))
     write_text(out / "program.script", planning.urscript(robot, chosen.q, style=args.style))
@@ -418,10 +437,11 @@ def _plan(args) -> None:
         "rank": chosen.rank,
         "identifiable_parameters": list(chosen.parameters),
         "observability": chosen.observability,
+        "line_of_sight": sight_summary,
     }
     write_text(out / "plan.json", json.dumps(summary, indent=1) + "\n")
     print(
-        f"{args.n} of {args.candidates} {args.orientation} poses, {chosen.rank} identifiable "
+        f"{args.n} of {len(candidates)} {args.orientation} poses, {chosen.rank} identifiable "
         f"parameters, O1 {chosen.observability['O1']:.4g} -> {out}/program.csv, program.script"
     )
 
@@ -438,7 +458,157 @@ def _add_plan(sub) -> None:
     p.add_argument("--style", choices=("movel", "movej"), default="movel", help="URScript moves")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="folder for program.csv, program.script, plan.json")
+    _iso9283_sight_options(p)
     p.set_defaults(func=_plan)
+
+
+def _iso9283_sight_options(p) -> None:
+    """The line-of-sight options of calib plan and calib iso9283 plan."""
+    from calib_lib.calibrate.line_of_sight import DEFAULT_ACCEPTANCE_DEG, DEFAULT_RANGE_M
+
+    p.add_argument(
+        "--tracker-position",
+        type=float,
+        nargs=3,
+        metavar=("X", "Y", "Z"),
+        help="tracker head in the robot base frame (m): reject poses it cannot see",
+    )
+    p.add_argument(
+        "--acceptance-deg",
+        type=float,
+        default=DEFAULT_ACCEPTANCE_DEG,
+        help="reflector acceptance half-angle (deg; 30 for a 1.5 in SMR, 180 for 360-degree)",
+    )
+    p.add_argument(
+        "--tracker-range-m", type=float, default=DEFAULT_RANGE_M, help="tracker range (m)"
+    )
+
+
+def _iso9283_sight(args):
+    """The LineOfSight of the options, or None without --tracker-position."""
+    if args.tracker_position is None:
+        return None
+    from calib_lib.calibrate.line_of_sight import LineOfSight
+
+    return LineOfSight(tuple(args.tracker_position), args.acceptance_deg, args.tracker_range_m)
+
+
+def _iso9283_simulate(rec, args) -> None:
+    """calib simulate --scenario iso9283: the test as a static dataset with pose/cycle."""
+    from calib_lib.io.truth import truth_path
+    from calib_lib.simulate.iso9283 import visits, write_iso_test
+
+    try:
+        folder = write_iso_test(rec, Path(args.out), overwrite=args.overwrite)
+    except FileExistsError as err:
+        raise UsageError(str(err)) from None
+    print(
+        f"ISO 9283 test: {len(visits(rec)['pose'])} visits of P1-P5, repeatability "
+        f"{rec.config.repeatability * 1e6:g} um (1 sigma per axis) -> {folder} "
+        f"(truth: {truth_path(folder)})"
+    )
+
+
+def _iso9283_plan(args) -> None:
+    import json
+
+    from calib_lib.calibrate import iso9283_plan
+    from calib_lib.files import write_text
+    from calib_lib.robot.iso9283_cube import TestCube
+    from calib_lib.robot.robots import load_robot
+
+    robot = load_robot(args.robot)
+    if args.tool is not None:
+        robot = robot.with_tool(args.tool)
+    cube = None
+    if args.cube is not None:
+        try:
+            cube = TestCube(tuple(args.cube[:3]), args.cube[3])
+        except ValueError as err:
+            raise UsageError(f"--cube: {err}") from None
+    if args.cycles < 2:
+        raise UsageError(f"--cycles {args.cycles}: repeatability needs at least 2 (ISO 9283: 30)")
+    if not args.dwell > 0:
+        raise UsageError(f"--dwell {args.dwell:g}: give a positive dwell (s)")
+    try:
+        plan = iso9283_plan.plan_test(robot, cube=cube, sight=_iso9283_sight(args))
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    out = Path(args.out)
+    script = iso9283_plan.urscript(robot, plan, args.cycles, dwell_s=args.dwell)
+    write_text(out / "program.script", script)
+    write_text(out / "commanded.csv", iso9283_plan.commanded_csv(robot, plan, args.cycles))
+    summary = {"robot": robot.name, "tool_m": list(robot.tool), **plan.summary()}
+    summary["cycles"] = args.cycles
+    write_text(out / "plan.json", json.dumps(summary, indent=1) + "\n")
+    sight = "" if plan.sight is None else f"; {plan.sight_check.describe(plan.sight)}"
+    print(
+        f"ISO 9283 test: cube side {plan.cube.side * 1e3:.1f} mm at "
+        f"{', '.join(f'{v:.3f}' for v in plan.cube.centre)} m, P1-P5 on IK branch "
+        f"{plan.branch}, {args.cycles} cycles{sight} -> {out}/program.script, commanded.csv, "
+        "plan.json"
+    )
+
+
+def _iso9283_evaluate(args) -> None:
+    import io as bytes_io
+
+    from calib_lib import io
+    from calib_lib.calibrate import models
+    from calib_lib.evaluate.iso9283 import evaluate_iso9283
+    from calib_lib.files import write_bytes, write_text
+    from calib_lib.plots.iso9283 import attained_positions
+
+    dataset = io.load_dataset(args.dataset)
+    model = None
+    if args.model:
+        model = models.load(args.model)
+        if model.robot.n_joints != dataset.robot.n_joints:
+            raise DatasetError(
+                args.model,
+                f"a model of {model.robot.n_joints} joints; dataset {dataset.name} has "
+                f"{dataset.robot.n_joints}",
+            )
+    result = evaluate_iso9283(dataset, model)
+    out = Path(args.out)
+    write_text(out / "iso9283.csv", result.table.to_csv(index=False, float_format="%.6f"))
+    write_text(out / "iso9283.md", result.markdown())
+    figure = attained_positions(result)
+    buffer = bytes_io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=110)
+    write_bytes(out / "iso9283.png", buffer.getvalue())
+    for stage in result.commanded:
+        part = result.stage(stage)
+        print(
+            f"{stage}: AP_p {part['AP_p'].min():.4f}-{part['AP_p'].max():.4f} mm, "
+            f"RP_l {part['RP_l'].min():.4f}-{part['RP_l'].max():.4f} mm over {len(part)} poses"
+        )
+    print(f"-> {out}/iso9283.csv, iso9283.md, iso9283.png")
+
+
+def _add_iso9283(sub) -> None:
+    p = sub.add_parser("iso9283", help="ISO 9283 pose accuracy and repeatability test")
+    steps = p.add_subparsers(dest="iso9283_command", metavar="STEP", required=True)
+    plan = steps.add_parser("plan", help="test cube, P1-P5, URScript program of 30 cycles")
+    plan.add_argument("--robot", default="ur5", help="built-in robot name or robot YAML")
+    plan.add_argument("--tool", type=float, nargs=3, metavar=("X", "Y", "Z"), help="tool (m)")
+    plan.add_argument(
+        "--cube",
+        type=float,
+        nargs=4,
+        metavar=("X", "Y", "Z", "SIDE"),
+        help="test cube centre and side (m, base frame; default: the largest that works)",
+    )
+    plan.add_argument("--cycles", type=int, default=30, help="cycles (ISO 9283: 30)")
+    plan.add_argument("--dwell", type=float, default=3.0, help="measuring dwell per visit (s)")
+    plan.add_argument("--out", required=True, help="folder for program.script, commanded.csv")
+    _iso9283_sight_options(plan)
+    plan.set_defaults(func=_iso9283_plan)
+    evaluate = steps.add_parser("evaluate", help="AP and RP per pose, before and after")
+    evaluate.add_argument("dataset", help="static dataset with pose and cycle columns")
+    evaluate.add_argument("--model", help="calibrated model JSON of calib fit (for 'after')")
+    evaluate.add_argument("--out", required=True, help="folder for iso9283.csv, .md, .png")
+    evaluate.set_defaults(func=_iso9283_evaluate)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -459,6 +629,7 @@ def build_parser() -> argparse.ArgumentParser:
         _add_plan,
         _add_batch,
         _add_simulate_fleet,
+        _add_iso9283,
     ):
         add(sub)
     return parser

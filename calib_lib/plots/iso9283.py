@@ -1,0 +1,51 @@
+"""ISO 9283 test figure: the attained positions around each commanded pose."""
+
+from __future__ import annotations
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from calib_lib.evaluate.iso9283 import Iso9283Result
+
+STAGE_STYLE = {"before": ("tab:red", "nominal"), "after": ("tab:blue", "calibrated")}
+
+
+def attained_positions(result: Iso9283Result):
+    """Per pose (columns) and plane (rows x-y, x-z): the attained positions minus the
+    commanded position of each stage (um), the barycentre (cross) and a circle of radius
+    RP_l about it."""
+    names = list(result.attained)
+    fig, axes = plt.subplots(2, len(names), figsize=(2.6 * len(names), 5.4), squeeze=False)
+    angle = np.linspace(0, 2 * np.pi, 100)
+    for column, name in enumerate(names):
+        for stage, commanded in result.commanded.items():
+            color, label = STAGE_STYLE[stage]
+            offset = 1e6 * (result.attained[name] - commanded[name])
+            centre = offset.mean(axis=0)
+            rp_um = 1e3 * result.stage(stage).loc[name, "RP_l"]
+            for row, (i, j) in enumerate(((0, 1), (0, 2))):
+                ax = axes[row, column]
+                ax.plot(offset[:, i], offset[:, j], ".", color=color, ms=3, label=label)
+                ax.plot(centre[i], centre[j], "x", color=color, ms=8)
+                ax.plot(
+                    centre[i] + rp_um * np.cos(angle),
+                    centre[j] + rp_um * np.sin(angle),
+                    "-",
+                    color=color,
+                    lw=0.7,
+                )
+        for row, axis in enumerate("yz"):
+            ax = axes[row, column]
+            ax.plot(0, 0, "k+", ms=10)
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.set_xlabel("x - x_c (um)")
+            ax.set_ylabel(f"{axis} - {axis}_c (um)")
+            ax.grid(True, alpha=0.3)
+        axes[0, column].set_title(name)
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(
+        f"ISO 9283 test {result.name}: attained positions about the commanded one (+), "
+        "barycentre (x), circle RP_l"
+    )
+    fig.tight_layout()
+    return fig
