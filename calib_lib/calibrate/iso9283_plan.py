@@ -29,11 +29,11 @@ from calib_lib.robot.geometry import matrix_rotation_vector
 from calib_lib.robot.iso9283_cube import (
     CYCLES,
     POSE_NAMES,
-    TestCube,
+    IsoCube,
     cube_in_region,
     cycle_order,
     largest_cube,
-    test_positions,
+    pose_positions,
 )
 from calib_lib.robot.robots import Robot
 from calib_lib.robot.workspace import DEFAULT_REGION, HOME_Q, Region
@@ -50,7 +50,7 @@ class IsoPlan:
     joints q (5, 6) rad on IK branch ``branch``, the line-of-sight check of the five poses
     (None without a tracker position) and the reasons of the rejected attempts."""
 
-    cube: TestCube
+    cube: IsoCube
     cube_given: bool
     positions: np.ndarray
     rotation: np.ndarray
@@ -119,7 +119,7 @@ def _branch(robot: Robot, positions, rotation, q_seed):
 def plan_test(
     robot: Robot,
     region: Region = DEFAULT_REGION,
-    cube: TestCube | None = None,
+    cube: IsoCube | None = None,
     sight: line_of_sight.LineOfSight | None = None,
     q_seed=HOME_Q,
 ) -> IsoPlan:
@@ -138,7 +138,7 @@ def plan_test(
         if not given and not cube_in_region(region, trial):
             rejected["outside the measurement region"] += 1
             continue
-        positions = test_positions(trial)
+        positions = pose_positions(trial)
         rotations = _orientations(positions, sight)
         if not rotations:
             rejected["tracker at P1"] += 1

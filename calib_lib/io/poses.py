@@ -91,7 +91,7 @@ def _labels(table: Table) -> tuple[np.ndarray, np.ndarray] | None:
         raise DatasetError(
             table.path, f"column {given!r} needs a {missing!r} column too (they label one visit)"
         )
-    names = table.frame["pose"].to_numpy(dtype=str)
+    names = table.frame["pose"].tolist()
     bad = [i for i, name in enumerate(names) if not POSE_NAME.fullmatch(name)]
     if bad:
         raise DatasetError(

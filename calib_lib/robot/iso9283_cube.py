@@ -43,7 +43,7 @@ PLANE_CORNERS = (0, 1, 6, 7)  # C1, C2, C7, C8 (0-based) in the order of P2..P5
 
 
 @dataclass(frozen=True)
-class TestCube:
+class IsoCube:
     """An axis-aligned cube: centre (3,) m in the base frame and side (m)."""
 
     centre: tuple[float, float, float]
@@ -62,12 +62,12 @@ class TestCube:
         """C1..C8 (8, 3) m."""
         return np.asarray(self.centre) + 0.5 * self.side * _SIGNS
 
-    def scaled(self, factor: float) -> TestCube:
+    def scaled(self, factor: float) -> IsoCube:
         """The cube shrunk (or grown) about its centre."""
-        return TestCube(self.centre, self.side * factor)
+        return IsoCube(self.centre, self.side * factor)
 
 
-def test_positions(cube: TestCube) -> np.ndarray:
+def pose_positions(cube: IsoCube) -> np.ndarray:
     """P1..P5 (5, 3) m: the centre, then 0.1 L from C1, C2, C7, C8 towards it."""
     centre = np.asarray(cube.centre)
     corners = cube.corners()[list(PLANE_CORNERS)]
@@ -98,7 +98,7 @@ def in_region(region: Region, points) -> np.ndarray:
     )
 
 
-def cube_in_region(region: Region, cube: TestCube, samples: int = 32) -> bool:
+def cube_in_region(region: Region, cube: IsoCube, samples: int = 32) -> bool:
     """Whether the cube lies inside the region (its square's edges sampled, exact inner radius).
 
     The region is a prism over a planar annulus sector; the square footprint
@@ -124,7 +124,7 @@ def cube_in_region(region: Region, cube: TestCube, samples: int = 32) -> bool:
     return bool(in_region(region, points).all())
 
 
-def largest_cube(region: Region, grid: int = 41, tol: float = 1e-4) -> TestCube:
+def largest_cube(region: Region, grid: int = 41, tol: float = 1e-4) -> IsoCube:
     """The largest axis-aligned cube inside the region (bisection on the side).
 
     Centres at mid-height are tried on a grid over the region's footprint, then
@@ -141,7 +141,7 @@ def largest_cube(region: Region, grid: int = 41, tol: float = 1e-4) -> TestCube:
         centres = centres[in_region(region, centres)]
         side, centre = _bisect_side(region, centres, tol)
         if centre is not None and (best is None or side > best.side):
-            best = TestCube(centre, side)
+            best = IsoCube(centre, side)
             centre_xy = np.asarray(centre[:2])
         span *= 2 / (grid - 1)
     if best is None:
@@ -153,7 +153,7 @@ def _bisect_side(region: Region, centres, tol: float):
     """(largest side, its centre) over candidate centres; (0, None) when none fits."""
 
     def fits(side):
-        return next((c for c in centres if cube_in_region(region, TestCube(c, side))), None)
+        return next((c for c in centres if cube_in_region(region, IsoCube(c, side))), None)
 
     low, high = 0.0, region.height[1] - region.height[0]
     best = None

@@ -16,7 +16,7 @@ like sigma sqrt((n - 1) / n), so
 
     RP_l = l̄ + 3 S_l ~ sigma sqrt((n - 1) / n) (2 sqrt(2 / pi) + 3 sqrt(3 - 8 / pi)),
 
-3.6165 sigma sqrt((n - 1) / n), 3.5555 sigma for n = 30.
+3.6161 sigma sqrt((n - 1) / n), 3.5553 sigma for n = 30.
 """
 
 from __future__ import annotations

@@ -24,7 +24,7 @@ from scipy.optimize import brentq
 
 from calib_lib.errors import UsageError
 from calib_lib.robot import ik
-from calib_lib.robot.iso9283_cube import POSE_NAMES, cycle_order, largest_cube, test_positions
+from calib_lib.robot.iso9283_cube import POSE_NAMES, cycle_order, largest_cube, pose_positions
 from calib_lib.robot.robots import Robot
 from calib_lib.robot.workspace import DEFAULT_REGION, HOME_Q, Region
 
@@ -241,7 +241,7 @@ def iso9283_waypoints(robot: Robot, cycles: int, region: Region = DEFAULT_REGION
     down, on the IK branch of HOME_Q; P5 first so that every cycle approaches
     P1 from P5.
     """
-    positions = test_positions(largest_cube(region))
+    positions = pose_positions(largest_cube(region))
     q = ik.ik(robot, ik.tool_down_pose(positions), HOME_Q)
     index = [len(POSE_NAMES) - 1] + [POSE_NAMES.index(name) for name, _ in cycle_order(cycles)]
     return positions[index], q[index]

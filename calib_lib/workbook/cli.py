@@ -514,7 +514,7 @@ def _iso9283_plan(args) -> None:
 
     from calib_lib.calibrate import iso9283_plan
     from calib_lib.files import write_text
-    from calib_lib.robot.iso9283_cube import TestCube
+    from calib_lib.robot.iso9283_cube import IsoCube
     from calib_lib.robot.robots import load_robot
 
     robot = load_robot(args.robot)
@@ -523,7 +523,7 @@ def _iso9283_plan(args) -> None:
     cube = None
     if args.cube is not None:
         try:
-            cube = TestCube(tuple(args.cube[:3]), args.cube[3])
+            cube = IsoCube(tuple(args.cube[:3]), args.cube[3])
         except ValueError as err:
             raise UsageError(f"--cube: {err}") from None
     if args.cycles < 2:
