@@ -100,9 +100,18 @@ def test_largest_cube_and_the_five_poses():
     assert np.allclose((p - corners[0]) @ normal, 0.0, atol=1e-12)
 
 
-@pytest.mark.parametrize("tracker", [None, (0.0, -3.0, 0.3), (2.5, -2.0, 1.0), (-2.0, -3.5, -0.4)])
-def test_plan_poses_reachable_consistent_and_visible(tracker):
-    sight = None if tracker is None else LineOfSight(tracker, 30.0, 40.0)
+@pytest.mark.parametrize(
+    "tracker, acceptance",
+    [
+        (None, 30),
+        ((0.0, -3.0, 0.3), 30),
+        ((2.5, -2.0, 1.0), 30),
+        ((-2.0, -3.5, -0.4), 30),
+        ((0.0, -2.0, 0.3), 5),
+    ],  # 5 deg: P2-P5 of the full cube are 6 deg off, the cube shrinks
+)
+def test_plan_poses_reachable_consistent_and_visible(tracker, acceptance):
+    sight = None if tracker is None else LineOfSight(tracker, acceptance, 40.0)
     plan = iso9283_plan.plan_test(ROBOT, sight=sight)
     assert in_region(DEFAULT_REGION, plan.positions).all()
     assert in_region(DEFAULT_REGION, plan.cube.corners()).all()
@@ -116,7 +125,10 @@ def test_plan_poses_reachable_consistent_and_visible(tracker):
     if sight is not None:
         to_tracker = np.asarray(tracker) - plan.positions
         cosine = np.sum(poses[:, :3, 2] * to_tracker, axis=1) / np.linalg.norm(to_tracker, axis=1)
-        assert np.all(np.degrees(np.arccos(cosine)) <= 30.0)
+        assert np.all(np.degrees(np.arccos(cosine)) <= acceptance)
+        if acceptance == 5:
+            assert plan.rejected["line of sight: facing away"] >= 1
+            assert plan.cube.side < largest_cube(DEFAULT_REGION).side
 
 
 def test_plan_reports_why_it_fails():
