@@ -526,8 +526,8 @@ def _iso9283_plan(args) -> None:
             cube = IsoCube(tuple(args.cube[:3]), args.cube[3])
         except ValueError as err:
             raise UsageError(f"--cube: {err}") from None
-    if args.cycles < 2:
-        raise UsageError(f"--cycles {args.cycles}: repeatability needs at least 2 (ISO 9283: 30)")
+    if not 2 <= args.cycles <= 1000:
+        raise UsageError(f"--cycles {args.cycles}: give 2 to 1000 (ISO 9283: 30)")
     if not args.dwell > 0:
         raise UsageError(f"--dwell {args.dwell:g}: give a positive dwell (s)")
     try:
