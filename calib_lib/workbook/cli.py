@@ -56,6 +56,12 @@ def _run_options(p) -> None:
         choices=("", *PROTOCOLS),
         help="held-out protocol (default: by dataset kind)",
     )
+    p.add_argument(
+        "--model",
+        default=DEFAULTS.model,
+        help="calibrated model JSON: an ISO 9283 test dataset is also evaluated after "
+        "calibration with it",
+    )
 
 
 def _settings(args):
@@ -63,7 +69,7 @@ def _settings(args):
     from calib_lib.workbook.settings import RunSettings
 
     names = {"seed": "seed", "search": "search", "cv": "cv", "threshold": "threshold_mm_s"}
-    names["protocol"] = "protocol"
+    names |= {"protocol": "protocol", "model": "model"}
     values = {field: getattr(args, opt) for opt, field in names.items() if hasattr(args, opt)}
     return RunSettings(**values)
 
@@ -551,39 +557,18 @@ def _iso9283_plan(args) -> None:
 
 
 def _iso9283_evaluate(args) -> None:
-    import io as bytes_io
-
     from calib_lib import io
-    from calib_lib.calibrate import models
-    from calib_lib.evaluate.iso9283 import evaluate_iso9283
-    from calib_lib.files import write_bytes, write_text
-    from calib_lib.plots.iso9283 import attained_positions
+    from calib_lib.workbook.folder import RunFolder
+    from calib_lib.workbook.steps import iso9283
 
-    dataset = io.load_dataset(args.dataset)
-    model = None
-    if args.model:
-        model = models.load(args.model)
-        if model.robot.n_joints != dataset.robot.n_joints:
-            raise DatasetError(
-                args.model,
-                f"a model of {model.robot.n_joints} joints; dataset {dataset.name} has "
-                f"{dataset.robot.n_joints}",
-            )
-    result = evaluate_iso9283(dataset, model)
-    out = Path(args.out)
-    write_text(out / "iso9283.csv", result.table.to_csv(index=False, float_format="%.6f"))
-    write_text(out / "iso9283.md", result.markdown())
-    figure = attained_positions(result)
-    buffer = bytes_io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=110)
-    write_bytes(out / "iso9283.png", buffer.getvalue())
-    for stage in result.commanded:
-        part = result.stage(stage)
+    step = iso9283(io.load_dataset(args.dataset), RunFolder(Path(args.out)), args.model or "")
+    for stage in step.result.commanded:
+        part = step.result.stage(stage)
         print(
             f"{stage}: AP_p {part['AP_p'].min():.4f}-{part['AP_p'].max():.4f} mm, "
             f"RP_l {part['RP_l'].min():.4f}-{part['RP_l'].max():.4f} mm over {len(part)} poses"
         )
-    print(f"-> {out}/iso9283.csv, iso9283.md, iso9283.png")
+    print(f"-> {args.out}/iso9283.csv, iso9283.md, iso9283.png")
 
 
 def _add_iso9283(sub) -> None:

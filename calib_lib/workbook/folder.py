@@ -9,6 +9,7 @@ Layout (what each step writes):
   ``heldout/<model>.csv`` (held-out predictions, m, NaN where a row was never
   held out) with ``heldout/<model>.folds.json`` (step 03; step 04 adds its models);
 - ``beyond/``: ``figures/``, ``tables/``, ``exports/``, ``planning/`` (step 04);
+- ``iso9283.csv``, ``iso9283.md``, ``iso9283.png`` (step 05, ISO 9283 tests);
 - ``metrics.json`` (``calib_lib.workbook.metrics_file``), ``notebooks/``,
   ``report.html`` (the pipeline).
 
@@ -75,6 +76,10 @@ class RunFolder:
     def beyond(self, *parts: str) -> Path:
         """Step 04's outputs: ``beyond/figures/..``, ``beyond/tables/..``, ``beyond/exports``."""
         return self._inside("beyond", *parts)
+
+    def iso9283(self, suffix: str) -> Path:
+        """``iso9283.csv``, ``.md`` or ``.png`` of an ISO 9283 test (step 05)."""
+        return self._inside(f"iso9283.{suffix}")
 
     def relative(self, path) -> str:
         """A path of this run as the report shows it: relative to the run folder."""

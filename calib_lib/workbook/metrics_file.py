@@ -14,6 +14,8 @@ Top-level keys (``SECTIONS``):
 - ``hyperparameters``: the paper-protocol MLS-SVR's gamma, lam, search;
 - ``beyond``: step 04's extra results (compliance, identifiability,
   compensation, noise floor);
+- ``iso9283`` (ISO 9283 tests): one record per pose and stage (mm), the
+  columns of iso9283.csv;
 - ``provenance``: ``calib_lib.workbook.provenance.record``.
 """
 
@@ -37,6 +39,7 @@ SECTIONS = (
     "holdout_protocol",
     "hyperparameters",
     "beyond",
+    "iso9283",
     "provenance",
 )
 MERGED = ("holdout",)  # sections that steps extend rather than replace

@@ -23,6 +23,7 @@ from nbconvert import HTMLExporter
 from calib_lib import config, io
 from calib_lib.errors import DatasetError
 from calib_lib.evaluate import validation
+from calib_lib.evaluate.iso9283 import iso_test
 from calib_lib.io.validate import check_spread
 from calib_lib.robot import kinematics
 from calib_lib.robot.robots import load_robot
@@ -40,6 +41,7 @@ DERIVE, SYNC, FIT, FIGURES = (
     "03_figures_table3",
 )
 BEYOND = "04_beyond_the_paper"
+ISO9283 = "05_iso9283"  # instead of 01-04 for an ISO 9283 test dataset
 
 
 def execute_notebook(name: str, out_dir: Path, parameters: dict, progress: bool = False) -> Path:
@@ -188,11 +190,15 @@ def run(
         "output_dir": str(tmp),
         "robot": _robot_parameter(dataset),
     }
-    names = [DERIVE, SYNC, FIT, FIGURES, BEYOND]
-    if dataset.kind != "timeseries":
-        names.remove(SYNC)
+    if iso_test(dataset) is not None:  # five poses visited 30 times: a test, not a calibration
+        names = [DERIVE, ISO9283]
+    else:
+        names = [DERIVE, SYNC, FIT, FIGURES, BEYOND]
+        if dataset.kind != "timeseries":
+            names.remove(SYNC)
     try:
-        preflight(dataset, folder, settings)
+        if ISO9283 not in names:
+            preflight(dataset, folder, settings)
         executed = [
             execute_notebook(name, folder.notebooks, notebook_parameters(name, values), progress)
             for name in names

@@ -34,6 +34,8 @@ class RunSettings:
     pose_scenario: simulated scenario of that study.
     candidates: random candidate poses of the measurement plan.
     compensation_targets: targets of the compensation study.
+    model: a calibrated model JSON (``calib fit``); an ISO 9283 test dataset is
+        evaluated with it after calibration too ("": before calibration only).
     """
 
     seed: int = 0
@@ -45,6 +47,7 @@ class RunSettings:
     pose_scenario: str = "paper"
     candidates: int = 500
     compensation_targets: int = 200
+    model: str = ""
 
     def __post_init__(self):
         object.__setattr__(self, "pose_counts", tuple(int(n) for n in self.pose_counts))

@@ -6,7 +6,8 @@ folder and returns what the notebook displays.
 - ``fit_paper_models`` (02): nominal and MLS-SVR, the paper's calibration;
 - ``paper_figures`` (03): Figures 6-11, Table 3 and the held-out check;
 - ``beyond`` (04): geometric and hybrid models, identifiability, comparison,
-  compensation, pose-count study.
+  compensation, pose-count study;
+- ``iso9283`` (05, ISO 9283 test datasets only): pose accuracy and repeatability.
 
 ``open_run(dataset, output_dir)`` turns a notebook's parameters into the
 dataset and its ``RunFolder``.
@@ -17,6 +18,15 @@ from calib_lib.workbook.steps.derive import derive
 from calib_lib.workbook.steps.figures import paper_figures
 from calib_lib.workbook.steps.fit import fit_paper_models
 from calib_lib.workbook.steps.inputs import open_run
+from calib_lib.workbook.steps.iso9283 import iso9283
 from calib_lib.workbook.steps.synchronise import synchronise
 
-__all__ = ["beyond", "derive", "fit_paper_models", "open_run", "paper_figures", "synchronise"]
+__all__ = [
+    "beyond",
+    "derive",
+    "fit_paper_models",
+    "iso9283",
+    "open_run",
+    "paper_figures",
+    "synchronise",
+]

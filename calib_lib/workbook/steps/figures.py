@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -99,7 +98,7 @@ def paper_figures(data: io.Dataset, folder: RunFolder, settings: RunSettings) ->
         heldout[model] = metrics.error_stats(predicted[tested], samples.xyz[tested])
     metrics_file.update(
         folder.metrics,
-        **identity(data, folder),
+        **inputs.identity(data, folder),
         table3=stats,
         table3_protocol=TABLE3_PROTOCOL,
         holdout=heldout,
@@ -111,21 +110,3 @@ def paper_figures(data: io.Dataset, folder: RunFolder, settings: RunSettings) ->
         ),
     )
     return PaperFigures(data, points, uncalibrated, calibrated, figures, table3, protocol, heldout)
-
-
-def identity(data: io.Dataset, folder: RunFolder) -> dict:
-    """The metrics.json sections that say what was run on (and the sync of a recording)."""
-    sections = {
-        "dataset": data.name,
-        "data": data.source,
-        "robot": data.robot.name,
-        "citation": data.citation,
-    }
-    if data.kind == "timeseries":
-        summary = json.loads((folder.static / "sync.json").read_text())
-        sections["sync"] = {
-            "offset_s": summary["offset_s"],
-            "drift_ppm": summary["drift_ppm"],
-            "static_count": summary["counts"]["static"],
-        }
-    return sections

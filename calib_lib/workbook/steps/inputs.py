@@ -131,3 +131,21 @@ def heldout_predictions(
     frame = pd.DataFrame(predicted, columns=["x_m", "y_m", "z_m"])
     save_csv(frame, path, index=False, float_format="%.17g")
     return predicted
+
+
+def identity(data: io.Dataset, folder: RunFolder) -> dict:
+    """The metrics.json sections that say what was run on (and the sync of a recording)."""
+    sections = {
+        "dataset": data.name,
+        "data": data.source,
+        "robot": data.robot.name,
+        "citation": data.citation,
+    }
+    if data.kind == "timeseries":
+        summary = json.loads((folder.static / "sync.json").read_text())
+        sections["sync"] = {
+            "offset_s": summary["offset_s"],
+            "drift_ppm": summary["drift_ppm"],
+            "static_count": summary["counts"]["static"],
+        }
+    return sections

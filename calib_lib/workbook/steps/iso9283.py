@@ -1,0 +1,59 @@
+"""Step 05 (ISO 9283 tests only): pose accuracy AP and repeatability RP per pose, before
+calibration and, with a calibrated model, after."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from calib_lib import io
+from calib_lib.calibrate import models
+from calib_lib.errors import DatasetError
+from calib_lib.evaluate.iso9283 import Iso9283Result, evaluate_iso9283, iso_test
+from calib_lib.files import write_text
+from calib_lib.plots.iso9283 import attained_positions
+from calib_lib.workbook import metrics_file
+from calib_lib.workbook.folder import RunFolder, save_figure
+from calib_lib.workbook.steps.inputs import identity
+
+
+@dataclass(frozen=True)
+class IsoStep:
+    """What notebook 05 shows."""
+
+    dataset: io.Dataset
+    result: Iso9283Result
+    figure: object
+    model: str  # the calibrated model's file name, or "" (before calibration only)
+
+
+def load_model(path, dataset: io.Dataset):
+    """A calibrated model JSON for the dataset's robot (DatasetError when it does not fit)."""
+    model = models.load(path)
+    if model.robot.n_joints != dataset.robot.n_joints:
+        raise DatasetError(
+            path,
+            f"a model of {model.robot.n_joints} joints; dataset {dataset.name} has "
+            f"{dataset.robot.n_joints}",
+        )
+    return model
+
+
+def iso9283(data: io.Dataset, folder: RunFolder, model: str = "") -> IsoStep:
+    """Evaluate an ISO 9283 test dataset; writes iso9283.csv, iso9283.md and iso9283.png."""
+    test = iso_test(data)
+    if test is None:
+        raise DatasetError(
+            data.folder / "dataset.yaml",
+            "not an ISO 9283 test: its poses file has no pose and cycle columns",
+        )
+    result = evaluate_iso9283(test, load_model(model, data) if model else None)
+    write_text(folder.iso9283("csv"), result.table.to_csv(index=False, float_format="%.6f"))
+    write_text(folder.iso9283("md"), result.markdown())
+    figure = attained_positions(result)
+    save_figure(figure, folder.iso9283("png"), dpi=110)
+    metrics_file.update(
+        folder.metrics,
+        **identity(data, folder),
+        iso9283=result.table.to_dict(orient="records"),
+    )
+    return IsoStep(data, result, figure, model and str(model).rsplit("/", 1)[-1])
