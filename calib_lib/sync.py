@@ -21,6 +21,15 @@ and the robot (the nominal-FK speed of the joint stream, a local slope over
 +-16 ms, ``local_speed``). At 10 Hz the tracker alone cannot tell the last
 0.1 s of a move from the dwell after it; the dense joint stream can, and the
 tracker's confirmation keeps beam blunders out of the static set.
+
+Before all this, single outliers are dropped from each stream and counted
+(``SyncResult.counts``: joints_outliers, tracker_outliers), so that one bad
+sample cannot fail or distort the whole run: a lone jump in time (a sample
+more than ``ISOLATION_S`` and 100 median steps from both its neighbours in
+time), a tool point more than ``JUMP_M`` from the median of the five samples
+around it (of the tracker's points, or of the joints' nominal FK), and a
+tracker point at exactly (0, 0, 0) (a lost lock). Each stream may span at
+most ``MAX_SPAN_S``.
 """
 
 from __future__ import annotations
@@ -28,17 +37,21 @@ from __future__ import annotations
 import json
 import shutil
 import tempfile
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-from scipy import optimize, signal
+from scipy import ndimage, optimize, signal
 
 from calib_lib.errors import DatasetError
 from calib_lib.paper import STATIC_SPEED_MM_S
 from calib_lib.robot import kinematics
 
 GRID_S = 0.1  # correlation grid step (s): the tracker's 10 Hz
+ISOLATION_S = 1.0  # a sample this far (and 100 median steps) from both neighbours is lone (s)
+ISOLATION_STEPS = 100
+JUMP_M = 0.5  # farther than any arm's tool moves in the 5 samples around a sample (m)
+MAX_SPAN_S = 86400.0  # longest stream (s): a day of recording
 
 
 @dataclass(frozen=True)
@@ -106,7 +119,10 @@ class SyncResult:
 
     time: tracker-clock time of each static sample (s); q (rad); xyz (m,
     tracker frame); group: static run id (waypoint), 0.. in time order.
-    counts: joints_read, tracker_read, matched, dropped, static.
+    counts: joints_read, tracker_read, joints_outliers and tracker_outliers
+    (single outliers dropped before synchronising), matched, dropped (tracker
+    samples without joints), static. tracker_speed and static have one entry
+    per tracker sample read (NaN and False at the outliers).
     """
 
     clock: ClockFit
@@ -392,6 +408,42 @@ def _robot_speed(joints, robot, robot_t, half_width_s: float = 0.016) -> np.ndar
     return speed
 
 
+def lone_samples(t: np.ndarray) -> np.ndarray:
+    """Mask of samples (t sorted, s) far in time from both neighbours: lone wrong stamps."""
+    gap = np.diff(t)
+    if not gap.size:
+        return np.zeros(len(t), dtype=bool)
+    limit = max(ISOLATION_S, ISOLATION_STEPS * float(np.median(gap)))
+    before, after = np.concatenate([[np.inf], gap]), np.concatenate([gap, [np.inf]])
+    return (before > limit) & (after > limit)
+
+
+def position_jumps(xyz: np.ndarray) -> np.ndarray:
+    """Mask of points (N, 3) m more than JUMP_M from the median of the 5 around them."""
+    if len(xyz) < 5:
+        return np.zeros(len(xyz), dtype=bool)
+    median = ndimage.median_filter(xyz, size=(5, 1), mode="mirror")
+    return np.linalg.norm(xyz - median, axis=1) > JUMP_M
+
+
+def without_outliers(joints, tracker, robot):
+    """(joints, tracker, kept tracker mask) without the single outliers of the module doc."""
+    keep_j = ~lone_samples(joints.t)
+    keep_j[keep_j] = ~position_jumps(kinematics.fk(robot, joints.q[keep_j]))
+    keep_t = ~lone_samples(tracker.t) & ~np.all(tracker.xyz == 0.0, axis=1)
+    keep_t[keep_t] = ~position_jumps(tracker.xyz[keep_t])
+    for stream, keep in ((joints, keep_j), (tracker, keep_t)):
+        span = float(np.ptp(stream.t[keep])) if keep.any() else 0.0
+        if span > MAX_SPAN_S:
+            raise DatasetError(
+                stream.path,
+                f"the stream spans {span:.4g} s, more than {MAX_SPAN_S:g} s (a day); "
+                "split the recording",
+            )
+    joints = replace(joints, t=joints.t[keep_j], q=joints.q[keep_j])
+    return joints, replace(tracker, t=tracker.t[keep_t], xyz=tracker.xyz[keep_t]), keep_t
+
+
 def synchronize(joints, tracker, robot, settings: SyncSettings = SyncSettings()) -> SyncResult:
     """Clock fit, resampled joints and static samples of one recording.
 
@@ -401,6 +453,8 @@ def synchronize(joints, tracker, robot, settings: SyncSettings = SyncSettings())
         robot: the nominal robot (with the dataset's tool offset).
     """
     path = tracker.path
+    read = {"joints_read": int(len(joints.t)), "tracker_read": int(len(tracker.t))}
+    joints, tracker, kept = without_outliers(joints, tracker, robot)
     if len(joints.t) < 3 or len(tracker.t) < 3:
         raise DatasetError(
             path if len(tracker.t) < 3 else joints.path, "too few samples to synchronise"
@@ -430,9 +484,9 @@ def synchronize(joints, tracker, robot, settings: SyncSettings = SyncSettings())
         q_s = np.array([q_s[grp == g].mean(axis=0) for g in ids])
         xyz = np.array([xyz[grp == g].mean(axis=0) for g in ids])
         grp = ids
-    counts = {
-        "joints_read": int(len(joints.t)),
-        "tracker_read": int(len(tracker.t)),
+    counts = read | {
+        "joints_outliers": read["joints_read"] - int(len(joints.t)),
+        "tracker_outliers": read["tracker_read"] - int(len(tracker.t)),
         "matched": int(matched.sum()),
         "dropped": int((~matched).sum()),
         "static": int(len(time)),
@@ -444,7 +498,11 @@ def synchronize(joints, tracker, robot, settings: SyncSettings = SyncSettings())
             f"{settings.speed_threshold_mm_s} mm/s), {settings.min_static} "
             "are needed",
         )
-    return SyncResult(clock, time, q_s, xyz, grp, counts, settings, speed, static)
+    speed_read = np.full(len(kept), np.nan)
+    speed_read[kept] = speed
+    static_read = np.zeros(len(kept), dtype=bool)
+    static_read[kept] = static
+    return SyncResult(clock, time, q_s, xyz, grp, counts, settings, speed_read, static_read)
 
 
 ARRAYS = "sync_arrays.npz"

@@ -186,7 +186,15 @@ def test_calib_sync_writes_a_static_dataset_and_leaves_raw_untouched(tmp_path, c
     out = tmp_path / "interim" / data.name
     summary = json.loads((out / "sync.json").read_text())
     assert set(summary) >= {"offset_s", "drift_ppm", "t_ref_s", "peak_ratio", "counts", "groups"}
-    assert set(summary["counts"]) == {"joints_read", "tracker_read", "matched", "dropped", "static"}
+    assert set(summary["counts"]) == {
+        "joints_read",
+        "tracker_read",
+        "joints_outliers",
+        "tracker_outliers",
+        "matched",
+        "dropped",
+        "static",
+    }
     assert abs(summary["offset_s"] - truth["offset_s"]) < 2e-3
     static = io.load_dataset(out)
     assert static.kind == "static" and static.name == data.name

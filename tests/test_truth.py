@@ -71,8 +71,8 @@ def test_no_truth_file_means_measured_data(tmp_path):
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ("robot: [unclosed\n", "not a readable YAML file"),
-        ("!!python/object/apply:os.getcwd []\n", "not a readable YAML file"),
+        ("robot: [unclosed\n", r"not valid YAML \(line 2, column 1: expected ','"),
+        ("!!python/object/apply:os.getcwd []\n", "could not determine a constructor"),
         ("- a list\n", "expected a mapping"),
         ("robot: {nominal: ur5}\n", "missing key 'robot.tool_offset_m'"),
         ("robot: {nominal: 5, tool_offset_m: [0, 0, 0]}\n", "robot.nominal: expected a robot"),

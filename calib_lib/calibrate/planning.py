@@ -25,12 +25,14 @@ import numpy as np
 
 from calib_lib.calibrate import identifiability
 from calib_lib.calibrate.measurement import MeasurementModel, priority
+from calib_lib.errors import UsageError
 from calib_lib.robot import ik, kinematics
 from calib_lib.robot.geometry import matrix_rotation_vector, rotation_vector_matrix
 from calib_lib.robot.robots import Robot
 from calib_lib.robot.workspace import DEFAULT_REGION, HOME_Q, Region
 
 ORIENTATIONS = ("tool-down", "general")
+MAX_DRAWS = 20  # batches of 2n random poses before the region counts as out of reach
 
 
 def region_points(n: int, seed: int = 0, region: Region = DEFAULT_REGION, rng=None) -> np.ndarray:
@@ -72,12 +74,18 @@ def candidate_poses(
         max_tilt: general orientation: largest tilt of the tool from down (rad).
         region: where the tool point goes (base frame).
         q_seed: the IK branch (nearest solution to this configuration).
+
+    Raises:
+        UsageError: fewer than n poses are reachable in ``MAX_DRAWS`` batches of
+            2n random ones (a tool point or robot that cannot reach the region).
     """
     if orientation not in ORIENTATIONS:
         raise ValueError(f"orientation: expected one of {', '.join(ORIENTATIONS)}")
     rng = np.random.default_rng(seed)
     out = []
-    while sum(len(b) for b in out) < n:
+    for _ in range(MAX_DRAWS):
+        if sum(len(b) for b in out) >= n:
+            break
         m = 2 * n
         poses = ik.tool_down_pose(region_points(m, region=region, rng=rng))
         if orientation == "general":
@@ -91,6 +99,13 @@ def candidate_poses(
         q = shifted[np.arange(m), best][ok]
         wrist_ok = np.abs(np.sin(q[:, 4])) > 0.1  # stay away from the wrist singularity
         out.append(q[wrist_ok])
+    found = sum(len(b) for b in out)
+    if found < n:
+        raise UsageError(
+            f"robot {robot.name!r} with tool point {list(robot.tool)} m reaches only {found} "
+            f"of {MAX_DRAWS * 2 * n} random {orientation} poses in the planning region, "
+            f"{n} are needed; is the tool point right (m, flange frame)?"
+        )
     return np.concatenate(out)[:n]
 
 

@@ -22,6 +22,7 @@ from calib_lib.io.poses import read_poses
 from calib_lib.io.records import Dataset
 from calib_lib.io.streams import JOINT_FORMATS, TRACKER_FORMATS, read_joints, read_tracker
 from calib_lib.io.validate import ANGLE_UNITS, LENGTH_UNITS
+from calib_lib.reading import load_yaml
 from calib_lib.robot.robots import BUILTIN, Robot, builtin_names, load_robot
 
 FILENAME = "dataset.yaml"
@@ -58,14 +59,11 @@ def load_dataset(folder) -> Dataset:
     if not folder.is_dir():
         raise DatasetError(folder, "dataset folder not found")
     yaml_path = folder / FILENAME
-    if not yaml_path.is_file():
+    if not yaml_path.exists():
         raise DatasetError(
             yaml_path, f"missing {FILENAME}; every dataset folder needs one (see data/README.md)"
         )
-    try:
-        spec = yaml.safe_load(yaml_path.read_text(encoding="utf-8"))
-    except (yaml.YAMLError, UnicodeDecodeError) as err:
-        raise DatasetError(yaml_path, f"not valid YAML ({err})") from None
+    spec = load_yaml(yaml_path, FILENAME)
     check_spec(yaml_path, spec)
     robot, robot_file = _robot(yaml_path, spec)
     files = {key: _resolve(folder, spec[key]["file"]) for key in FILES_OF_KIND[spec["kind"]]}
@@ -206,7 +204,7 @@ def _robot(yaml_path: Path, spec: dict) -> tuple[Robot, Path | None]:
         robot = load_robot(name)
     else:
         robot_file = _resolve(yaml_path.parent, name)
-        if not robot_file.is_file():
+        if not robot_file.exists():
             raise DatasetError(
                 yaml_path,
                 f"robot {name!r} is neither a built-in model "

@@ -38,7 +38,7 @@ def read_jacobi(
     cell, _ = locators(table, joints)
     q = check_angles(table.path, columns_array(table, joints), angle_unit, cell)
     measured = columns_array(table, TARGET) - columns_array(table, DIF)
-    xyz = check_lengths(table.path, measured, length_unit)
+    xyz = check_lengths(table.path, measured, length_unit, locators(table, joints)[1])
     return StaticSamples(
         q=frozen_array(q),
         xyz=frozen_array(xyz),

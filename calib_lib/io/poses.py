@@ -44,7 +44,8 @@ def read_poses(
     check_units(table, ["time"], "s", "time")
     cell, _ = locators(table, names)
     q = check_angles(table.path, columns_array(table, names), angle_unit, cell)
-    xyz = check_lengths(table.path, columns_array(table, XYZ), length_unit)
+    _, row = locators(table, XYZ)
+    xyz = check_lengths(table.path, columns_array(table, XYZ), length_unit, row)
     has = set(table.columns).__contains__
     return StaticSamples(
         frozen_array(q),

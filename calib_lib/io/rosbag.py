@@ -19,6 +19,7 @@ from calib_lib.errors import DatasetError
 from calib_lib.files import atomic_target
 from calib_lib.io.records import JointStream
 from calib_lib.io.validate import joint_stream, writer_arrays
+from calib_lib.reading import load_yaml, regular_file
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 STORES = {1: Stores.ROS1_NOETIC, 2: Stores.ROS2_HUMBLE}
@@ -57,10 +58,12 @@ def write_bag(path: Path, t, q, joint_names, topic: str, version: int) -> Path:
 def read_bag(path: Path, joint_names, topic: str, version: int) -> JointStream:
     """Joints (s, rad) in chain order ``joint_names`` from a bag's JointState topic."""
     path = Path(path)
-    if version == 1 and not path.is_file():
-        raise DatasetError(path, "bag file not found" if not path.exists() else "not a file")
-    if version == 2 and not (path / "metadata.yaml").is_file():
-        raise DatasetError(path, "not a ROS 2 bag: expected a folder with metadata.yaml")
+    if version == 1:
+        if not path.exists():
+            raise DatasetError(path, "bag file not found")
+        regular_file(path, "ROS 1 bag file")
+    else:
+        _check_bag_folder(path)
     try:
         stamps, names, positions = _messages(path, topic, version)
     except DatasetError:
@@ -99,6 +102,17 @@ def read_bag(path: Path, joint_names, topic: str, version: int) -> JointStream:
         lambda k: f"message {k + 1}",
         notes,
     )
+
+
+def _check_bag_folder(path: Path) -> None:
+    """DatasetError unless path is a ROS 2 bag folder whose metadata.yaml reads safely and
+    whose files are all regular files (a FIFO would block the storage back end)."""
+    if not (path / "metadata.yaml").exists():
+        raise DatasetError(path, "not a ROS 2 bag: expected a folder with metadata.yaml")
+    load_yaml(path / "metadata.yaml", "ROS 2 bag metadata file")
+    for entry in sorted(path.iterdir()):
+        if not entry.is_dir():
+            regular_file(entry, "file of a ROS 2 bag")
 
 
 def _messages(path: Path, topic: str, version: int):

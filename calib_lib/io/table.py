@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 from calib_lib.errors import DatasetError
+from calib_lib.reading import read_text
 
 WHITESPACE = None  # delimiter value meaning "runs of spaces or tabs"
 UNIT_SUFFIX = re.compile(r"(?P<name>.*?)\s*(?:\[(?P<bracket>[^\[\]]+)\]|\((?P<paren>[^()]+)\))")
@@ -33,15 +34,8 @@ UNIT_OF_SPELLING = {spelling: unit for unit, names in UNIT_SPELLINGS.items() for
 
 
 def read_lines(path: Path) -> list[str]:
-    """The file's lines; DatasetError when it is missing, a folder, binary or empty."""
-    if not path.exists():
-        raise DatasetError(path, "file not found")
-    if not path.is_file():
-        raise DatasetError(path, "not a file")
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except UnicodeDecodeError as err:
-        raise DatasetError(path, f"not a text file (byte {err.start} is not UTF-8)") from None
+    """The file's lines; DatasetError when it is missing, not a regular file, binary or empty."""
+    text = read_text(path, "text file")
     if not text.strip():
         raise DatasetError(path, "empty file")
     return text.splitlines()

@@ -5,7 +5,7 @@ pose, clock, noise, waypoint times), outside the dataset folder so that no
 stage reads it by accident. ``calib_lib.simulate.writer.truth_dict`` builds
 its content; ``write_truth`` writes it with sorted keys and Python's shortest
 round-trip floats (the same seed gives the same bytes); ``read_truth`` reads
-it back, with ``yaml.safe_load``.
+it back, with ``calib_lib.reading.load_yaml``.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import yaml
 
 from calib_lib.errors import DatasetError
 from calib_lib.files import write_text
+from calib_lib.reading import load_yaml
 from calib_lib.robot.robots import Robot, load_robot
 
 SUFFIX = ".truth.yaml"
@@ -64,12 +65,9 @@ def read_truth(dataset_folder) -> Truth | None:
         DatasetError: the file is not valid YAML or lacks what a truth holds.
     """
     path = truth_path(dataset_folder)
-    if not path.is_file():
+    if not path.exists():
         return None
-    try:
-        spec = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (yaml.YAMLError, UnicodeDecodeError) as err:
-        raise DatasetError(path, f"not a readable YAML file ({type(err).__name__})") from None
+    spec = load_yaml(path, "truth file")
     if not isinstance(spec, dict):
         raise DatasetError(path, "expected a mapping of keys (robot, tracker, clock, ...)")
     name = _value(path, spec, "robot.nominal")

@@ -15,6 +15,9 @@ Rules (documented in data/README.md):
   away); with length_unit m, the box is above 100 m (the file is in mm).
   Checked when there are at least 2 positions. Points that all sit at one
   place far from the origin pass here; ``check_spread`` rejects them.
+- range: a position more than 100 m from the origin (beyond any tracker's
+  reach) or a time stamp beyond +-1e10 s (the year 2286 in Unix time) is a
+  blunder of the file, named by its line.
 - spread: static positions (of the robot's nominal FK, m) whose second
   largest RMS spread about their mean is below 1 mm lie at one place or on a
   line; no registration to the tracker can be fitted to them.
@@ -39,6 +42,8 @@ MAX_COORD_MM = 20.0
 MAX_SPAN_M = 100.0
 MAX_BACKWARD_FRACTION = 0.01
 MIN_SPREAD_M = 1e-3
+MAX_POSITION_M = 100.0
+MAX_TIME_S = 1e10
 
 Locate = Callable[[int, int], str]  # (row, column index) -> "line 5, column 'q2'"
 
@@ -73,9 +78,14 @@ def check_angles(path: Path, q_file: np.ndarray, unit: str, locate: Locate) -> n
     return q
 
 
-def check_lengths(path: Path, xyz_file: np.ndarray, unit: str) -> np.ndarray:
-    """Positions in the file's unit -> m, after the span rules above."""
+def check_lengths(
+    path: Path, xyz_file: np.ndarray, unit: str, locate_row: Callable[[int], str]
+) -> np.ndarray:
+    """Positions in the file's unit -> m, after the range and span rules above."""
     xyz = xyz_file * unit_factor(path, unit, "length")
+    far = np.flatnonzero(np.abs(xyz).max(axis=1, initial=0.0) > MAX_POSITION_M)
+    if far.size and (far.size <= len(xyz) / 2 or len(xyz) < 2):  # blunders, not the unit
+        _too_far(path, xyz_file, unit, locate_row, far[0])
     if len(xyz) < 2:
         return xyz
     span = float(np.ptp(xyz, axis=0).max())
@@ -88,7 +98,17 @@ def check_lengths(path: Path, xyz_file: np.ndarray, unit: str) -> np.ndarray:
         raise DatasetError(
             path, f"positions span {span:.3g} m; are they in mm? (declared length_unit: m)"
         )
+    if far.size:
+        _too_far(path, xyz_file, unit, locate_row, far[0])
     return xyz
+
+
+def _too_far(path: Path, xyz_file: np.ndarray, unit: str, locate_row, row: int):
+    raise DatasetError(
+        path,
+        f"{locate_row(row)}: position {xyz_file[row].tolist()} {unit} lies more than "
+        f"{MAX_POSITION_M:g} m from the origin, beyond any tracker's reach",
+    )
 
 
 def check_spread(positions: np.ndarray, path=None) -> None:
@@ -108,6 +128,13 @@ def time_order(path: Path, t: np.ndarray, locate_row: Callable[[int], str]):
     """Row order that sorts t and drops repeated times: (index, dropped count, notes)."""
     if len(t) < 2:
         raise DatasetError(path, f"a stream needs at least 2 samples, this one has {len(t)}")
+    absurd = np.flatnonzero(np.abs(t) > MAX_TIME_S)
+    if absurd.size:
+        raise DatasetError(
+            path,
+            f"{locate_row(absurd[0])}: time {t[absurd[0]]:g} s lies beyond +-{MAX_TIME_S:g} s "
+            "(the year 2286 in Unix time); no clock gives it",
+        )
     backward = np.flatnonzero(np.diff(t) < 0)
     steps = len(t) - 1
     if backward.size > MAX_BACKWARD_FRACTION * steps:
@@ -171,7 +198,7 @@ def tracker_stream(
     notes=(),
 ) -> TrackerStream:
     """A TrackerStream from file values, checked, converted to m and sorted by time."""
-    xyz = check_lengths(path, xyz_file, unit)
+    xyz = check_lengths(path, xyz_file, unit, locate_row)
     order, dropped, time_notes = time_order(path, t, locate_row)
     return TrackerStream(
         frozen_array(t[order]), frozen_array(xyz[order]), Path(path), dropped, (*notes, *time_notes)

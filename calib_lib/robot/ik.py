@@ -29,6 +29,7 @@ import math
 
 import numpy as np
 
+from calib_lib.errors import DatasetError
 from calib_lib.robot.geometry import invert_transform
 from calib_lib.robot.robots import Robot, load_robot
 
@@ -37,19 +38,36 @@ _UR_ALPHA = (math.pi / 2, 0.0, 0.0, math.pi / 2, -math.pi / 2, 0.0)
 _EDGE = 1e-9
 
 
-def check_ur_structure(robot: Robot) -> None:
-    """Raise ValueError unless the robot has the UR-type structure solved here."""
+#: what needs this module's IK, for the error on another kind of arm
+NEEDED_BY = "calib plan, and notebook 04's pose planning and compensation,"
+
+
+def ur_structure_problem(robot: Robot) -> str | None:
+    """Why the robot is not of the UR type solved here, or None when it is."""
     if robot.n_joints != 6:
-        raise ValueError(f"robot {robot.name!r}: analytic IK needs 6 joints, not {robot.n_joints}")
+        return f"it has {robot.n_joints} joints, not 6"
     if any(abs(a - b) > 1e-12 for a, b in zip(robot.alpha, _UR_ALPHA, strict=True)):
-        raise ValueError(
-            f"robot {robot.name!r}: analytic IK needs alpha = (pi/2, 0, 0, pi/2, "
-            f"-pi/2, 0), got {robot.alpha}"
-        )
+        return f"it has alpha = {robot.alpha}, not (pi/2, 0, 0, pi/2, -pi/2, 0)"
     if any(abs(robot.a[i]) > 1e-12 for i in (0, 3, 4, 5)):
-        raise ValueError(f"robot {robot.name!r}: analytic IK needs a1 = a4 = a5 = a6 = 0")
+        return "a1, a4, a5 and a6 are not all 0"
     if abs(robot.a[1]) < 1e-9 or abs(robot.a[2]) < 1e-9:
-        raise ValueError(f"robot {robot.name!r}: analytic IK needs non-zero a2 and a3")
+        return "a2 or a3 is 0"
+    return None
+
+
+def check_ur_structure(robot: Robot) -> None:
+    """Unless the robot has the UR-type structure solved here: a DatasetError naming its
+    robot file, or a ValueError for a robot built in code."""
+    problem = ur_structure_problem(robot)
+    if problem is None:
+        return
+    message = (
+        f"{NEEDED_BY} need a UR-type arm (analytic inverse kinematics); robot "
+        f"{robot.name!r} is not one: {problem}"
+    )
+    if robot.file is not None:
+        raise DatasetError(robot.file, message)
+    raise ValueError(message)
 
 
 def _link(theta, d, a, alpha) -> np.ndarray:

@@ -15,9 +15,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from calib_lib.errors import DatasetError
+from calib_lib.reading import MAX_CONFIG_BYTES, load_yaml, read_text
 
 UR_JOINT_NAMES = (
     "shoulder_pan_joint",
@@ -27,6 +27,17 @@ UR_JOINT_NAMES = (
     "wrist_2_joint",
     "wrist_3_joint",
 )
+#: plausible ranges of a robot file's values: links of any industrial arm (m),
+#: a tool point (m, flange frame), DH angles (rad)
+MAX_LINK_M = 5.0
+MAX_TOOL_M = 2.0
+MAX_DH_ANGLE_RAD = 2 * math.pi
+DH_LIMITS = {
+    "d": (MAX_LINK_M, "m"),
+    "a": (MAX_LINK_M, "m"),
+    "alpha": (MAX_DH_ANGLE_RAD, "rad"),
+    "theta_offset": (MAX_DH_ANGLE_RAD, "rad"),
+}
 _HALF_PI = math.pi / 2
 _UR_ALPHA = (_HALF_PI, 0.0, 0.0, _HALF_PI, -_HALF_PI, 0.0)
 
@@ -41,6 +52,7 @@ class Robot:
         joint_names: one name per joint, in chain order.
         tool: tool point in the flange frame (m).
         source: where the values come from (free text, printed in reports).
+        file: the robot YAML file it was read from (None for built-in models).
     """
 
     name: str
@@ -51,6 +63,7 @@ class Robot:
     joint_names: tuple[str, ...]
     tool: tuple[float, float, float] = (0.0, 0.0, 0.0)
     source: str = field(default="", compare=False)
+    file: Path | None = field(default=None, compare=False)
 
     def __post_init__(self):
         n = len(self.d)
@@ -186,13 +199,35 @@ def load_robot(name_or_path: str | Path | Robot, calibration: str | Path | None 
     return robot
 
 
+def _is_number(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def value_problem(key: str, value) -> str | None:
+    """What is wrong with one DH value (``DH_LIMITS``) or tool coordinate (m), or None."""
+    limit, unit = DH_LIMITS.get(key, (MAX_TOOL_M, "m"))
+    if not _is_number(value):
+        return f"not a number ({value!r})"
+    if not math.isfinite(value):
+        return f"{value} is not finite"
+    if abs(value) > limit:
+        hint = "is it in mm?" if unit == "m" else "is it in degrees?"
+        return f"{value:g} {unit} lies beyond +-{limit:g} {unit}; {hint}"
+    return None
+
+
+def _joint_names_problem(names, n: int) -> str | None:
+    if not isinstance(names, list | tuple) or len(names) != n:
+        return f"'joint_names' must list {n} names, one per dh row"
+    if not all(isinstance(name, str) and name for name in names):
+        return f"'joint_names' must be non-empty text, got {names!r}"
+    if len(set(names)) != n:
+        return f"'joint_names' repeats a name: {list(names)}"
+    return None
+
+
 def _robot_from_yaml(path: Path) -> Robot:
-    if not path.is_file():
-        raise DatasetError(path, "robot file not found")
-    try:
-        spec = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as err:
-        raise DatasetError(path, f"not valid YAML ({err})") from None
+    spec = load_yaml(path, "robot YAML file")
     if not isinstance(spec, dict):
         raise DatasetError(path, "expected a mapping with name, joint_names, dh, tool_offset_m")
     rows = spec.get("dh")
@@ -211,24 +246,29 @@ def _robot_from_yaml(path: Path) -> Robot:
             raise DatasetError(path, f"dh row {i}: unknown keys {sorted(unknown)}")
         for key, values in columns.items():
             value = row.get(key, 0.0)
-            if not isinstance(value, int | float) or isinstance(value, bool):
-                raise DatasetError(path, f"dh row {i}, {key}: not a number ({value!r})")
+            problem = value_problem(key, value)
+            if problem:
+                raise DatasetError(path, f"dh row {i}, {key}: {problem}")
             values.append(float(value))
     n = len(rows)
     names = spec.get("joint_names", [f"joint_{i}" for i in range(1, n + 1)])
-    if not isinstance(names, list) or len(names) != n:
-        raise DatasetError(path, f"'joint_names' must list {n} names, one per dh row")
+    problem = _joint_names_problem(names, n)
+    if problem:
+        raise DatasetError(path, problem)
     tool = spec.get("tool_offset_m", [0.0, 0.0, 0.0])
-    if not (
-        isinstance(tool, list) and len(tool) == 3 and all(isinstance(v, int | float) for v in tool)
-    ):
+    if not (isinstance(tool, list) and len(tool) == 3):
         raise DatasetError(path, f"'tool_offset_m' must be 3 numbers in m, got {tool!r}")
+    for axis, value in zip("xyz", tool, strict=True):
+        problem = value_problem("tool", value)
+        if problem:
+            raise DatasetError(path, f"tool_offset_m, {axis}: {problem}")
     try:
         robot = Robot(
             str(spec.get("name", path.stem)),
             joint_names=tuple(names),
             tool=tuple(tool),
             source=str(spec.get("source", path)),
+            file=path,
             **columns,
         )
     except ValueError as err:
@@ -242,10 +282,9 @@ _CONF_KEY = re.compile(r"^\s*(delta_theta|delta_a|delta_d|delta_alpha)\s*=?\s*\[
 def read_calibration_conf(path: str | Path) -> dict[str, list[float]]:
     """The [DH] deltas of a UR controller calibration.conf (m and rad)."""
     path = Path(path)
-    if not path.is_file():
-        raise DatasetError(path, "calibration file not found")
     deltas, section = {}, None
-    for number, line in enumerate(path.read_text().splitlines(), start=1):
+    text = read_text(path, "calibration.conf file", MAX_CONFIG_BYTES)
+    for number, line in enumerate(text.splitlines(), start=1):
         stripped = line.strip()
         if stripped.startswith("[") and stripped.endswith("]") and "=" not in stripped:
             section = stripped[1:-1].strip()
@@ -295,14 +334,34 @@ def robot_to_dict(robot: Robot) -> dict:
 
 
 def robot_from_dict(spec: dict) -> Robot:
-    """The robot of ``robot_to_dict``."""
+    """The robot of ``robot_to_dict``; ValueError saying what is missing or implausible."""
+    if not isinstance(spec, dict):
+        raise ValueError(f"robot: expected an object, got {type(spec).__name__}")
+    missing = [k for k in ("name", *DH_LIMITS, "joint_names", "tool") if k not in spec]
+    if missing:
+        raise ValueError(f"robot: missing key {missing[0]!r}")
+    if not isinstance(spec["name"], str) or not isinstance(spec.get("source", ""), str):
+        raise ValueError("robot: name and source must be text")
+    names = spec["joint_names"]
+    problem = _joint_names_problem(names, len(names) if isinstance(names, list) else -1)
+    if problem:
+        raise ValueError(f"robot: {problem}")
+    for key in (*DH_LIMITS, "tool"):
+        values = spec[key]
+        size = 3 if key == "tool" else len(names)
+        if not isinstance(values, list) or len(values) != size:
+            raise ValueError(f"robot: {key} must list {size} numbers")
+        for i, value in enumerate(values, start=1):
+            problem = value_problem(key, value)
+            if problem:
+                raise ValueError(f"robot: {key} {i}: {problem}")
     return Robot(
         spec["name"],
         tuple(spec["d"]),
         tuple(spec["a"]),
         tuple(spec["alpha"]),
         tuple(spec["theta_offset"]),
-        tuple(spec["joint_names"]),
+        tuple(names),
         tuple(spec["tool"]),
         spec.get("source", ""),
     )

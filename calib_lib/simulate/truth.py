@@ -37,11 +37,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import yaml
 from scipy.optimize import least_squares
 
 from calib_lib import config
 from calib_lib.errors import DatasetError
+from calib_lib.reading import load_yaml
 from calib_lib.robot import kinematics
 from calib_lib.robot.geometry import kabsch
 from calib_lib.robot.gravity import GRAVITY as GRAVITY  # re-exported for the writer and tests
@@ -141,7 +141,7 @@ def factory_deltas(robot: str = "ur5") -> tuple[np.ndarray, str]:
             "of a real robot from this file (it comes with the repository; "
             "restore it, or choose another --geometry)",
         )
-    spec = yaml.safe_load(path.read_text())
+    spec = load_yaml(path, "factory calibration file")
     for entry in (spec or {}).get("calibrations", []):
         if entry.get("robot") == robot:
             deltas = np.zeros((6, 5))

@@ -2,8 +2,10 @@
 
 Each case folder holds a dataset (dataset.yaml and its files, or the files
 without it) and ``expected_error.txt``: a regular expression the one-line
-error of ``calib run`` must match, or ``ok`` for a case that must run
-(an extra unknown column is allowed). Cases share two small valid bases,
+error of ``calib run`` must match, ``ok`` for a case that must run (an extra
+unknown column is allowed), or ``sync-ok`` for a recording with single
+outliers that ``calib sync`` must drop and count: ``expected_counts.json``
+holds the counts of sync.json it must give. Cases share two small valid bases,
 ``_base_recording`` (a 40 s simulated run, joints at 25 Hz) and
 ``_base_static`` (60 static poses), by relative paths.
 
@@ -15,6 +17,7 @@ regenerated and compared.
 
 from __future__ import annotations
 
+import json
 import shutil
 import sys
 from pathlib import Path
@@ -59,6 +62,30 @@ def _static_spec(name: str, **changes) -> dict:
 
 def _write_yaml(folder: Path, spec) -> None:
     (folder / "dataset.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
+
+
+def _yaml_text(spec) -> list[str]:
+    return yaml.safe_dump(spec, sort_keys=False).splitlines()
+
+
+def _robot_yaml(d1: float = 0.089159, **changes) -> list[str]:
+    """A UR5 robot YAML (m, rad) with another d1 (m) or top-level keys changed."""
+    d, a = [d1, 0, 0, 0.10915, 0.09465, 0.0823], [0, -0.425, -0.39225, 0, 0, 0]
+    alpha = [1.5707963267948966, 0, 0, 1.5707963267948966, -1.5707963267948966, 0]
+    spec = {
+        "name": "my-ur5",
+        "joint_names": [f"joint_{i}" for i in range(1, 7)],
+        "dh": [{"d": d[i], "a": a[i], "alpha": alpha[i]} for i in range(6)],
+    }
+    spec.update(changes)
+    return _yaml_text(spec)
+
+
+def _alias_bomb() -> list[str]:
+    """Nine levels of nine aliases each: 387 million values once expanded."""
+    lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x]"]
+    lines += [f"a{k}: &a{k} [{', '.join([f'*a{k - 1}'] * 9)}]" for k in range(1, 9)]
+    return lines + ["name: bomb"]
 
 
 def _bases(root: Path):
@@ -118,29 +145,40 @@ def build(root: Path) -> None:
     joints, tracker, poses = _bases(root)
     head = joints[:301]  # reader checks need no whole recording
 
-    def case(name: str, expected: str, spec=None, files=None):
+    def case(name: str, expected: str, spec=None, files=None, counts=None):
         folder = root / name
         folder.mkdir()
         if spec is not None:
             _write_yaml(folder, spec)
+        if counts is not None:
+            (folder / "expected_counts.json").write_text(json.dumps(counts, indent=1) + "\n")
         for file, content in (files or {}).items():
-            if isinstance(content, bytes):
+            if file.endswith("/"):
+                (folder / file).mkdir()
+                (folder / file / "README.txt").write_text("a folder, not a file\n")
+            elif isinstance(content, bytes):
                 (folder / file).write_bytes(content)
             else:
                 _lines(folder / file, content)
         (folder / "expected_error.txt").write_text(expected + "\n")
 
-    def own_joints(name, expected, lines, **changes):
+    def own_joints(name, expected, lines, counts=None, **changes):
         spec = _recording_spec(
             name, joints={"file": "joints.csv", "format": "csv", "angle_unit": "rad"}, **changes
         )
-        case(name, expected, spec, {"joints.csv": lines})
+        case(name, expected, spec, {"joints.csv": lines}, counts)
 
-    def own_tracker(name, expected, lines, length_unit="mm"):
+    def own_tracker(name, expected, lines, length_unit="mm", counts=None):
         spec = _recording_spec(
             name, tracker={"file": "tracker.csv", "format": "csv", "length_unit": length_unit}
         )
-        case(name, expected, spec, {"tracker.csv": lines})
+        case(name, expected, spec, {"tracker.csv": lines}, counts)
+
+    def own_yaml(name, expected, lines):
+        case(name, expected, files={"dataset.yaml": lines})
+
+    def own_robot(name, expected, lines):
+        case(name, expected, _recording_spec(name, robot="robot.yaml"), {"robot.yaml": lines})
 
     def own_poses(name, expected, lines):
         spec = _static_spec(
@@ -331,6 +369,113 @@ def build(root: Path) -> None:
         _cell(poses, 3, -1, "2.5"),
     )
     own_poses("nan-in-positions", r"poses\.csv: line 6, column 'x'.*NaN", _cell(poses, 5, 6, "nan"))
+    _hostile_cases(
+        case, own_joints, own_tracker, own_poses, own_yaml, own_robot, joints, tracker, poses
+    )
+    _outlier_cases(own_joints, own_tracker, joints, tracker)
+
+
+def _hostile_cases(
+    case, own_joints, own_tracker, own_poses, own_yaml, own_robot, joints, tracker, poses
+):
+    """Hostile and careless files: unsafe YAML, absurd values, folders for files."""
+    spec = _yaml_text(_recording_spec("yaml"))
+    own_yaml(
+        "yaml-python-tag",
+        r"dataset\.yaml: not valid YAML \(line 1, column 7: could not determine a constructor "
+        r"for the tag .*python/object/apply:os\.system",
+        ["name: !!python/object/apply:os.system [echo owned]"] + spec[1:],
+    )
+    own_yaml(
+        "yaml-syntax-error",
+        r"dataset\.yaml: not valid YAML \(line \d+, column \d+: ",
+        spec[:2] + ["robot: [ur5"] + spec[3:],
+    )
+    own_yaml("yaml-alias-bomb", r"dataset\.yaml: .*aliases expand to more than", _alias_bomb())
+    own_yaml(
+        "yaml-duplicate-key",
+        r"dataset\.yaml: not valid YAML \(line \d+, column 1: duplicate key 'source' "
+        r"\(first on line \d+\)",
+        spec + ["source: measured"],
+    )
+    own_yaml("yaml-nested-too-deep", r"dataset\.yaml: .*nested too deeply", ["[" * 5000])
+    case(
+        "yaml-not-utf8", r"dataset\.yaml: not a text file", files={"dataset.yaml": b"\xff\xfe\x00"}
+    )
+    own_robot(
+        "robot-link-in-mm",
+        r"robot\.yaml: dh row 1, d: 89\.159 m lies beyond \+-5 m; is it in mm\?",
+        _robot_yaml(d1=89.159),
+    )
+    own_robot(
+        "robot-infinite-value",
+        r"robot\.yaml: tool_offset_m, z: inf is not finite",
+        _robot_yaml() + ["tool_offset_m: [0, 0, .inf]"],
+    )
+    own_robot(
+        "robot-duplicate-key",
+        r"robot\.yaml: not valid YAML \(.*duplicate key 'name'",
+        _robot_yaml() + ["name: other"],
+    )
+    own_robot(
+        "robot-joint-names-not-text",
+        r"robot\.yaml: 'joint_names' must be non-empty text",
+        _robot_yaml(joint_names=[[1], 2, 3, 4, 5, 6]),
+    )
+    own_tracker(
+        "absurd-time-stamp",
+        r"tracker\.csv: line 11: time 1e\+300 s lies beyond",
+        _cell(tracker, 10, 0, "1e300"),
+    )
+    own_tracker(
+        "tracker-blunder-absurd-size",
+        r"tracker\.csv: line 21: position .* mm lies more than 100 m from the origin",
+        _cell(tracker, 20, 1, "1e298"),
+    )
+    own_poses(
+        "poses-absurd-position",
+        r"poses\.csv: line 8: position .* mm lies more than 100 m from the origin",
+        _cell(poses, 7, 7, "-4e5"),
+    )
+    spread = [joints[0]] + [
+        ",".join([f"{1000.0 * k:.1f}"] + line.split(",")[1:]) for k, line in enumerate(joints[1:])
+    ]
+    own_joints("stream-spans-days", r"joints\.csv: the stream spans .* more than 86400 s", spread)
+    case(
+        "data-file-is-a-folder",
+        r"joints\.csv: is a folder, expected a text file",
+        _recording_spec(
+            "data-file-is-a-folder",
+            joints={"file": "joints.csv", "format": "csv", "angle_unit": "rad"},
+        ),
+        {"joints.csv/": None},
+    )
+
+
+def _outlier_cases(own_joints, own_tracker, joints, tracker):
+    """Single outliers in good recordings: dropped and counted by calib sync."""
+    n_joints, n_tracker = len(joints) - 1, len(tracker) - 1
+    own_tracker(
+        "lone-zero-tracker-sample",
+        "sync-ok",
+        [tracker[0]]
+        + tracker[1:201]
+        + ["{},0,0,0".format(tracker[201].split(",")[0])]
+        + tracker[202:],
+        counts={"tracker_read": n_tracker, "tracker_outliers": 1, "joints_outliers": 0},
+    )
+    own_tracker(
+        "lone-tracker-stamp-jump",
+        "sync-ok",
+        _cell(tracker, 150, 0, "98765.4"),
+        counts={"tracker_read": n_tracker, "tracker_outliers": 1, "joints_outliers": 0},
+    )
+    own_joints(
+        "lone-joint-stamp-jump",
+        "sync-ok",
+        _cell(joints, 400, 0, "3000000.0"),
+        counts={"joints_read": n_joints, "joints_outliers": 1, "tracker_outliers": 0},
+    )
 
 
 if __name__ == "__main__":

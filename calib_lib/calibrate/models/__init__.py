@@ -10,9 +10,10 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
+from calib_lib.calibrate.models import fields
+from calib_lib.calibrate.models.fields import ModelFileError
 from calib_lib.calibrate.models.geometric import GeometricModel
 from calib_lib.calibrate.models.hybrid import HybridModel
 from calib_lib.calibrate.models.nominal import NominalModel
@@ -20,6 +21,7 @@ from calib_lib.calibrate.models.regression import RegressionModel
 from calib_lib.errors import DatasetError
 from calib_lib.files import write_json
 from calib_lib.io import StaticSamples
+from calib_lib.reading import load_json
 
 METHODS = {
     "nominal": NominalModel,
@@ -39,10 +41,9 @@ def fit(method: str, samples: StaticSamples, robot, **options):
 
 
 def from_dict(spec: dict):
-    """Rebuild a model from its ``to_dict()``."""
-    if spec.get("method") not in METHODS:
-        raise ValueError(f"unknown model method {spec.get('method')!r}")
-    return METHODS[spec["method"]].from_dict(spec)
+    """Rebuild a model from its ``to_dict()``; ModelFileError for content it cannot be."""
+    method = fields.choice(spec, "method", tuple(METHODS))
+    return METHODS[method].from_dict(spec)
 
 
 def save(model, path) -> Path:
@@ -51,12 +52,10 @@ def save(model, path) -> Path:
 
 
 def load(path):
-    """A model from a JSON file of ``save``."""
+    """A model from a JSON file of ``save``; DatasetError naming the file when it is not one."""
     path = Path(path)
+    spec = load_json(path, "model file")
     try:
-        spec = json.loads(path.read_text())
         return from_dict(spec)
-    except FileNotFoundError:
-        raise DatasetError(path, "model file not found") from None
-    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as err:
+    except ModelFileError as err:
         raise DatasetError(path, f"not a model file of calib fit ({err})") from None

@@ -29,12 +29,13 @@ from scipy.optimize import least_squares
 
 from calib_lib.calibrate import identifiability
 from calib_lib.calibrate.measurement import MeasurementModel, priority
+from calib_lib.calibrate.models import fields
 from calib_lib.calibrate.models.base import require_samples
 from calib_lib.errors import DatasetError
 from calib_lib.io import StaticSamples
 from calib_lib.io.validate import check_spread
 from calib_lib.robot import kinematics
-from calib_lib.robot.robots import Robot, robot_from_dict, robot_to_dict
+from calib_lib.robot.robots import Robot, robot_to_dict
 
 LOSSES = ("soft_l1", "huber")
 MAD_SIGMA = 1.4826  # sigma of a normal distribution per median absolute deviation
@@ -217,23 +218,35 @@ class GeometricModel:
 
     @classmethod
     def from_dict(cls, spec: dict) -> GeometricModel:
-        robot = robot_from_dict(spec["robot"])
-        model = cls(
+        """The model of ``to_dict``; ModelFileError for a value it cannot be."""
+        robot = fields.robot(spec)
+        rotation0 = fields.rotation(spec, "rotation0")
+        compliance = fields.flag(spec, "compliance")
+        names = MeasurementModel(robot, rotation0, compliance).names
+        if fields.value(spec, "names") != names:
+            raise fields.ModelFileError("names: do not match the geometric model's parameters")
+        errors = fields.value(spec, "std_errors")
+        if isinstance(errors, list):
+            errors = [-1.0 if v is None else v for v in errors]  # None: a fixed parameter
+        std_errors = fields.array({"std_errors": errors}, "std_errors", (len(names),))
+        reasons = spec.get("reasons", {})
+        if not isinstance(reasons, dict) or not all(isinstance(v, str) for v in reasons.values()):
+            raise fields.ModelFileError("reasons: expected an object of texts")
+        n_fitted = int(fields.integers(spec, "n_fitted", (), 0, 10**9))
+        optional = {"outliers": [], "robust": ""} | spec
+        return cls(
             robot,
-            np.array(spec["rotation0"], dtype=float),
-            bool(spec["compliance"]),
-            np.array(spec["values"], dtype=float),
-            np.array(spec["free"], dtype=bool),
-            np.array([np.nan if v is None else v for v in spec["std_errors"]], dtype=float),
-            dict(spec.get("reasons", {})),
-            float(spec["sigma_m"]),
-            int(spec["n_fitted"]),
-            np.array(spec.get("outliers", []), dtype=int),
-            spec.get("robust", ""),
+            rotation0,
+            compliance,
+            fields.array(spec, "values", (len(names),), fields.MAX_POSITION_M),
+            fields.flags(spec, "free", len(names)),
+            np.where(std_errors < 0, np.nan, std_errors),
+            dict(reasons),
+            fields.number(spec, "sigma_m", 0.0, fields.MAX_POSITION_M),
+            n_fitted,
+            fields.integers(optional, "outliers", (None,), 0, n_fitted - 1),
+            fields.choice(optional, "robust", ("", *LOSSES)),
         )
-        if list(spec["names"]) != model.names:
-            raise ValueError("model file: its parameter names do not match the geometric model")
-        return model
 
 
 def _loss(robust) -> str:

@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 from threadpoolctl import threadpool_limits
 
+from calib_lib.calibrate.models import fields
 from calib_lib.calibrate.models.base import StaticSamples, require_samples
 from calib_lib.calibrate.models.geometric import GeometricModel
 from calib_lib.errors import DatasetError, UsageError
@@ -138,9 +139,17 @@ class HybridModel:
 
     @classmethod
     def from_dict(cls, spec: dict) -> HybridModel:
-        geometric = GeometricModel.from_dict(spec["geometric"])
-        s = spec["svr"]
+        """The model of ``to_dict``; ModelFileError for a value it cannot be."""
+        geometric = GeometricModel.from_dict(fields.value(spec, "geometric"))
+        s = fields.value(spec, "svr")
+        x_fit = fields.array(s, "X_fit", (None, geometric.robot.n_joints), 100.0)
         svr = MLSSVR.from_dual(
-            s["X_fit"], s["alpha"], s["b"], gamma=s["gamma"], lam=s["lam"], kernel="rbf", p=s["p"]
+            x_fit,
+            fields.array(s, "alpha", (len(x_fit), 3)),
+            fields.array(s, "b", (3,), fields.MAX_POSITION_M * SCALE),
+            gamma=fields.number(s, "gamma", 0.0, np.inf),
+            lam=fields.number(s, "lam", 0.0, np.inf),
+            kernel="rbf",
+            p=fields.number(s, "p", 0.0, np.inf),
         )
         return cls(geometric, svr)

@@ -6,12 +6,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from calib_lib.calibrate.models import fields
 from calib_lib.calibrate.models.base import require_samples
 from calib_lib.io import StaticSamples
 from calib_lib.io.validate import check_spread
 from calib_lib.robot import kinematics
 from calib_lib.robot.geometry import kabsch
-from calib_lib.robot.robots import Robot, robot_from_dict, robot_to_dict
+from calib_lib.robot.robots import Robot, robot_to_dict
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,8 +47,9 @@ class NominalModel:
 
     @classmethod
     def from_dict(cls, spec: dict) -> NominalModel:
+        """The model of ``to_dict``; ModelFileError for a value it cannot be."""
         return cls(
-            robot_from_dict(spec["robot"]),
-            np.array(spec["rotation"]),
-            np.array(spec["translation_m"]),
+            fields.robot(spec),
+            fields.rotation(spec, "rotation"),
+            fields.array(spec, "translation_m", (3,), fields.MAX_POSITION_M),
         )

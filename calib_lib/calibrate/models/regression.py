@@ -15,12 +15,13 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from calib_lib.calibrate.models import fields
 from calib_lib.calibrate.models.base import require_samples
 from calib_lib.errors import DatasetError, UsageError
 from calib_lib.io import StaticSamples
 from calib_lib.mlssvr import MLSSVR, grid_search
 from calib_lib.robot import kinematics
-from calib_lib.robot.robots import Robot, robot_from_dict, robot_to_dict
+from calib_lib.robot.robots import Robot, robot_to_dict
 
 SEARCHES = ("shuffled", "grouped", "given")
 
@@ -113,14 +114,16 @@ class RegressionModel:
 
     @classmethod
     def from_dict(cls, spec: dict) -> RegressionModel:
-        robot = robot_from_dict(spec["robot"])
-        if spec["regressors"] != kinematics.regressor_names(robot):
-            raise ValueError("model file: its regressors do not match its robot's derivation")
+        """The model of ``to_dict``; ModelFileError for a value it cannot be."""
+        robot = fields.robot(spec)
+        names = kinematics.regressor_names(robot)
+        if fields.value(spec, "regressors") != names:
+            raise fields.ModelFileError("regressors: do not match its robot's derivation")
         return cls(
             robot,
-            np.array(spec["coef_m"]),
-            np.array(spec["bias_m"]),
-            spec["gamma"],
-            spec["lam"],
-            spec["search"],
+            fields.array(spec, "coef_m", (len(names), 3), fields.MAX_POSITION_M),
+            fields.array(spec, "bias_m", (3,), fields.MAX_POSITION_M),
+            fields.number(spec, "gamma", 0.0, np.inf),
+            fields.number(spec, "lam", 0.0, np.inf),
+            fields.choice(spec, "search", SEARCHES),
         )
