@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
 from calib_lib import io
@@ -280,19 +280,20 @@ TOKENS = [
     b"1e5",
     b"3000000.0",
 ]
+DIGITS = [b"0", b"1", b"7", b"9", b"00", b"5e3"]  # edits inside a number keep the format
 TARGETS = ("tracker.csv", "joints.csv", "dataset.yaml", "robot.yaml", "model.json")
 
 
 @st.composite
 def damage(draw):
-    """(target file, [(offset fraction, bytes cut, bytes inserted)]): a few random edits."""
+    """(target file, [(offset, bytes cut, bytes inserted)]): a few random edits."""
     target = draw(st.sampled_from(TARGETS))
     edits = draw(
         st.lists(
             st.tuples(
-                st.floats(0, 1),
-                st.integers(0, 40),
-                st.one_of(st.sampled_from(TOKENS), st.binary(max_size=8)),
+                st.integers(0, 2**32),
+                st.integers(0, 2),
+                st.one_of(st.sampled_from(TOKENS), st.sampled_from(DIGITS), st.binary(max_size=4)),
             ),
             min_size=1,
             max_size=3,
@@ -303,7 +304,7 @@ def damage(draw):
 
 def _apply(data: bytes, edits) -> bytes:
     for where, cut, insert in edits:
-        at = int(where * len(data))
+        at = where % (len(data) + 1)
         data = data[:at] + insert + data[at + cut :]
     return data
 
@@ -347,7 +348,7 @@ def _numbers(value) -> list[float]:
     return [value] if is_number else []
 
 
-@settings(max_examples=30, derandomize=True, deadline=None, database=None)
+@settings(max_examples=60, derandomize=True, deadline=None, database=None)
 @given(case=damage())
 def test_random_damage_gives_one_line_naming_a_file_or_finite_results(case):
     target, edits = case
@@ -361,6 +362,7 @@ def test_random_damage_gives_one_line_naming_a_file_or_finite_results(case):
         with contextlib.redirect_stderr(err), contextlib.redirect_stdout(stdio.StringIO()):
             code = main([*command, "--out", str(out)])
         lines = err.getvalue().splitlines()
+        event(f"{target}: exit {code}")
         assert _hashes(root / "in") == before
         if code == 0:
             assert _finite_results(out), (target, edits)

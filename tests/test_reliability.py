@@ -1,6 +1,7 @@
 """Bad input: the corpus of tests/data/bad, random damage beyond it, numerical guards."""
 
 import hashlib
+import json
 import re
 import shutil
 import sys
@@ -22,6 +23,7 @@ from calib_lib.workbook.settings import RunSettings
 
 BAD = Path(__file__).parent / "data" / "bad"
 CASES = sorted(p.name for p in BAD.iterdir() if p.is_dir() and not p.name.startswith("_"))
+CORPUS_SIZE = 50  # README, "Reliability and provenance"
 
 
 def _tree_hashes(root: Path) -> dict[str, str]:
@@ -34,7 +36,7 @@ def _tree_hashes(root: Path) -> dict[str, str]:
 
 
 def test_corpus_is_large_and_matches_its_generator(tmp_path):
-    assert len(CASES) >= 25
+    assert len(CASES) == CORPUS_SIZE
     sys.path.insert(0, str(BAD.parent))
     try:
         import make_bad_corpus
@@ -49,9 +51,18 @@ def test_calib_run_on_the_corpus(case, tmp_path, capsys):
     folder = BAD / case
     expected = (folder / "expected_error.txt").read_text().strip()
     before = _tree_hashes(BAD)
-    code = main(["run", str(folder), "--out", str(tmp_path), "--cv", "5"])
+    command = ["run", str(folder), "--out", str(tmp_path), "--cv", "5"]
+    if expected == "sync-ok":
+        command = ["sync", str(folder), "--out", str(tmp_path)]
+    code = main(command)
     err = capsys.readouterr().err
-    if expected == "ok":
+    if expected == "sync-ok":  # single outliers: dropped and counted
+        assert code == 0, err
+        counts = json.loads((tmp_path / case / "sync.json").read_text())["counts"]
+        wanted = json.loads((folder / "expected_counts.json").read_text())
+        assert {k: counts[k] for k in wanted} == wanted
+        assert counts["static"] >= 10
+    elif expected == "ok":
         assert code == 0, err
         assert (tmp_path / "extra-unknown-column" / "metrics.json").is_file()
     else:

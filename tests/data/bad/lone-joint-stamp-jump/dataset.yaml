@@ -1,0 +1,16 @@
+name: lone-joint-stamp-jump
+kind: timeseries
+robot: ur5
+tool_offset_m:
+- 0.0
+- 0.0
+- 0.1695
+joints:
+  file: joints.csv
+  format: csv
+  angle_unit: rad
+tracker:
+  file: ../_base_recording/tracker.csv
+  format: csv
+  length_unit: mm
+source: simulated
