@@ -369,3 +369,12 @@ def test_random_damage_gives_one_line_naming_a_file_or_finite_results(case):
         else:
             assert code == 2 and len(lines) == 1, (target, edits, lines)
             assert lines[0].startswith(f"error: {root / 'in'}"), (target, edits, lines)
+
+
+def test_non_finite_predictions_are_an_error_not_a_table(tmp_path):
+    path = tmp_path / "p.csv"
+    with pytest.raises(io.DatasetError, match=r"p\.csv: t or xyz: contains NaN or inf"):
+        io.write_positions(path, [[0.1, 0.2, 0.3], [np.nan, 0.0, 0.0]])
+    assert not path.exists()
+    io.write_positions(path, [[0.1, 0.2, 0.3]])
+    assert path.read_text() == "x,y,z\n100.000000,200.000000,300.000000\n"

@@ -97,8 +97,12 @@ def read_joint_angles(path, angle_unit: str = "rad", n_joints: int = 6) -> np.nd
 
 
 def write_positions(path, xyz, length_unit: str = "mm", decimals: int = 6) -> Path:
-    """Write positions xyz (N, 3) in m as ``x,y,z`` in length_unit, fixed decimals."""
-    xyz = np.asarray(xyz, dtype=float) / unit_factor(Path(path), length_unit, "length")
+    """Write positions xyz (N, 3) in m as ``x,y,z`` in length_unit, fixed decimals.
+
+    A result that is not finite is an error (DatasetError naming path), never a table.
+    """
+    _, xyz = writer_arrays(Path(path), np.zeros(len(xyz)), xyz, 3, "xyz")
+    xyz = xyz / unit_factor(Path(path), length_unit, "length")
     text = pd.DataFrame(xyz, columns=XYZ).to_csv(
         index=False, lineterminator="\n", float_format=f"%.{decimals}f"
     )

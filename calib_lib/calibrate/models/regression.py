@@ -26,8 +26,11 @@ from calib_lib.robot.robots import Robot, robot_to_dict
 SEARCHES = ("shuffled", "grouped", "given")
 
 
-def choose_hyperparameters(phi, xyz, groups, search: str, cv: int, seed: int):
-    """(gamma, lam, table): the best grid point by CV MSE; table has every point."""
+def choose_hyperparameters(phi, xyz, groups, search: str, cv: int, seed: int, path=None):
+    """(gamma, lam, table): the best grid point by CV MSE; table has every point.
+
+    path: the samples' file, named by the error when too few folds can be formed.
+    """
     if search not in ("shuffled", "grouped"):
         raise ValueError(f"search: expected one of {', '.join(SEARCHES)}, got {search!r}")
     if cv < 2:
@@ -36,7 +39,7 @@ def choose_hyperparameters(phi, xyz, groups, search: str, cv: int, seed: int):
     if folds < 2:
         what = "groups" if search == "grouped" else "samples"
         raise DatasetError(
-            None, f"search {search!r}: needs at least 2 folds, the {what} allow {folds}"
+            path, f"search {search!r}: needs at least 2 folds, the {what} allow {folds}"
         )
     result = grid_search(
         phi,
@@ -84,7 +87,7 @@ class RegressionModel:
                 raise ValueError("search 'given': pass gamma and lam")
         else:
             gamma, lam, table = choose_hyperparameters(
-                phi, samples.xyz, samples.group, search, cv, seed
+                phi, samples.xyz, samples.group, search, cv, seed, samples.path
             )
         estimator = MLSSVR(gamma=gamma, lam=lam, kernel="linear").fit(phi, samples.xyz)
         return cls(robot, estimator.coef_, estimator.b_, float(gamma), float(lam), search, table)
