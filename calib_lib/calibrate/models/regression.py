@@ -15,18 +15,22 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from calib_lib.calibrate.models import fields
 from calib_lib.calibrate.models.base import require_samples
 from calib_lib.errors import DatasetError, UsageError
 from calib_lib.io import StaticSamples
 from calib_lib.mlssvr import MLSSVR, grid_search
 from calib_lib.robot import kinematics
-from calib_lib.robot.robots import Robot, robot_from_dict, robot_to_dict
+from calib_lib.robot.robots import Robot, robot_to_dict
 
 SEARCHES = ("shuffled", "grouped", "given")
 
 
-def choose_hyperparameters(phi, xyz, groups, search: str, cv: int, seed: int):
-    """(gamma, lam, table): the best grid point by CV MSE; table has every point."""
+def choose_hyperparameters(phi, xyz, groups, search: str, cv: int, seed: int, path=None):
+    """(gamma, lam, table): the best grid point by CV MSE; table has every point.
+
+    path: the samples' file, named by the error when too few folds can be formed.
+    """
     if search not in ("shuffled", "grouped"):
         raise ValueError(f"search: expected one of {', '.join(SEARCHES)}, got {search!r}")
     if cv < 2:
@@ -35,7 +39,7 @@ def choose_hyperparameters(phi, xyz, groups, search: str, cv: int, seed: int):
     if folds < 2:
         what = "groups" if search == "grouped" else "samples"
         raise DatasetError(
-            None, f"search {search!r}: needs at least 2 folds, the {what} allow {folds}"
+            path, f"search {search!r}: needs at least 2 folds, the {what} allow {folds}"
         )
     result = grid_search(
         phi,
@@ -83,7 +87,7 @@ class RegressionModel:
                 raise ValueError("search 'given': pass gamma and lam")
         else:
             gamma, lam, table = choose_hyperparameters(
-                phi, samples.xyz, samples.group, search, cv, seed
+                phi, samples.xyz, samples.group, search, cv, seed, samples.path
             )
         estimator = MLSSVR(gamma=gamma, lam=lam, kernel="linear").fit(phi, samples.xyz)
         return cls(robot, estimator.coef_, estimator.b_, float(gamma), float(lam), search, table)
@@ -113,14 +117,16 @@ class RegressionModel:
 
     @classmethod
     def from_dict(cls, spec: dict) -> RegressionModel:
-        robot = robot_from_dict(spec["robot"])
-        if spec["regressors"] != kinematics.regressor_names(robot):
-            raise ValueError("model file: its regressors do not match its robot's derivation")
+        """The model of ``to_dict``; ModelFileError for a value it cannot be."""
+        robot = fields.robot(spec)
+        names = kinematics.regressor_names(robot)
+        if fields.value(spec, "regressors") != names:
+            raise fields.ModelFileError("regressors: do not match its robot's derivation")
         return cls(
             robot,
-            np.array(spec["coef_m"]),
-            np.array(spec["bias_m"]),
-            spec["gamma"],
-            spec["lam"],
-            spec["search"],
+            fields.array(spec, "coef_m", (len(names), 3), fields.MAX_POSITION_M),
+            fields.array(spec, "bias_m", (3,), fields.MAX_POSITION_M),
+            fields.number(spec, "gamma", 0.0, np.inf),
+            fields.number(spec, "lam", 0.0, np.inf),
+            fields.choice(spec, "search", SEARCHES),
         )
