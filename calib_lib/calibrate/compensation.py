@@ -9,21 +9,41 @@ error (dq = J' (J J' + mu I)^-1 r with the 3 x 6 Jacobian of the model's
 possible, so the tool stays nearly pointing down. It works with any model
 that has ``predict`` (geometric, hybrid, mlssvr).
 
+``compensate_targets`` solves the full problem of a program's targets: for
+tool poses (position and commanded orientation) in the robot base frame as
+the calibrated model defines it, the joints at which the model puts the tool
+point at the target while the tool orientation of its chain is the commanded
+one (6 equations, 6 joints, Newton's method from the nominal IK on the branch
+nearest a seed), and the pose to command to a controller that uses the
+nominal kinematics: the nominal forward kinematics of those joints.
+
 ``calib_lib.evaluate.compensation`` says what a simulated robot whose truth is
 known actually reaches with the nominal and the compensated joints.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from calib_lib.robot import ik
+from calib_lib.errors import UsageError
+from calib_lib.robot import ik, kinematics
+from calib_lib.robot.geometry import matrix_rotation_vector, rotation_vector_matrix
 from calib_lib.robot.robots import Robot
 from calib_lib.robot.workspace import HOME_Q
 
 STEP = 1e-6  # rad, finite-difference step of the joint Jacobian
+TOOL_DOWN = np.array([math.pi, 0.0, 0.0])  # rad, the commanded rotation vector by default
+POSITION_TOL = 1e-9  # m, Newton's method stops below this position error
+ORIENTATION_TOL = 1e-9  # rad, and below this orientation error
+ITERATIONS = 20
+#: smallest singular value of the 6 x 6 Jacobian (m/rad on rad/rad) below which a
+#: pose is near a singularity: a 1 mm or 1 mrad change of target needs > 50 mrad of joints
+SINGULAR = 0.02
+JOINT_LIMIT = 2 * math.pi  # rad, the +-2 pi range of every UR joint
+OK, UNREACHABLE, SINGULARITY, LIMIT = "ok", "unreachable", "near a singularity", "joint limit"
 
 
 def nominal_joints(robot: Robot, rotation, translation, targets, q_seed=HOME_Q) -> np.ndarray:
@@ -84,3 +104,241 @@ def compensate(model, targets, rotation, translation, q_seed=HOME_Q) -> Compensa
     q0 = nominal_joints(model.robot, rotation, translation, targets, q_seed)
     q, residual = solve_joints(model, targets, q0)
     return Compensation(q0, q, residual)
+
+
+def base_frame(model) -> tuple[np.ndarray, np.ndarray]:
+    """(R, t) of the model's base frame, p_tracker = R p_base + t.
+
+    UsageError for a model without one (mlssvr maps joints to tracker positions).
+    """
+    if model.method == "nominal":
+        return model.rotation, model.translation
+    if model.method in ("geometric", "hybrid"):
+        return getattr(model, "geometric", model).base_transform()
+    raise UsageError(
+        f"compensation needs a geometric, hybrid or nominal model; a {model.method} model "
+        "has no base frame and no tool orientation"
+    )
+
+
+def chain_rotations(q, chain) -> np.ndarray:
+    """Flange orientations (N, 3, 3) of the parametric chain (``kinematics.param_names``).
+
+    The product of Rz(q_i + theta_i) Rx(alpha_i) Ry(beta_i): the lengths do not rotate.
+    """
+    q = np.atleast_2d(q)
+    out = np.broadcast_to(np.eye(3), (len(q), 3, 3))
+    for i in range(q.shape[1]):
+        theta, _, _, alpha, beta = chain[5 * i : 5 * i + 5]
+        angle = q[:, i] + theta
+        c, s = np.cos(angle), np.sin(angle)
+        rz = np.zeros((len(q), 3, 3))
+        rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1], rz[:, 2, 2] = c, -s, s, c, 1.0
+        ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
+        rx_ry = np.array([[1, 0, 0], [0, ca, -sa], [0, sa, ca]]) @ np.array(
+            [[cb, 0, sb], [0, 1, 0], [-sb, 0, cb]]
+        )
+        out = out @ rz @ rx_ry
+    return out
+
+
+def model_rotations(model, q) -> np.ndarray:
+    """Tool orientations (N, 3, 3) in the model's base frame.
+
+    Geometric: its calibrated chain (at the deflected joints with the compliance
+    option); hybrid: its geometric part (the MLS-SVR corrects positions only);
+    nominal: the nominal chain.
+    """
+    q = np.atleast_2d(q)
+    if model.method == "nominal":
+        return kinematics.pose(model.robot, q)[:, :3, :3]
+    geometric = getattr(model, "geometric", model)
+    deflected, _ = geometric.measurement.deflected(q, geometric.compliances)
+    return chain_rotations(deflected, geometric.chain)
+
+
+def _asym(e) -> np.ndarray:
+    """vee((E - E') / 2) of rotations (..., 3, 3): sin(angle) axis, ~ the rotation vector."""
+    return 0.5 * np.stack(
+        [e[..., 2, 1] - e[..., 1, 2], e[..., 0, 2] - e[..., 2, 0], e[..., 1, 0] - e[..., 0, 1]],
+        axis=-1,
+    )
+
+
+def _angle(e) -> np.ndarray:
+    """Rotation angles (N,) in rad of rotations (N, 3, 3), accurate near 0."""
+    cos = (np.trace(e, axis1=-2, axis2=-1) - 1) / 2
+    return np.arctan2(np.linalg.norm(_asym(e), axis=-1), cos)
+
+
+def _model_pose(model, frame, q):
+    """(tool positions (N, 3) m, orientations (N, 3, 3)) in the model's base frame."""
+    rotation, translation = frame
+    return (model.predict(q) - translation) @ rotation, model_rotations(model, q)
+
+
+def _pose_jacobian(model, frame, q) -> np.ndarray:
+    """d (position, orientation) / d q, (N, 6, 6) by central differences (m/rad, rad/rad)."""
+    n = len(q)
+    steps = np.concatenate([np.eye(6), -np.eye(6)]) * STEP  # (12, 6)
+    p, r = _model_pose(model, frame, (q[None] + steps[:, None]).reshape(-1, 6))
+    p, r = p.reshape(2, 6, n, 3), r.reshape(2, 6, n, 3, 3)
+    jac = np.empty((n, 6, 6))
+    jac[:, :3] = np.transpose(p[0] - p[1], (1, 2, 0)) / (2 * STEP)
+    turn = _asym(r[0] @ np.swapaxes(r[1], -1, -2))  # (6, n, 3)
+    jac[:, 3:] = np.transpose(turn, (1, 2, 0)) / (2 * STEP)
+    return jac
+
+
+def _newton(model, frame, q, positions, rotations):
+    """(q, position error (N,) m, orientation error (N,) rad) after Newton's method."""
+    q = q.copy()
+    active = np.arange(len(q))
+    for _ in range(ITERATIONS + 1):
+        p, r = _model_pose(model, frame, q[active])
+        e = np.concatenate(
+            [positions[active] - p, _asym(rotations[active] @ np.swapaxes(r, -1, -2))], axis=1
+        )
+        done = (np.linalg.norm(e[:, :3], axis=1) < POSITION_TOL) & (
+            np.linalg.norm(e[:, 3:], axis=1) < ORIENTATION_TOL
+        )
+        active = active[~done]
+        if not active.size:
+            break
+        jac = _pose_jacobian(model, frame, q[active])
+        jjt = jac @ np.swapaxes(jac, 1, 2) + 1e-14 * np.eye(6)
+        step = np.linalg.solve(jjt, e[~done][..., None])
+        q[active] += (np.swapaxes(jac, 1, 2) @ step)[..., 0]
+    p, r = _model_pose(model, frame, q)
+    position_error = np.linalg.norm(positions - p, axis=1)
+    return q, position_error, _angle(rotations @ np.swapaxes(r, -1, -2))
+
+
+def nearest_rotation_vector(rotation, reference) -> np.ndarray:
+    """The rotation vector (3,) rad of ``rotation`` nearest to ``reference`` (3,).
+
+    w and (|w| - 2 pi) w / |w| are the same rotation; near pi a controller
+    reads either, and the one nearest the program's own keeps its spelling.
+    """
+    w = matrix_rotation_vector(rotation)
+    angle = np.linalg.norm(w)
+    if angle < 1e-12:
+        return w
+    other = w * (1 - 2 * math.pi / angle)
+    return other if np.linalg.norm(other - reference) < np.linalg.norm(w - reference) else w
+
+
+@dataclass(frozen=True)
+class CompensationResult:
+    """Compensated joints and poses of N targets (rows in the targets' order).
+
+    Attributes:
+        q: (N, 6) rad, the joints at which the model reaches the target;
+            NaN where unreachable.
+        q_nominal: (N, 6) rad, the nominal IK of the target (the start); NaN
+            where the nominal robot cannot reach it.
+        positions: (N, 3) m, the position to command in the base frame
+            (nominal FK of q); NaN where unreachable.
+        rotation_vectors: (N, 3) rad, the orientation to command (nominal FK of q).
+        residual_m: (N,) the model's position error at q (at the last
+            iterate where Newton's method failed; NaN without a nominal IK).
+        orientation_residual_rad: (N,) the same for the orientation.
+        sigma_min: (N,) smallest singular value of the pose Jacobian at q.
+        status: (N,) ``ok``, ``unreachable``, ``near a singularity`` or ``joint limit``.
+    """
+
+    q: np.ndarray
+    q_nominal: np.ndarray
+    positions: np.ndarray
+    rotation_vectors: np.ndarray
+    residual_m: np.ndarray
+    orientation_residual_rad: np.ndarray
+    sigma_min: np.ndarray
+    status: np.ndarray
+
+
+def _as_targets(targets, rotation_vectors) -> tuple[np.ndarray, np.ndarray]:
+    targets = np.atleast_2d(np.asarray(targets, dtype=float))
+    if targets.ndim != 2 or targets.shape[1] != 3:
+        raise ValueError(f"targets: expected shape (N, 3) in m, got {targets.shape}")
+    if rotation_vectors is None:
+        rotation_vectors = np.broadcast_to(TOOL_DOWN, targets.shape)
+    rotation_vectors = np.atleast_2d(np.asarray(rotation_vectors, dtype=float))
+    if rotation_vectors.shape != targets.shape:
+        raise ValueError(
+            f"rotation_vectors: expected shape {targets.shape}, got {rotation_vectors.shape}"
+        )
+    if not (np.all(np.isfinite(targets)) and np.all(np.isfinite(rotation_vectors))):
+        raise ValueError("targets: contain NaN or inf")
+    return targets, rotation_vectors
+
+
+def to_base_frame(model, positions, rotation_vectors=None):
+    """Tracker-frame targets (N, 3) m and rotation vectors (N, 3) rad -> the model's base frame."""
+    positions, rotation_vectors = _as_targets(positions, rotation_vectors)
+    rotation, translation = base_frame(model)
+    turned = [
+        matrix_rotation_vector(rotation.T @ rotation_vector_matrix(w)) for w in rotation_vectors
+    ]
+    return (positions - translation) @ rotation, np.array(turned).reshape(-1, 3)
+
+
+def compensate_targets(
+    model, targets, rotation_vectors=None, q_seed=None, joint_limit: float = JOINT_LIMIT
+) -> CompensationResult:
+    """Compensated joints and commanded poses of tool targets in the model's base frame.
+
+    Args:
+        model: a geometric, hybrid or nominal model (``base_frame``).
+        targets: (N, 3) tool positions in m, in the base frame as the model
+            defines it (``base_frame``).
+        rotation_vectors: (N, 3) commanded tool orientations, UR rotation
+            vectors in rad in the same frame (default: tool down, (pi, 0, 0)).
+        q_seed: (6,) or (N, 6) rad; the IK branch (and turn of each joint)
+            nearest to it is used (default ``HOME_Q``).
+        joint_limit: |q| above it (rad) is the status ``joint limit``.
+
+    The model puts the tool point at the target and the tool orientation is
+    the commanded one to POSITION_TOL and ORIENTATION_TOL, or the status says
+    why not; unreachable targets get NaN joints and poses, never a nearby pose.
+    """
+    targets, rotation_vectors = _as_targets(targets, rotation_vectors)
+    try:
+        ik.check_ur_structure(model.robot)
+    except ValueError as err:
+        raise UsageError(f"compensation needs the analytic IK of a UR-type arm: {err}") from None
+    frame = base_frame(model)
+    n = len(targets)
+    seed = np.broadcast_to(HOME_Q if q_seed is None else np.asarray(q_seed, dtype=float), (n, 6))
+    rotations = np.array([rotation_vector_matrix(w) for w in rotation_vectors]).reshape(n, 3, 3)
+    poses = np.zeros((n, 4, 4))
+    poses[:, :3, :3], poses[:, :3, 3], poses[:, 3, 3] = rotations, targets, 1.0
+    reachable = ik.ik_all(model.robot, poses)[1].any(axis=1)
+    q_nominal = np.full((n, 6), np.nan)
+    if reachable.any():
+        q_nominal[reachable] = ik.ik(model.robot, poses[reachable], seed[reachable])
+    q = q_nominal.copy()
+    residual, turn = np.full(n, np.nan), np.full(n, np.nan)
+    q[reachable], residual[reachable], turn[reachable] = _newton(
+        model, frame, q_nominal[reachable], targets[reachable], rotations[reachable]
+    )
+    reached = reachable & (residual < POSITION_TOL) & (turn < ORIENTATION_TOL)
+    sigma = np.full(n, np.nan)
+    if reached.any():
+        jac = _pose_jacobian(model, frame, q[reached])
+        sigma[reached] = np.linalg.svd(jac, compute_uv=False)[:, -1]
+    status = np.full(n, OK, dtype=object)
+    status[sigma < SINGULAR] = SINGULARITY
+    status[np.any(np.abs(q) > joint_limit, axis=1) & reached] = LIMIT
+    status[~reached] = UNREACHABLE
+    q[~reached] = np.nan
+    positions = np.full((n, 3), np.nan)
+    vectors = np.full((n, 3), np.nan)
+    if reached.any():
+        commanded = kinematics.pose(model.robot, q[reached])
+        positions[reached] = commanded[:, :3, 3]
+        vectors[reached] = [
+            nearest_rotation_vector(r, w)
+            for r, w in zip(commanded[:, :3, :3], rotation_vectors[reached], strict=True)
+        ]
+    return CompensationResult(q, q_nominal, positions, vectors, residual, turn, sigma, status)

@@ -199,6 +199,54 @@ def _add_predict(sub) -> None:
     p.set_defaults(func=_predict)
 
 
+def _compensate(args) -> None:
+    from collections import Counter
+
+    from calib_lib.calibrate import compensation_files, models
+
+    model = models.load(args.model)
+    given = args.targets or args.program
+    if Path(given).resolve() == Path(args.out).resolve():
+        raise UsageError(f"--out {args.out}: that is the input file; give another")
+    if args.program:
+        if args.frame != "base":
+            raise UsageError("--frame tracker: a URScript program's poses are in the base frame")
+        seed = (
+            None
+            if args.seed_joints is None
+            else compensation_files.read_seed(args.seed_joints, None)
+        )
+        text = compensation_files.read_program(args.program)
+        new, table = compensation_files.compensate_program(model, text, args.program, seed)
+        out, side = compensation_files.write_program(args.out, new, table)
+        counts = Counter(table["status"])
+        print(
+            f"{counts['compensated']} pose literals compensated, {counts['left as written']} "
+            f"targets left as written (reasons in {side}) -> {out}"
+        )
+        return
+    targets, result = compensation_files.compensate_file(
+        model, args.targets, args.frame, args.seed_joints
+    )
+    path = compensation_files.write_targets(args.out, result, targets)
+    counts = ", ".join(f"{n} {status}" for status, n in Counter(result.status).items())
+    print(f"{len(targets)} targets: {counts} -> {path}")
+
+
+def _add_compensate(sub) -> None:
+    p = sub.add_parser("compensate", help="correct targets or a URScript program with a model")
+    p.add_argument("model", help="model JSON of calib fit (geometric, hybrid or nominal)")
+    what = p.add_mutually_exclusive_group(required=True)
+    what.add_argument("--targets", help="CSV x,y,z (mm) and optional rx,ry,rz (rad)")
+    what.add_argument("--program", help="URScript program whose pose literals to compensate")
+    p.add_argument("--out", required=True, help="CSV or program to write")
+    p.add_argument("--frame", choices=("base", "tracker"), default="base", help="targets' frame")
+    p.add_argument(
+        "--seed-joints", help="CSV q1..q6 (rad): IK branch seed, one row or one per target"
+    )
+    p.set_defaults(func=_compensate)
+
+
 def _sync(args) -> None:
     from calib_lib import io, sync
 
@@ -454,6 +502,7 @@ def build_parser() -> argparse.ArgumentParser:
         _add_report,
         _add_fit,
         _add_predict,
+        _add_compensate,
         _add_sync,
         _add_simulate,
         _add_plan,

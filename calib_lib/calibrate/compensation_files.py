@@ -1,0 +1,177 @@
+"""Compensation of files: a targets CSV and a URScript program (``calib compensate``).
+
+Targets CSV: columns ``x,y,z`` in mm and optionally ``rx,ry,rz`` (a UR rotation
+vector in rad), in the robot base frame as the model defines it or in the
+tracker frame; other columns are ignored. The output has one row per target
+in the same order (``TARGET_COLUMNS``).
+
+A program's compensable pose literals (``calib_lib.calibrate.urscript``) are
+compensated in the base frame and rewritten when their status is ``ok``; the
+side table lists every target, rewritten or left as written, with the reason.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from calib_lib.calibrate import urscript
+from calib_lib.calibrate.compensation import (
+    OK,
+    CompensationResult,
+    compensate_targets,
+    to_base_frame,
+)
+from calib_lib.errors import DatasetError
+from calib_lib.files import write_text
+from calib_lib.io.csv_streams import XYZ, columns_array, frame_text, read_joint_angles
+from calib_lib.io.table import check_units, read_table, require_columns
+from calib_lib.io.validate import check_lengths
+from calib_lib.robot.workspace import HOME_Q
+
+ROTATION = ["rx", "ry", "rz"]
+TARGET_COLUMNS = [
+    *(f"q{i}" for i in range(1, 7)),
+    "x_cmd",
+    "y_cmd",
+    "z_cmd",
+    *ROTATION,
+    "residual_mm",
+    "orientation_residual_mrad",
+    "correction_mm",
+    "status",
+]
+CHANGE_COLUMNS = [
+    "line",
+    "target",
+    "old",
+    "new",
+    "residual_mm",
+    "correction_mm",
+    "status",
+    "reason",
+]
+TCP_TOL = 1e-6  # m and rad: a program's set_tcp must be the model's tool point to this
+
+
+def read_targets(path) -> tuple[np.ndarray, np.ndarray | None]:
+    """Target positions (N, 3) m and rotation vectors (N, 3) rad or None, from a CSV."""
+    table = read_table(Path(path), delimiter=",")
+    require_columns(table, XYZ)
+    check_units(table, XYZ, "mm", "length_unit")
+    given = [c for c in ROTATION if c in table.columns]
+    if given and len(given) != 3:
+        raise DatasetError(table.path, f"columns {given}: give all of rx, ry, rz or none")
+    check_units(table, given, "rad", "angle_unit")
+    positions = check_lengths(table.path, columns_array(table, XYZ), "mm")
+    return positions, columns_array(table, ROTATION) if given else None
+
+
+def read_seed(path, rows: int | None) -> np.ndarray:
+    """Seed joints (6,) rad of a CSV q1..q6 of one row, or (rows, 6) of one row per target."""
+    seed = read_joint_angles(path, "rad", 6)
+    if len(seed) == 1:
+        return seed[0]
+    if rows is None or len(seed) != rows:
+        wanted = "one row" if rows is None else f"one row or one per target ({rows})"
+        raise DatasetError(path, f"{len(seed)} rows of seed joints; give {wanted}")
+    return seed
+
+
+def compensate_file(
+    model, path, frame: str = "base", seed_path=None
+) -> tuple[np.ndarray, CompensationResult]:
+    """(targets (N, 3) m in the base frame, ``compensate_targets``) of a targets CSV.
+
+    ``frame`` is that of the file: "base" or "tracker" (positions and rotations).
+    """
+    positions, rotation_vectors = read_targets(path)
+    if frame == "tracker":
+        positions, rotation_vectors = to_base_frame(model, positions, rotation_vectors)
+    seed = None if seed_path is None else read_seed(seed_path, len(positions))
+    return positions, compensate_targets(model, positions, rotation_vectors, seed)
+
+
+def write_targets(out, result: CompensationResult, targets_base: np.ndarray) -> Path:
+    """Write the output CSV (``TARGET_COLUMNS``): mm and rad, empty cells where NaN."""
+    values = np.column_stack(
+        [
+            result.q,
+            result.positions * 1e3,
+            result.rotation_vectors,
+            result.residual_m * 1e3,
+            result.orientation_residual_rad * 1e3,
+            np.linalg.norm(result.positions - targets_base, axis=1) * 1e3,
+        ]
+    )
+    columns = dict(zip(TARGET_COLUMNS[:-1], values.T, strict=True))
+    return write_text(out, frame_text(columns | {"status": result.status}))
+
+
+def _check_tcps(path, found: urscript.ProgramTargets, tool) -> None:
+    """DatasetError for a set_tcp that is not the model's tool point without rotation."""
+    expected = np.array([*tool, 0.0, 0.0, 0.0])
+    for line, call, values in found.tcps:
+        if values is None or np.max(np.abs(values - expected)) > TCP_TOL:
+            mm = ", ".join(f"{v * 1e3:g}" for v in tool)
+            raise DatasetError(
+                path,
+                f"line {line}: {call}: the compensation holds for the model's tool point "
+                f"({mm} mm, no rotation) only",
+            )
+
+
+def compensate_program(model, text: str, path=None, q_seed=None) -> tuple[str, pd.DataFrame]:
+    """(rewritten program, side table ``CHANGE_COLUMNS``) of a URScript program's text.
+
+    A target's seed is its get_inverse_kin qnear, else ``q_seed`` (6,) rad.
+    """
+    found = urscript.find_targets(text)
+    _check_tcps(path, found, model.robot.tool)
+    chosen = [t for t in found.targets if not t.reason]
+    result = None
+    if chosen:
+        values = np.array([t.literal.values for t in chosen])
+        seed = HOME_Q if q_seed is None else np.asarray(q_seed, dtype=float)
+        seeds = np.array([seed if t.seed is None else t.seed for t in chosen])
+        result = compensate_targets(model, values[:, :3], values[:, 3:], seeds)
+    rows, changes, k = [], [], 0
+    for target in found.targets:
+        row = {"line": target.line, "target": target.context, "old": target.text, "new": ""}
+        row |= {"residual_mm": np.nan, "correction_mm": np.nan, "status": "left as written"}
+        row["reason"] = target.reason
+        if not target.reason:
+            status = result.status[k]
+            new = np.concatenate([result.positions[k], result.rotation_vectors[k]])
+            row["residual_mm"] = result.residual_m[k] * 1e3
+            if status == OK:
+                changes.append((target.literal, new))
+                row["new"] = urscript.rewritten_literal(target.literal, new)
+                row["status"] = "compensated"
+                row["correction_mm"] = np.linalg.norm(new[:3] - target.literal.values[:3]) * 1e3
+            else:
+                row["reason"] = status
+            k += 1
+        rows.append(row)
+    return urscript.rewrite(text, changes), pd.DataFrame(rows, columns=CHANGE_COLUMNS)
+
+
+def read_program(path) -> str:
+    """A URScript program's text, exactly as stored (UTF-8, any line ends)."""
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetError(path, "program file not found" if not path.exists() else "not a file")
+    try:
+        return path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise DatasetError(path, f"not a UTF-8 text file (byte {err.start})") from None
+
+
+def write_program(out, text: str, table: pd.DataFrame) -> tuple[Path, Path]:
+    """Write the program and its side table ``<out>.changes.csv``; returns both paths."""
+    out = Path(out)
+    side = out.with_name(out.name + ".changes.csv")
+    write_text(side, table.to_csv(index=False, lineterminator="\n"))
+    return write_text(out, text), side
