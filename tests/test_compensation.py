@@ -5,8 +5,10 @@ import pytest
 from beyond_data import general_joints, measure, true_robot
 
 from calib_lib.calibrate import compensation, models, planning
+from calib_lib.errors import UsageError
 from calib_lib.evaluate import compensation as simulated_compensation
-from calib_lib.robot import kinematics
+from calib_lib.robot import ik, kinematics
+from calib_lib.robot.geometry import matrix_rotation_vector, rotation_vector_matrix
 from calib_lib.simulate import simulate
 
 
@@ -53,3 +55,201 @@ def test_compensation_on_the_paper_scenario():
     assert after < 0.15 * before and after < 20
     result = compensation.compensate(model, targets, *model.base_transform())
     np.testing.assert_allclose(model.predict(result.q), targets, atol=1e-9)
+
+
+# --- compensate_targets: tool poses (position and commanded orientation) ---------------
+
+
+@pytest.fixture(scope="module")
+def held_out(calibrated):
+    """A geometric model fitted to 200 noisy poses; its held-out errors (um) against 300
+    measurements (noise 10 um per axis) and against the true positions, at poses of the
+    targets' distribution; 400 general target poses (base frame of the model)."""
+    robot, true_model, samples, _ = calibrated
+    model = models.fit("geometric", samples, robot)
+    q_test = planning.candidate_poses(robot, 300, seed=40, orientation="general")
+    measured = measure(true_model, q_test, seed=43)
+    held_out_um = {
+        "measured": np.linalg.norm(model.predict(q_test) - measured.xyz, axis=1) * 1e6,
+        "true": np.linalg.norm(model.predict(q_test) - true_model.predict(q_test), axis=1) * 1e6,
+    }
+    q_targets = planning.candidate_poses(robot, 400, seed=41, orientation="general")
+    poses = kinematics.pose(robot, q_targets)
+    vectors = np.array([matrix_rotation_vector(r) for r in poses[:, :3, :3]])
+    return model, held_out_um, poses[:, :3, 3], vectors
+
+
+def tracker_orientation(true_model, q):
+    return true_model.rotation @ compensation.chain_rotations(q, true_model.params)
+
+
+def test_compensated_poses_land_within_the_held_out_error(calibrated, held_out):
+    _, true_model, _, _ = calibrated
+    model, held_out_um, targets, vectors = held_out
+    result = compensation.compensate_targets(model, targets, vectors)
+    ok = result.status == "ok"
+    assert ok.sum() >= 390  # a few general poses lie near a singularity
+    rotation, translation = model.base_transform()
+    tracker = targets @ rotation.T + translation
+    compensated_um = np.linalg.norm(true_model.predict(result.q[ok]) - tracker[ok], axis=1) * 1e6
+    nominal_um = (
+        np.linalg.norm(true_model.predict(result.q_nominal[ok]) - tracker[ok], axis=1) * 1e6
+    )
+    assert nominal_um.mean() > 1000  # scale-3 errors of the simulator: ~2 mm
+    # within the held-out error that a user measures (model and tracker noise) ...
+    measured = held_out_um["measured"]
+    assert compensated_um.mean() < measured.mean()
+    assert np.percentile(compensated_um, 95) < np.percentile(measured, 95)
+    # ... and as large as the model's own error at such poses: what is left is the model's
+    true = held_out_um["true"]
+    assert compensated_um.mean() < 1.15 * true.mean()
+    assert np.percentile(compensated_um, 95) < 1.15 * np.percentile(true, 95)
+    # by the model: position and orientation as commanded, to the stated tolerances
+    assert result.residual_m[ok].max() < compensation.POSITION_TOL
+    assert result.orientation_residual_rad[ok].max() < compensation.ORIENTATION_TOL
+    # the true tool orientation is nearer the commanded one than without compensation
+    commanded = rotation @ np.array([rotation_vector_matrix(w) for w in vectors[ok]])
+    for q, bound in ((result.q_nominal[ok], None), (result.q[ok], "compensated")):
+        turn = tracker_orientation(true_model, q) @ np.swapaxes(commanded, 1, 2)
+        angle = np.arccos(np.clip((np.trace(turn, axis1=1, axis2=2) - 1) / 2, -1, 1))
+        if bound is None:
+            before = angle.mean()
+        else:
+            assert angle.mean() < 0.8 * before
+
+
+def test_commanded_pose_is_the_nominal_fk_that_the_model_says_reaches_the_target(held_out):
+    model, _, targets, vectors = held_out
+    result = compensation.compensate_targets(model, targets[:50], vectors[:50])
+    ok = result.status == "ok"
+    # a controller with the nominal kinematics runs IK of the commanded pose on the same
+    # branch: the compensated joints, which the model puts at the target
+    poses = np.zeros((ok.sum(), 4, 4))
+    poses[:, 3, 3] = 1
+    poses[:, :3, 3] = result.positions[ok]
+    poses[:, :3, :3] = [rotation_vector_matrix(w) for w in result.rotation_vectors[ok]]
+    q_controller = ik.ik(model.robot, poses, result.q[ok])
+    np.testing.assert_allclose(q_controller, result.q[ok], atol=1e-9)
+    rotation, translation = model.base_transform()
+    np.testing.assert_allclose(
+        model.predict(q_controller), targets[:50][ok] @ rotation.T + translation, atol=1e-9
+    )
+    # the commanded rotation vector keeps the spelling of the target's (no 2 pi flips)
+    assert np.abs(result.rotation_vectors[ok] - vectors[:50][ok]).max() < 0.02
+
+
+def test_chain_rotations_agree_with_positions_of_a_moved_tool_point(held_out):
+    """Independent reference: the flange axes are differences of tool positions (fk_params)."""
+    model, *_ = held_out
+    q = general_joints(np.random.default_rng(42), 20)
+    chain = model.chain.copy()
+    rotations = compensation.chain_rotations(q, chain)
+    chain[-3:] = 0.0
+    origin = kinematics.fk_params(q, chain)
+    for axis in range(3):
+        chain[-3:] = np.eye(3)[axis]
+        np.testing.assert_allclose(
+            kinematics.fk_params(q, chain) - origin, rotations[:, :, axis], atol=1e-12
+        )
+
+
+def test_nominal_model_commands_the_targets_themselves(calibrated, held_out):
+    robot, _, samples, _ = calibrated
+    _, _, targets, vectors = held_out
+    nominal = models.fit("nominal", samples, robot)
+    result = compensation.compensate_targets(nominal, targets[:40], vectors[:40])
+    ok = result.status == "ok"
+    np.testing.assert_allclose(result.positions[ok], targets[:40][ok], atol=1e-9)
+    np.testing.assert_allclose(result.rotation_vectors[ok], vectors[:40][ok], atol=1e-8)
+
+
+def test_unreachable_targets_are_flagged_never_moved(held_out):
+    model, _, targets, vectors = held_out
+    far = np.array([[3.0, 0.0, 0.2], [0.0, 0.0, 1.05], [0.2, 0.0, -1.1]])  # beyond the reach
+    result = compensation.compensate_targets(
+        model, np.vstack([targets[:3], far]), np.vstack([vectors[:3], vectors[:3]])
+    )
+    assert list(result.status[3:]) == ["unreachable"] * 3
+    assert np.isnan(result.q[3:]).all() and np.isnan(result.positions[3:]).all()
+    assert np.isnan(result.rotation_vectors[3:]).all()
+    assert list(result.status[:3]) == ["ok"] * 3
+
+
+def test_the_reach_limit_of_the_calibrated_robot_is_unreachable(held_out):
+    """Along a straight arm: 0.1 mm inside the nominal reach the nominal IK exists but
+    the calibrated robot's reach is shorter: flagged, never moved; 2 mm inside, near
+    a singularity; 2 mm beyond, no nominal IK."""
+    model, *_ = held_out
+    q = np.array([[0.3, -0.5, 0.0, -1.0, 1.2, 0.4]])  # elbow straight: at the reach limit
+    pose = kinematics.pose(model.robot, q)[0]
+    direction = pose[:3, 3] - kinematics.pose(model.robot, q * [1, 1, 0, 0, 0, 0])[0, :3, 3]
+    outward = np.array([-1e-4, -2e-3, 2e-3])[:, None] * direction / np.linalg.norm(direction)
+    w = matrix_rotation_vector(pose[:3, :3])
+    result = compensation.compensate_targets(model, pose[:3, 3] + outward, [w, w, w])
+    assert list(result.status) == ["unreachable", "near a singularity", "unreachable"]
+    assert np.isfinite(result.q_nominal[0]).all() and np.isnan(result.q_nominal[2]).all()
+    assert result.residual_m[0] > 1e-5  # what the model says is left at the last iterate
+    assert np.isnan(result.q[[0, 2]]).all() and np.isnan(result.positions[[0, 2]]).all()
+
+
+def test_singular_and_joint_limit_statuses(held_out):
+    model, *_ = held_out
+    q = np.array(
+        [
+            [-1.5, -1.5, -1.5, -1.5, 1.5, 0.1],  # regular
+            [-1.5, -1.5, -1.5, -1.5, 1e-3, 0.1],  # wrist singularity, sin q5 ~ 0
+            [-1.5, -1.5, 1e-3, -1.5, 1.5, 0.1],  # elbow singularity
+        ]
+    )
+    pose = kinematics.pose(model.robot, q)
+    vectors = np.array([matrix_rotation_vector(r) for r in pose[:, :3, :3]])
+    seed = q.copy()
+    result = compensation.compensate_targets(model, pose[:, :3, 3], vectors, seed)
+    assert result.status[0] == "ok"
+    assert result.sigma_min[0] > 10 * compensation.SINGULAR
+    assert set(result.status[1:]) <= {"near a singularity", "unreachable"}
+    # a seed at the end of joint 6's range: the nearest turn lies beyond +2 pi
+    seed = q[:1].copy()
+    seed[0, 5] = 2 * np.pi - 0.05
+    limited = compensation.compensate_targets(model, pose[0, :3, 3], vectors[0], seed)
+    assert limited.status[0] == "joint limit"
+    assert limited.q[0, 5] > 2 * np.pi
+
+
+def test_the_branch_nearest_the_seed_is_kept(held_out):
+    model, _, targets, vectors = held_out
+    pose = np.eye(4)
+    pose[:3, :3], pose[:3, 3] = rotation_vector_matrix(vectors[0]), targets[0]
+    branches, valid = ik.ik_all(model.robot, pose)
+    for k in np.flatnonzero(valid):
+        result = compensation.compensate_targets(model, targets[0], vectors[0], branches[k])
+        if result.status[0] != "ok":
+            continue
+        assert np.abs(result.q_nominal[0] - branches[k]).max() < 1e-9
+        assert np.abs(result.q[0] - branches[k]).max() < 0.05  # a small correction
+
+
+def test_vectorised_equals_one_target_at_a_time_and_the_tracker_frame(held_out):
+    model, _, targets, vectors = held_out
+    together = compensation.compensate_targets(model, targets[:20], vectors[:20])
+    for k in range(20):
+        alone = compensation.compensate_targets(model, targets[k], vectors[k])
+        np.testing.assert_allclose(alone.q[0], together.q[k], atol=1e-10)
+        assert alone.status[0] == together.status[k]
+    rotation, translation = model.base_transform()
+    tracker_vectors = [
+        matrix_rotation_vector(rotation @ rotation_vector_matrix(w)) for w in vectors
+    ]
+    base, base_vectors = compensation.to_base_frame(
+        model, targets @ rotation.T + translation, tracker_vectors
+    )
+    np.testing.assert_allclose(base, targets, atol=1e-12)
+    mapped = compensation.compensate_targets(model, base[:20], base_vectors[:20])
+    np.testing.assert_allclose(mapped.q, together.q, atol=1e-9)
+
+
+def test_models_without_a_base_frame_are_refused(calibrated):
+    robot, _, samples, _ = calibrated
+    mlssvr = models.fit("mlssvr", samples, robot, search="given", gamma=1.0, lam=1.0)
+    with pytest.raises(UsageError, match="no base frame"):
+        compensation.compensate_targets(mlssvr, [[0.1, -0.5, 0.2]])
