@@ -295,6 +295,7 @@ def find_targets(text: str) -> ProgramTargets:
                 Target(call.line, context, source, None, None, "a pose computed at run time")
             )
     moved_to = {name: assigned[name] for name in target_names if name in assigned}
+    seeds = {name: _resolve_seed(seed, assigned) for name, seed in seeds.items()}
     targets += _variable_targets(text, moved_to, other_uses, seeds)
     targets.sort(key=lambda t: (t.line, t.literal.start if t.literal else -1))
     return ProgramTargets(targets, tcps)
@@ -366,7 +367,7 @@ def _variable_targets(text, assigned, other_uses, seeds) -> list[Target]:
                 f"{name} is also used in '{statement}' on line {line}; compensating "
                 "its literal would move that too"
             )
-        seed = _resolve_seed(seeds.get(name), assigned)
+        seed = seeds.get(name)
         for _, literal in literals:
             if literal is not None:
                 why = reason or literal.problem
