@@ -253,3 +253,20 @@ def test_models_without_a_base_frame_are_refused(calibrated):
     mlssvr = models.fit("mlssvr", samples, robot, search="given", gamma=1.0, lam=1.0)
     with pytest.raises(UsageError, match="no base frame"):
         compensation.compensate_targets(mlssvr, [[0.1, -0.5, 0.2]])
+
+
+def test_rotation_vectors_near_pi_keep_the_targets_spelling(held_out):
+    """(-pi, 0, 0) and (pi, 0, 0) are one rotation; the command's spelling stays the target's,
+    though its angle (a few mrad from the target's) may cross pi."""
+    model, *_ = held_out
+    target = [0.1, -0.5, 0.2]
+    for angle in (np.pi, -np.pi, 3.1415, -3.1415):
+        w = [angle, 0.0, 0.0]
+        result = compensation.compensate_targets(model, target, w)
+        assert result.status[0] == "ok"
+        assert np.abs(result.rotation_vectors[0] - w).max() < 0.01
+        np.testing.assert_allclose(
+            rotation_vector_matrix(result.rotation_vectors[0]),
+            kinematics.pose(model.robot, result.q)[0, :3, :3],
+            atol=1e-12,
+        )
