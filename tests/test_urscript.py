@@ -156,11 +156,19 @@ def test_compensated_program_round_trip(model):
 
 def test_program_targets_not_ok_are_left_as_written(model):
     geometric, _ = model
-    text = "movel(p[2.5, 0, 0.2, 3.14, 0, 0])\nmovel(p[0.1, -0.5, 0.2, 3.14, 0, 0])\n"
+    text = (
+        "movel(p[2.5, 0, 0.2, 3.14, 0, 0])\nmovel(p[0.1, -0.5, 0.2, 3.14, 0, 0])\n"
+        "movel(p[1e999, 0, 0, 0, 0, 0])\nmovel(p[0.1, -0.5, 0.2, 180, 0, 0])\n"
+    )
     out, table = compensation_files.compensate_program(geometric, text)
-    assert out.splitlines()[0] == "movel(p[2.5, 0, 0.2, 3.14, 0, 0])"
-    assert list(table["status"]) == ["left as written", "compensated"]
-    assert table["reason"][0] == "unreachable"
+    lines = text.splitlines()
+    assert out.splitlines()[0] == lines[0] and out.splitlines()[2:] == lines[2:]
+    assert list(table["status"]) == ["left as written", "compensated"] + ["left as written"] * 2
+    assert list(table["reason"][[0, 2, 3]]) == [
+        "unreachable",
+        "not a finite number",
+        "a rotation vector longer than 2 pi rad (in degrees?)",
+    ]
 
 
 def test_a_program_with_another_tcp_is_refused(model):

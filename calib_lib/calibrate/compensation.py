@@ -43,6 +43,7 @@ ITERATIONS = 20
 #: pose is near a singularity: a 1 mm or 1 mrad change of target needs > 50 mrad of joints
 SINGULAR = 0.02
 JOINT_LIMIT = 2 * math.pi  # rad, the +-2 pi range of every UR joint
+MAX_COORDINATE_M = 100.0  # a target coordinate beyond it is a unit mistake, not a pose
 OK, UNREACHABLE, SINGULARITY, LIMIT = "ok", "unreachable", "near a singularity", "joint limit"
 
 
@@ -257,6 +258,21 @@ class CompensationResult:
     status: np.ndarray
 
 
+def target_problem(position, rotation_vector) -> str:
+    """Why a target (3,) m with a rotation vector (3,) rad is no pose ('' when it is one)."""
+    values = np.concatenate([position, rotation_vector])
+    if not np.all(np.isfinite(values)):
+        return "not a finite number"
+    if np.max(np.abs(position)) > MAX_COORDINATE_M:
+        return f"a coordinate beyond {MAX_COORDINATE_M:g} m"
+    if (
+        np.max(np.abs(rotation_vector)) > 2 * math.pi
+        or np.linalg.norm(rotation_vector) > 2 * math.pi
+    ):
+        return "a rotation vector longer than 2 pi rad (in degrees?)"
+    return ""
+
+
 def _as_targets(targets, rotation_vectors) -> tuple[np.ndarray, np.ndarray]:
     targets = np.atleast_2d(np.asarray(targets, dtype=float))
     if targets.ndim != 2 or targets.shape[1] != 3:
@@ -268,8 +284,9 @@ def _as_targets(targets, rotation_vectors) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(
             f"rotation_vectors: expected shape {targets.shape}, got {rotation_vectors.shape}"
         )
-    if not (np.all(np.isfinite(targets)) and np.all(np.isfinite(rotation_vectors))):
-        raise ValueError("targets: contain NaN or inf")
+    for k, (position, vector) in enumerate(zip(targets, rotation_vectors, strict=True)):
+        if problem := target_problem(position, vector):
+            raise ValueError(f"target {k}: {problem}")
     return targets, rotation_vectors
 
 

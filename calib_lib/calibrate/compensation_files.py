@@ -12,6 +12,7 @@ side table lists every target, rewritten or left as written, with the reason.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -20,8 +21,10 @@ import pandas as pd
 from calib_lib.calibrate import urscript
 from calib_lib.calibrate.compensation import (
     OK,
+    TOOL_DOWN,
     CompensationResult,
     compensate_targets,
+    target_problem,
     to_base_frame,
 )
 from calib_lib.errors import DatasetError
@@ -66,7 +69,12 @@ def read_targets(path) -> tuple[np.ndarray, np.ndarray | None]:
         raise DatasetError(table.path, f"columns {given}: give all of rx, ry, rz or none")
     check_units(table, given, "rad", "angle_unit")
     positions = check_lengths(table.path, columns_array(table, XYZ), "mm")
-    return positions, columns_array(table, ROTATION) if given else None
+    vectors = columns_array(table, ROTATION) if given else None
+    for k, position in enumerate(positions):
+        vector = TOOL_DOWN if vectors is None else vectors[k]
+        if problem := target_problem(position, vector):
+            raise DatasetError(table.path, f"line {table.lines[k]}: {problem}")
+    return positions, vectors
 
 
 def read_seed(path, rows: int | None) -> np.ndarray:
@@ -130,7 +138,8 @@ def compensate_program(model, text: str, path=None, q_seed=None) -> tuple[str, p
     """
     found = urscript.find_targets(text)
     _check_tcps(path, found, model.robot.tool)
-    chosen = [t for t in found.targets if not t.reason]
+    targets = [_checked(t) for t in found.targets]
+    chosen = [t for t in targets if not t.reason]
     result = None
     if chosen:
         values = np.array([t.literal.values for t in chosen])
@@ -138,7 +147,7 @@ def compensate_program(model, text: str, path=None, q_seed=None) -> tuple[str, p
         seeds = np.array([seed if t.seed is None else t.seed for t in chosen])
         result = compensate_targets(model, values[:, :3], values[:, 3:], seeds)
     rows, changes, k = [], [], 0
-    for target in found.targets:
+    for target in targets:
         row = {"line": target.line, "target": target.context, "old": target.text, "new": ""}
         row |= {"residual_mm": np.nan, "correction_mm": np.nan, "status": "left as written"}
         row["reason"] = target.reason
@@ -156,6 +165,14 @@ def compensate_program(model, text: str, path=None, q_seed=None) -> tuple[str, p
             k += 1
         rows.append(row)
     return urscript.rewrite(text, changes), pd.DataFrame(rows, columns=CHANGE_COLUMNS)
+
+
+def _checked(target: urscript.Target) -> urscript.Target:
+    """The target, with the reason why its literal is no pose (``target_problem``)."""
+    if target.reason:
+        return target
+    values = target.literal.values
+    return replace(target, reason=target_problem(values[:3], values[3:]))
 
 
 def read_program(path) -> str:
