@@ -31,11 +31,11 @@ def test_compensated_joints_reach_the_targets(calibrated, method):
     assert errors["nominal"]["mean3d_um"] > 150
     assert errors["compensated"]["mean3d_um"] < 15  # single-measurement noise is 17 um (3D)
     assert errors["compensated"]["max_um"] < 0.2 * errors["nominal"]["mean3d_um"]
-    assert np.abs(study["compensation"].model_residual).max() < 1e-9
+    assert np.abs(study["compensation"].residual_m).max() < 1e-9
     reached = true_model.predict(study["compensation"].q)
     np.testing.assert_allclose(reached, study["reached_compensated"])
-    # minimum-norm corrections: the joints move by well under a degree
-    assert np.abs(study["compensation"].q - study["compensation"].q_nominal).max() < 0.01
+    # the tool stays pointing down as the calibrated model sees it
+    assert np.abs(study["compensation"].orientation_residual_rad).max() < 1e-9
 
 
 def test_compensation_on_the_paper_scenario():
@@ -53,7 +53,8 @@ def test_compensation_on_the_paper_scenario():
     study = simulated_compensation.simulation_study(model, nominal, true_model, targets)
     before, after = (study["errors"][k]["mean3d_um"] for k in ("nominal", "compensated"))
     assert after < 0.15 * before and after < 20
-    result = compensation.compensate(model, targets, *model.base_transform())
+    rotation, translation = model.base_transform()
+    result = compensation.compensate_targets(model, (targets - translation) @ rotation)
     np.testing.assert_allclose(model.predict(result.q), targets, atol=1e-9)
 
 

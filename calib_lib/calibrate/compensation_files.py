@@ -29,7 +29,7 @@ from calib_lib.calibrate.compensation import (
 )
 from calib_lib.errors import DatasetError
 from calib_lib.files import write_text
-from calib_lib.io.csv_streams import XYZ, columns_array, frame_text, read_joint_angles
+from calib_lib.io.csv_streams import XYZ, columns_array, frame_text, locators, read_joint_angles
 from calib_lib.io.table import check_units, read_table, require_columns
 from calib_lib.io.validate import check_lengths
 from calib_lib.robot.workspace import HOME_Q
@@ -68,7 +68,7 @@ def read_targets(path) -> tuple[np.ndarray, np.ndarray | None]:
     if given and len(given) != 3:
         raise DatasetError(table.path, f"columns {given}: give all of rx, ry, rz or none")
     check_units(table, given, "rad", "angle_unit")
-    positions = check_lengths(table.path, columns_array(table, XYZ), "mm")
+    positions = check_lengths(table.path, columns_array(table, XYZ), "mm", locators(table, XYZ)[1])
     vectors = columns_array(table, ROTATION) if given else None
     for k, position in enumerate(positions):
         vector = TOOL_DOWN if vectors is None else vectors[k]

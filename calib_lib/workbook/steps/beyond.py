@@ -122,7 +122,7 @@ def compensation_study(robot, fitted: dict, true_model, folder: RunFolder, setti
     targets = kinematics.fk(robot, reachable) @ rotation.T + translation
     if true_model is None:
         hybrid = fitted["hybrid"]
-        result = compensation.compensate(hybrid, targets, rotation, translation)
+        result = compensation.compensate_targets(hybrid, kinematics.fk(robot, reachable))
         path = folder.beyond("tables", "compensated_joints.csv")
         frame = pd.DataFrame(result.q, columns=[f"q{i}" for i in range(1, 7)])
         save_csv(frame, path, index=False)
