@@ -160,7 +160,10 @@ def test_program_round_trip(setup, tmp_path, capsys):
         ("x,y,z,rx\n100,200,300,0\n", "give all of rx, ry, rz or none"),
         ("x [m],y,z\n100,200,300\n", "unit 'm'"),
         ("", "empty file"),
-        ("x,y,z\n100,200,300\n1e308,0,0\n", "line 3: position [1e+308, 0.0, 0.0] mm lies more than 100 m from the origin"),
+        (
+            "x,y,z\n100,200,300\n1e308,0,0\n",
+            "line 3: position [1e+308, 0.0, 0.0] mm lies more than 100 m from the origin",
+        ),
         ("x,y,z,rx,ry,rz\n100,200,300,180,0,0\n", "longer than 2 pi rad (in degrees?)"),
         ("x,y,z,rx,ry,rz\n100,200,300,1e300,1e300,0\n", "longer than 2 pi rad"),
     ],

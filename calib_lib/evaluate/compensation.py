@@ -29,23 +29,28 @@ def simulation_study(model, nominal_model, true_model, targets, q_seed=HOME_Q) -
     The nominal joints come from the nominal model's registration (what the
     robot does without calibration); the compensated ones are
     ``compensate_targets`` of the calibrated model (tool down in its base frame),
-    on the IK branch nearest to the nominal joints.
+    on the IK branch nearest to the nominal joints. Targets it cannot
+    compensate (status other than ok) are left out of both statistics and
+    counted.
 
     Returns:
-        {"errors": ``simulated_errors``, "compensation": CompensationResult,
-        "reached_nominal", "reached_compensated": true positions (N, 3) m}.
+        {"errors": ``simulated_errors`` of the compensated targets,
+        "compensation": CompensationResult of all, "compensated": mask (N,),
+        "reached_nominal", "reached_compensated": true positions (M, 3) m}.
     """
     q0 = nominal_joints(
         nominal_model.robot, nominal_model.rotation, nominal_model.translation, targets, q_seed
     )
     rotation, translation = base_frame(model)
     result = compensate_targets(model, (np.asarray(targets) - translation) @ rotation, q_seed=q0)
-    if not np.all(result.status == OK):
-        bad = int(np.sum(result.status != OK))
-        raise ValueError(f"{bad} of {len(targets)} targets could not be compensated")
+    ok = result.status == OK
+    if not ok.any():
+        raise ValueError(f"none of {len(targets)} targets could be compensated")
+    targets, q0, q = np.asarray(targets)[ok], q0[ok], result.q[ok]
     return {
-        "errors": simulated_errors(true_model, targets, q0, result.q),
+        "errors": simulated_errors(true_model, targets, q0, q),
         "compensation": result,
+        "compensated": ok,
         "reached_nominal": true_model.predict(q0),
-        "reached_compensated": true_model.predict(result.q),
+        "reached_compensated": true_model.predict(q),
     }

@@ -134,24 +134,29 @@ def compensation_study(robot, fitted: dict, true_model, folder: RunFolder, setti
             f"in {folder.relative(path)}"
         )
         return None, note, None, None
-    summary, errors = {}, {}
+    summary, errors, left_out = {}, {}, {}
     for name in ("geometric", "hybrid"):
         study = simulated_compensation.simulation_study(
             fitted[name], fitted["nominal"], true_model, targets
         )
+        ok = study["compensated"]
+        if name == "geometric":  # the uncalibrated robot, on the same targets
+            summary["nominal"] = study["errors"]["nominal"]
+            reached = study["reached_nominal"]
+            errors["nominal IK"] = np.linalg.norm(reached - targets[ok], axis=1) * 1e6
         summary[name] = study["errors"]["compensated"]
         reached = study["reached_compensated"]
-        errors[f"compensated ({name})"] = np.linalg.norm(reached - targets, axis=1) * 1e6
-    summary["nominal"] = study["errors"]["nominal"]
-    errors = {
-        "nominal IK": np.linalg.norm(study["reached_nominal"] - targets, axis=1) * 1e6,
-        **errors,
-    }
+        errors[f"compensated ({name})"] = np.linalg.norm(reached - targets[ok], axis=1) * 1e6
+        left_out[name] = int((~ok).sum())
     figure = accuracy.compensation(errors)
     save_figure(figure, folder.beyond("figures", "compensation.png"))
     keys = ("mean3d_um", "p95_um", "max_um")
     table = pd.DataFrame({k: {key: v[key] for key in keys} for k, v in summary.items()}).T
     note = f"{len(targets)} tool-down targets; errors reached by the true robot (um)"
+    if any(left_out.values()):
+        note += "; not compensated (unreachable, singular or at a joint limit): " + ", ".join(
+            f"{n} for {name}" for name, n in left_out.items()
+        )
     return table, note, figure, summary
 
 
