@@ -21,6 +21,8 @@ from calib_lib.errors import DatasetError, UsageError
 from calib_lib.workbook.settings import DEFAULTS, SEARCHES
 
 INTERNAL_ERROR = "calib: internal error (a defect in calib_lib, please report it)"
+# calib_lib.evaluate.validation.PROTOCOLS, spelled out so that calib --help imports no SymPy
+PROTOCOLS = ("leave-one-group-out", "group-kfold", "split")
 
 
 def _real_dataset() -> Path:
@@ -46,8 +48,6 @@ def _settings_options(p) -> None:
 
 
 def _run_options(p) -> None:
-    from calib_lib.evaluate.validation import PROTOCOLS
-
     p.add_argument("--out", default="reports", help="output folder; writes OUT/<name>/")
     _settings_options(p)
     p.add_argument(
@@ -69,10 +69,23 @@ def _settings(args):
 
 
 def _run_pipeline(dataset, args) -> None:
-    from calib_lib.workbook import pipeline
+    from calib_lib.workbook import metrics_file, pipeline
+    from calib_lib.workbook.folder import RunFolder
 
-    out = pipeline.run(dataset, args.out, _settings(args))
-    print(f"report written to {out / 'report.html'}")
+    folder = RunFolder(pipeline.run(dataset, args.out, _settings(args), progress=True))
+    print(f"report written to {folder.report}")
+    print(_headline(metrics_file.read(folder.metrics)))
+
+
+def _headline(metrics: dict) -> str:
+    """The held-out mean 3D error of the nominal model and of the best calibrated one."""
+    errors = {method: stats["mean3d_um"] for method, stats in metrics["holdout"].items()}
+    nominal = errors.pop("nominal")
+    best = min(errors, key=errors.get)
+    return (
+        f"held-out mean 3D error ({metrics['holdout_protocol']}): nominal {nominal:.1f} um, "
+        f"best calibrated model {best} {errors[best]:.1f} um"
+    )
 
 
 def _run(args) -> None:

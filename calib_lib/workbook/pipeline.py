@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+import time
 from pathlib import Path
 
 import nbformat
@@ -40,16 +41,31 @@ DERIVE, SYNC, FIT, FIGURES = (
     "03_figures_table3",
 )
 BEYOND = "04_beyond_the_paper"
+WHAT = {
+    DERIVE: "symbolic FK and regressors",
+    SYNC: "clock offset and drift, static points",
+    FIT: "nominal model and the paper's MLS-SVR",
+    FIGURES: "Table 3, Figures 6-11, held-out validation",
+    BEYOND: "geometric and hybrid models, identifiability, planning, compensation",
+}  # what each notebook does, in its progress line
 
 
 def execute_notebook(name: str, out_dir: Path, parameters: dict, progress: bool = False) -> Path:
     """Execute notebooks/<name>.ipynb with parameters into out_dir; returns its path.
 
+    The kernel runs over IPC sockets (``kernels.kernel_manager``): no kernel
+    warnings on the console. With ``progress``, one line on stdout: the
+    notebook, what it does and its time in s (``failed`` when it fails).
     A DatasetError raised inside the notebook is raised again here, with its
     message, so that the caller sees the file and the problem, not a kernel trace.
     """
+    from calib_lib.workbook.batch.kernels import kernel_manager
+
     out_dir.mkdir(parents=True, exist_ok=True)
     output = out_dir / f"{name}.ipynb"
+    if progress:
+        print(f"{name}: {WHAT[name]} ...", end="", flush=True)
+    start = time.perf_counter()
     try:
         papermill.execute_notebook(
             str(config.NOTEBOOKS_DIR / f"{name}.ipynb"),
@@ -57,13 +73,18 @@ def execute_notebook(name: str, out_dir: Path, parameters: dict, progress: bool 
             parameters=parameters,
             kernel_name=KERNEL,
             cwd=str(config.NOTEBOOKS_DIR),
-            progress_bar=progress,
+            progress_bar=False,
+            kernel_manager_class=kernel_manager(),
         )
-    except papermill.PapermillExecutionError as err:
-        if err.ename == "DatasetError":
+    except BaseException as err:
+        if progress:
+            print(" failed", flush=True)
+        if isinstance(err, papermill.PapermillExecutionError) and err.ename == "DatasetError":
             path, _, message = err.evalue.partition(": ")
             raise DatasetError(path, message) from None
         raise
+    if progress:
+        print(f" {time.perf_counter() - start:.1f} s", flush=True)
     return output
 
 

@@ -1,4 +1,12 @@
-"""Safe kernels for parallel papermill runs, and one numerical thread per worker.
+"""Quiet, safe kernels for papermill runs, and one numerical thread per batch worker.
+
+Every notebook of ``calib_lib.workbook.pipeline`` runs on an
+``IPCKernelManager`` (``kernel_manager()``): its kernel listens on Unix
+sockets, so ipykernel has no reason to warn about TCP without encryption, and
+it is not sent SIGINT when it is shut down after its notebook has finished
+(jupyter_client interrupts every kernel before a shutdown request; an idle
+kernel that catches it logs ``ERROR | KeyboardInterrupt caught in kernel``).
+A cell that fails or a kernel that dies is reported by papermill as before.
 
 Several notebooks starting kernels at the same moment on one machine race in
 three places: jupyter_client picks free TCP ports by binding and releasing
@@ -101,6 +109,11 @@ def _kernel_classes():
         def _default_ip(self):
             return os.path.join(private_dir(), uuid.uuid4().hex[:12])
 
+        async def _async_interrupt_kernel(self):
+            """Interrupt, except on the way to a shutdown (then the kernel is only told to stop)."""
+            if not self.shutting_down:
+                await super()._async_interrupt_kernel()
+
     class BatchEngine(NBClientEngine):
         """papermill's nbclient engine with IPC kernels and retried kernel start-ups."""
 
@@ -127,6 +140,11 @@ def _kernel_classes():
 
     _state["classes"] = IPCKernelManager, BatchEngine
     return _state["classes"]
+
+
+def kernel_manager():
+    """The kernel manager class of every notebook run: IPC sockets, no SIGINT at shutdown."""
+    return _kernel_classes()[0]
 
 
 def cells_started(nb) -> bool:
