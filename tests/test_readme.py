@@ -6,6 +6,7 @@ parameters, which the README's "Running the notebooks by hand" relies on.
 
 import contextlib
 import io
+import json
 import re
 import subprocess
 import sys
@@ -19,7 +20,9 @@ from sklearn.model_selection import GroupKFold
 
 import calib_lib
 from calib_lib import config
-from calib_lib.calibrate import exports
+from calib_lib.calibrate import exports, models
+from calib_lib.robot.robots import load_robot
+from calib_lib.workbook.cli import main
 
 README = config.PROJECT_ROOT / "README.md"
 JACOBI_CSV = config.REAL_UR5_DIR / "3D_UR5_uncalibrated_grid_cleaned.csv"
@@ -210,3 +213,30 @@ def test_readme_calls_every_notebook_by_hand_in_order():
         declared = set(papermill.inspect_notebook(str(config.NOTEBOOKS_DIR / f"{name}.ipynb")))
         assert given and given <= declared, name
         assert {"dataset", "output_dir"} <= given or name == "00_derive_kinematics", name
+
+
+def test_calibration_conf_with_large_d_deltas_has_the_model_fk(tmp_path, capsys):
+    """calib fit --exports on the real UR5: d deltas of hundreds of metres that cancel; the
+    file (read back with its comment) gives the model's FK to 1e-9 m by plain DH products."""
+    out = tmp_path / "exports"
+    argv = ["fit", str(config.REAL_UR5_DIR), "--method", "geometric"]
+    assert main([*argv, "--out", str(tmp_path / "geometric.json"), "--exports", str(out)]) == 0
+    capsys.readouterr()
+    text = (out / "calibration.conf").read_text()
+    assert "# Large delta_d of joints 2-4" in text
+    robot = load_robot("ur5", calibration=out / "calibration.conf")
+    nominal = load_robot("ur5")
+    delta_d = np.subtract(robot.d, nominal.d)
+    assert np.abs(delta_d).max() > 100.0  # m
+    assert abs(delta_d[1:4].sum()) < 0.01  # m: they cancel along the nearly common axis
+    deltas = json.loads((out / "ur_deltas.json").read_text())
+    np.testing.assert_array_equal(delta_d, deltas["delta_d"])
+    model = models.load(tmp_path / "geometric.json")
+    rng = np.random.default_rng(5)
+    q = np.vstack([raw_jacobi()[0], rng.uniform(-np.pi, np.pi, (500, 6))])
+    frame = deltas["tracker_from_base"]
+    positions = chain_positions(
+        robot.d, robot.a, robot.alpha, robot.theta_offset, deltas["tool_point_m"], q
+    )
+    positions = positions @ np.array(frame["R"]).T + frame["t_m"]
+    assert np.abs(positions - model.predict(q)).max() < 1e-9  # m

@@ -36,6 +36,13 @@ from calib_lib.robot.robots import Robot
 
 ROS_LINKS = ("shoulder", "upper_arm", "forearm", "wrist_1", "wrist_2", "wrist_3")
 PARALLEL_SINE = 1e-12  # axes closer to parallel than this are treated as parallel
+CONF_NOTE = (
+    "true = nominal + delta; standard DH, T = Rz(theta + q) Tz(d) Tx(a) Rx(alpha) (m, rad).",
+    "Large delta_d of joints 2-4 (metres to hundreds of metres) are expected, as in UR's own",
+    "files: axes 2, 3 and 4 are nearly parallel, so the common normals that DH places the",
+    "frames on lie far out along the axes, and the d offsets of consecutive joints cancel",
+    "in the forward kinematics.",
+)  # comment lines of calibration.conf (UR's format takes # comments)
 
 
 def _geometric(model):
@@ -181,7 +188,7 @@ def ur_deltas(model) -> dict:
 
 def calibration_conf(deltas: dict) -> str:
     """The [DH] section of a UR controller calibration.conf for ``ur_deltas``."""
-    lines = ["[DH]"]
+    lines = ["[DH]", *(f"  # {line}" for line in CONF_NOTE)]
     for key in ("delta_theta", "delta_a", "delta_d", "delta_alpha"):
         lines.append(f"  {key} = [" + ", ".join(repr(float(v)) for v in deltas[key]) + "]")
     return "\n".join(lines) + "\n"
