@@ -1,0 +1,154 @@
+"""What a user sees of ``calib run``: quiet kernels, one line per notebook, the headline.
+
+Also: the run's files follow the user's umask, and a kernel that dies or a cell
+that fails is still reported (the quiet kernels hide nothing).
+"""
+
+import asyncio
+import re
+import signal
+import stat
+import subprocess
+import sys
+
+import nbformat
+import pytest
+from jupyter_client.manager import AsyncKernelManager
+
+from calib_lib import config
+from calib_lib.simulate import simulate, write_recording
+from calib_lib.workbook import metrics_file, pipeline
+from calib_lib.workbook.batch import kernels
+from calib_lib.workbook.cli import main
+
+NOISE = re.compile(r"WARNING|ERROR|Traceback|IPKernelApp")
+PROGRESS = re.compile(r"^(\d\d_\w+): (.+) \.\.\. (\d+\.\d) s$")
+MODES = {0o022: (0o644, 0o755), 0o027: (0o640, 0o750)}  # umask: (files, folders)
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    return write_recording(simulate("quick", seed=11), tmp_path_factory.mktemp("raw"))
+
+
+def calib_run(dataset, out, umask):
+    """``calib run`` in a child process with this umask: (exit status, stdout, stderr)."""
+    done = subprocess.run(
+        [sys.executable, "-m", "calib_lib.workbook.cli", "run", str(dataset), "--out", str(out)]
+        + ["--cv", "5"],
+        capture_output=True,
+        text=True,
+        umask=umask,
+        timeout=1800,  # a hang guard only
+    )
+    return done.returncode, done.stdout, done.stderr
+
+
+@pytest.fixture(scope="module")
+def runs(dataset, tmp_path_factory):
+    """One run per umask of MODES: {umask: (out folder, status, stdout, stderr)}."""
+    result = {}
+    for umask in MODES:
+        out = tmp_path_factory.mktemp(f"umask{umask:03o}") / "reports"
+        result[umask] = (out, *calib_run(dataset, out, umask))
+    return result
+
+
+@pytest.mark.parametrize("umask", MODES)
+def test_calib_run_is_quiet_and_tells_progress_and_result(runs, dataset, umask):
+    out, status, stdout, stderr = runs[umask]
+    assert status == 0, stderr
+    noisy = [line for line in (stdout + stderr).splitlines() if NOISE.search(line)]
+    assert not noisy, noisy
+    lines = stdout.splitlines()
+    folder = out / dataset.name
+    notebooks = sorted(p.stem for p in (folder / "notebooks").iterdir())
+    assert len(notebooks) == 5 and len(lines) == len(notebooks) + 2
+    for line, name in zip(lines[:-2], notebooks, strict=True):
+        match = PROGRESS.match(line)
+        assert match, line
+        assert match.group(1) == name and match.group(2) == pipeline.WHAT[name]
+    assert lines[-2] == f"report written to {folder / 'report.html'}"
+    assert (folder / "report.html").is_file()
+    metrics = metrics_file.read(folder / "metrics.json")
+    errors = {method: stats["mean3d_um"] for method, stats in metrics["holdout"].items()}
+    nominal = errors.pop("nominal")
+    best = min(errors, key=errors.get)
+    assert lines[-1] == (
+        f"held-out mean 3D error ({metrics['holdout_protocol']}): nominal {nominal:.1f} um, "
+        f"best calibrated model {best} {errors[best]:.1f} um"
+    )
+    assert errors[best] < nominal  # a calibration that helps, on simulated errors
+
+
+@pytest.mark.parametrize("umask", MODES)
+def test_run_outputs_follow_the_umask(runs, dataset, umask):
+    out, status, _, stderr = runs[umask]
+    assert status == 0, stderr
+    file_mode, folder_mode = MODES[umask]
+    folder = out / dataset.name
+    paths = [out, folder, *folder.rglob("*")]
+    assert len(paths) > 20
+    for path in paths:
+        mode = stat.S_IMODE(path.stat().st_mode)
+        assert mode == (folder_mode if path.is_dir() else file_mode), (path, oct(mode))
+
+
+def probe_notebook(path, source: str):
+    nb = nbformat.v4.new_notebook()
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "P", "language": "python"}
+    nb.cells.append(nbformat.v4.new_code_cell(source))
+    nbformat.write(nb, path)
+    return path
+
+
+def test_kernels_are_interrupted_on_request_but_not_at_shutdown():
+    """The cause of ``ERROR | KeyboardInterrupt caught in kernel`` after a successful notebook:
+    jupyter_client's manager sends SIGINT before every shutdown request; ours only when asked."""
+
+    def recording(manager):
+        class Recording(manager):
+            async def _async_signal_kernel(self, signum):
+                sent.append(signum)
+                await super()._async_signal_kernel(signum)
+
+        return Recording
+
+    async def interrupt_then_shut_down(manager):
+        km = recording(manager)(kernel_name="python3")
+        await km.start_kernel()
+        await km.interrupt_kernel()
+        await km.shutdown_kernel()
+
+    for manager, expected in (
+        (AsyncKernelManager, [signal.SIGINT, signal.SIGINT]),
+        (kernels.kernel_manager(), [signal.SIGINT]),
+    ):
+        sent = []
+        asyncio.run(interrupt_then_shut_down(manager))
+        assert sent == expected, manager
+
+
+@pytest.mark.parametrize(
+    ("source", "reported"),
+    [
+        (
+            "raise ValueError('a cell that fails')",
+            "in a notebook cell: ValueError: a cell that fails",
+        ),
+        ("import os; os._exit(3)", "DeadKernelError: Kernel died"),
+    ],
+)
+def test_a_failing_cell_or_a_dead_kernel_is_still_reported(
+    dataset, tmp_path, monkeypatch, capsys, source, reported
+):
+    """calib run whose first notebook fails: its progress line says so, exit 1, one line."""
+    notebooks = tmp_path / "notebooks"
+    notebooks.mkdir()
+    probe_notebook(notebooks / f"{pipeline.DERIVE}.ipynb", source)
+    monkeypatch.setattr(config, "NOTEBOOKS_DIR", notebooks)
+    assert main(["run", str(dataset), "--out", str(tmp_path / "reports"), "--cv", "5"]) == 1
+    captured = capsys.readouterr()
+    assert captured.out == f"{pipeline.DERIVE}: {pipeline.WHAT[pipeline.DERIVE]} ... failed\n"
+    assert reported in captured.err and captured.err.count("\n") == 1
+    assert not (tmp_path / "reports" / dataset.name).exists()
