@@ -189,13 +189,15 @@ def test_each_notebook_runs_alone_with_its_defaults_on_a_fresh_clone(
         cwd=str(clone / "notebooks"),
         progress_bar=False,
     )
-    run = clone / "reports" / inputs.DEFAULT_DATASET
+    default = inputs.DEFAULT_ISO_TEST if notebook == "05_iso9283" else inputs.DEFAULT_DATASET
+    run = clone / "reports" / default
     expected = {
         "00_derive_kinematics": [],
         "01_synchronize": ["static/sync.json", "static/poses.csv"],
         "02_fit_mlssvr": ["models/mlssvr.json", "tables/hyperparameters.csv"],
         "03_figures_table3": ["figures/fig11.png", "table3.csv", "heldout/mlssvr.csv"],
         "04_beyond_the_paper": ["beyond/tables/models.csv", "models/hybrid.json"],
+        "05_iso9283": ["iso9283.csv", "iso9283.png"],
     }[notebook]
     for name in expected:
         assert (run / name).is_file(), name

@@ -17,12 +17,13 @@ from calib_lib.workbook.steps.beyond import beyond
 from calib_lib.workbook.steps.derive import derive
 from calib_lib.workbook.steps.figures import paper_figures
 from calib_lib.workbook.steps.fit import fit_paper_models
-from calib_lib.workbook.steps.inputs import open_run
+from calib_lib.workbook.steps.inputs import default_iso_test, open_run
 from calib_lib.workbook.steps.iso9283 import iso9283
 from calib_lib.workbook.steps.synchronise import synchronise
 
 __all__ = [
     "beyond",
+    "default_iso_test",
     "derive",
     "fit_paper_models",
     "iso9283",

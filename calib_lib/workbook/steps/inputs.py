@@ -21,6 +21,7 @@ from calib_lib.workbook.folder import RunFolder, save_csv
 from calib_lib.workbook.settings import RunSettings
 
 DEFAULT_DATASET = "sim-paper-seed0"  # the paper scenario, seed 0
+DEFAULT_ISO_TEST = "sim-iso9283-seed0"  # the simulated ISO 9283 test, seed 0
 MIN_STATIC = 10  # fewest static samples a run calibrates (the hybrid's residual fit needs 10)
 
 
@@ -35,13 +36,25 @@ def default_dataset() -> Path:
     return folder
 
 
-def open_run(dataset="", output_dir="") -> tuple[io.Dataset, RunFolder]:
+def default_iso_test() -> Path:
+    """The default ISO 9283 test (simulated, seed 0), simulated into data/raw/ if missing."""
+    from calib_lib.simulate import simulate
+    from calib_lib.simulate.iso9283 import write_iso_test
+
+    folder = config.RAW_DIR / DEFAULT_ISO_TEST
+    if not (folder / "dataset.yaml").is_file():
+        print(f"simulating the default ISO 9283 test into {folder}")
+        write_iso_test(simulate("iso9283", seed=0), config.RAW_DIR)
+    return folder
+
+
+def open_run(dataset="", output_dir="", default=default_dataset) -> tuple[io.Dataset, RunFolder]:
     """The dataset and run folder of a notebook's parameters.
 
-    dataset: a dataset folder, or "" for the default dataset; output_dir: the
-    run folder, or "" for ``reports/<dataset name>``.
+    dataset: a dataset folder, or "" for ``default()``; output_dir: the run
+    folder, or "" for ``reports/<dataset name>``.
     """
-    data = io.load_dataset(dataset or default_dataset())
+    data = io.load_dataset(dataset or default())
     return data, RunFolder(Path(output_dir) if output_dir else config.REPORTS_DIR / data.name)
 
 
