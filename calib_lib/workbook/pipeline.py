@@ -12,22 +12,25 @@ end, so an interrupted or failed run never looks finished.
 
 from __future__ import annotations
 
+import html
+import os
 import shutil
 import tempfile
 from pathlib import Path
 
 import nbformat
 import papermill
+from bs4 import BeautifulSoup
 from nbconvert import HTMLExporter
 
 from calib_lib import config, io
 from calib_lib.errors import DatasetError
 from calib_lib.evaluate import validation
+from calib_lib.files import write_text
 from calib_lib.io.validate import check_spread
 from calib_lib.robot import kinematics
 from calib_lib.robot.robots import load_robot
-from calib_lib.workbook import metrics_file, provenance
-from calib_lib.workbook.describe import source_line
+from calib_lib.workbook import html_safety, mathml, metrics_file, provenance, summary_page
 from calib_lib.workbook.folder import RunFolder
 from calib_lib.workbook.settings import DEFAULTS, RunSettings
 from calib_lib.workbook.steps import inputs
@@ -68,24 +71,44 @@ def execute_notebook(name: str, out_dir: Path, parameters: dict, progress: bool 
 
 
 def export_html(
-    notebooks: list[Path], html: Path, title: str, preface: str = "", epilogue: str = ""
+    notebooks: list[Path],
+    html: Path,
+    title: str,
+    preface: str = "",
+    epilogue: str = "",
+    published: Path | None = None,
 ) -> Path:
-    """One self-contained HTML page of executed notebooks, code cells hidden."""
+    """One self-contained page of executed notebooks, code cells hidden, that works offline.
+
+    Equations become MathML (``workbook.mathml``); the page is sanitised
+    (``html_safety.sanitise``: no script, no network reference) and its absolute
+    paths made relative to the folder the page is read from (``published``, when
+    html is written into a staging folder that is renamed to it later). ``preface`` and
+    ``epilogue`` are HTML of the caller (escaped by it), added after the
+    sanitising before and after the notebooks.
+    """
     merged = nbformat.v4.new_notebook()
-    if preface:
-        merged.cells.append(nbformat.v4.new_markdown_cell(preface))
     for path in notebooks:
         merged.cells.extend(nbformat.read(path, as_version=4).cells)
-    if epilogue:
-        merged.cells.append(nbformat.v4.new_markdown_cell(epilogue))
     merged.metadata = nbformat.read(notebooks[0], as_version=4).metadata
     merged.metadata["title"] = title
+    equations = mathml.Equations()
+    equations.protect(merged)
     exporter = HTMLExporter(
         exclude_input=True, exclude_input_prompt=True, exclude_output_prompt=True
     )
     body, _ = exporter.from_notebook_node(merged)
-    html.write_text(body, encoding="utf-8")
-    return html
+    page = BeautifulSoup(equations.restore(body), "html.parser")
+    html_safety.sanitise(page)
+    written = Path(html).parent
+    html_safety.relative_paths(page, published or written, written)
+    main = page.find("main") or page.body
+    if preface:
+        main.insert(0, BeautifulSoup(preface, "html.parser"))
+    if epilogue:
+        main.append(BeautifulSoup(epilogue, "html.parser"))
+    write_text(Path(html), str(page))
+    return Path(html)
 
 
 def _publish(tmp: Path, final: Path) -> None:
@@ -106,7 +129,7 @@ def run_kinematics_report(robot: str, out: Path) -> Path:
     tmp = _staging(final)
     try:
         notebook = execute_notebook(DERIVE, tmp / "notebooks", {"robot": robot})
-        export_html([notebook], tmp / "report.html", f"Kinematics of {robot}")
+        export_html([notebook], tmp / "report.html", f"Kinematics of {robot}", published=final)
         _publish(tmp, final)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -198,17 +221,7 @@ def run(
             for name in names
         ]
         metrics_file.update(folder.metrics, provenance=record)
-        preface = (
-            f"# FK calibration report: {dataset.name}\n\n**{source_line(dataset)}**\n\n"
-            f"Dataset folder: `{values['dataset']}`. Notebooks: " + ", ".join(names) + "."
-        )
-        export_html(
-            [*executed[1:], executed[0]],
-            folder.report,
-            f"FK calibration: {dataset.name}",
-            preface,
-            _provenance_markdown(record),
-        )
+        _assemble_report(dataset, folder, final, settings, executed, record)
         if before_publish is not None:
             before_publish(tmp)
         _publish(tmp, final)
@@ -217,23 +230,41 @@ def run(
     return final
 
 
-def _provenance_markdown(record: dict) -> str:
-    """The provenance section at the end of the report."""
+def _assemble_report(dataset, folder: RunFolder, final: Path, settings, executed, record) -> Path:
+    """report.html of a run whose notebooks have run: the summary, the notebooks (the
+    derivation last), the provenance."""
+    static, samples = inputs.static_samples(dataset, folder, settings)
+    summary = summary_page.summarise(folder, samples, static.robot, inputs.fitting_rows(samples))
+    dataset_folder = os.path.relpath(dataset.folder.resolve(), final)
+    contents = ", ".join(f"<code>{html.escape(path.stem)}</code>" for path in executed)
+    preface = summary_page.html(summary, dataset_folder) + f"<p>Sections: {contents}.</p>"
+    return export_html(
+        [*executed[1:], executed[0]],
+        folder.report,
+        f"FK calibration: {dataset.name}",
+        preface,
+        _provenance_html(record),
+        published=final,
+    )
+
+
+def _provenance_html(record: dict) -> str:
+    """The provenance section at the end of the report (every value escaped)."""
+    e = html.escape
     git = record["git"]
     commit = git["commit"] or "unknown (not a git checkout)"
-    lines = [
-        "## Provenance",
-        "",
-        f"Workbook {record['workbook_version']}, commit `{commit}`"
-        + (" with local changes" if git["dirty"] else "")
-        + ".",
-        "",
-        "Packages: " + ", ".join(f"{k} {v}" for k, v in record["packages"].items()) + ".",
-        "",
-        "Parameters: " + ", ".join(f"`{k}={v!r}`" for k, v in record["parameters"].items()) + ".",
-        "",
-        "| input file | sha256 |",
-        "|---|---|",
-    ]
-    lines += [f"| `{name}` | `{digest}` |" for name, digest in record["inputs_sha256"].items()]
-    return "\n".join(lines)
+    packages = ", ".join(f"{e(k)} {e(str(v))}" for k, v in record["packages"].items())
+    parameters = ", ".join(
+        f"<code>{e(k)}={e(repr(v))}</code>" for k, v in record["parameters"].items()
+    )
+    rows = "".join(
+        f"<tr><td><code>{e(name)}</code></td><td><code>{e(digest)}</code></td></tr>"
+        for name, digest in record["inputs_sha256"].items()
+    )
+    dirty = " with local changes" if git["dirty"] else ""
+    return f"""<section id="provenance"><h2>Provenance</h2>
+<p>Workbook {e(record["workbook_version"])}, commit <code>{e(commit)}</code>{dirty}.</p>
+<p>Packages: {packages}.</p>
+<p>Parameters: {parameters}.</p>
+<table><thead><tr><th>input file</th><th>sha256</th></tr></thead><tbody>{rows}</tbody></table>
+</section>"""

@@ -1,0 +1,244 @@
+"""The one-screen summary at the top of report.html, computed from a finished run folder.
+
+``summarise`` reads metrics.json (``metrics_file.read``), the saved held-out
+predictions ``heldout/<model>.csv`` with their folds, the saved models
+``models/<model>.json`` and ``beyond/``, and the run's static samples:
+
+- per model: training statistics (the saved model on the points it was
+  fitted to) and held-out statistics with their spread across folds
+  (``evaluate.heldout_spread``);
+- the recommended model: the lowest held-out mean 3D error;
+- warnings: the MLS-SVR's regressor rank below its regressors (or its skip),
+  held-out error above ``HELDOUT_RATIO`` times training, poses the run predicts
+  for (compensation targets) outside the measured joint ranges.
+
+``html`` lays it out (every user-supplied string escaped, every path relative
+to the report's folder) with the interactive 3D view of the error vectors.
+Errors in um.
+"""
+
+from __future__ import annotations
+
+import html as markup
+import json
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from calib_lib.calibrate import models
+from calib_lib.evaluate import coverage, heldout_spread, metrics
+from calib_lib.evaluate.model_comparison import METHOD_LABELS
+from calib_lib.io import StaticSamples
+from calib_lib.plots.error_vectors_3d import error_vectors
+from calib_lib.workbook import metrics_file
+from calib_lib.workbook.folder import RunFolder
+
+HELDOUT_RATIO = 3.0  # a held-out mean 3D error above this times training is a warning
+
+
+@dataclass(frozen=True)
+class ModelRow:
+    """One model of the summary table (um); training is None without a saved model."""
+
+    label: str
+    heldout: dict  # metrics.error_stats of the held-out samples and heldout_spread.spread
+    training: dict | None  # metrics.error_stats, or None
+    model_file: str  # relative path, or ""
+
+
+@dataclass(frozen=True)
+class Summary:
+    """What the summary says about one run."""
+
+    dataset: str
+    data: str  # simulated | measured
+    robot: str
+    citation: str
+    protocol: str
+    n_samples: int
+    rows: list[ModelRow]
+    recommended: str
+    exports: list[str]  # relative paths of the exported files
+    warnings: list[str] = field(default_factory=list)
+    heldout_predictions: dict = field(default_factory=dict)  # label -> (N, 3) m
+    measured: np.ndarray | None = None  # (N, 3) m
+
+
+def _labels(folder: RunFolder) -> list[str]:
+    """Models with held-out predictions, in the comparison's order."""
+    found = [p.stem for p in sorted(folder.heldout("x").parent.glob("*.csv"))]
+    order = {label: i for i, label in enumerate(METHOD_LABELS)}
+    return sorted(found, key=lambda label: (order.get(label, len(order)), label))
+
+
+def _folds(folder: RunFolder, label: str) -> list[np.ndarray]:
+    return [
+        np.asarray(f, dtype=int)
+        for f in json.loads(folder.heldout(f"{label}.folds.json").read_text())
+    ]
+
+
+def summarise(folder: RunFolder, samples: StaticSamples, robot, fitting_rows) -> Summary:
+    """The summary of a finished run folder; samples: its static samples, robot: theirs."""
+    content = metrics_file.read(folder.metrics)
+    train = samples.subset(np.asarray(fitting_rows))
+    rows, predictions = [], {}
+    for label in _labels(folder):
+        predicted = pd.read_csv(folder.heldout(label)).to_numpy(dtype=float)
+        predictions[label] = predicted
+        tested = np.isfinite(predicted).all(axis=1)
+        heldout = metrics.error_stats(predicted[tested], samples.xyz[tested])
+        heldout |= heldout_spread.spread(predicted, samples.xyz, _folds(folder, label))
+        path = folder.model(label)
+        training = None
+        if path.is_file():
+            training = metrics.error_stats(models.load(path).predict(train.q), train.xyz)
+        rows.append(ModelRow(label, heldout, training, folder.relative(path) if training else ""))
+    recommended = min(rows, key=lambda r: r.heldout["mean3d_um"]).label
+    exports = [
+        folder.relative(p) for p in sorted(folder.beyond("exports").glob("*")) if p.is_file()
+    ]
+    return Summary(
+        dataset=str(content.get("dataset", "")),
+        data=str(content.get("data", "")),
+        robot=str(content.get("robot", "")),
+        citation=str(content.get("citation") or ""),
+        protocol=str(content.get("holdout_protocol", "")),
+        n_samples=len(samples),
+        rows=rows,
+        recommended=recommended,
+        exports=exports,
+        warnings=warnings(folder, content, rows, train, robot),
+        heldout_predictions=predictions,
+        measured=samples.xyz,
+    )
+
+
+def warnings(folder: RunFolder, content: dict, rows: list[ModelRow], train, robot) -> list[str]:
+    """The summary's warnings, as plain text."""
+    found = []
+    skipped = (content.get("hyperparameters") or {}).get("skipped")
+    if skipped:
+        found.append(str(skipped))
+    else:
+        rank, count = coverage.regressor_rank(robot, train.q)
+        if rank < count:
+            found.append(
+                f"MLS-SVR: its regressors have rank {rank} of {count} on these poses "
+                f"(distinct regressor functions, unit-scaled, tolerance {coverage.RANK_TOL:g}); "
+                "its coefficients along the other directions come from the regularisation, "
+                "not from the measurements."
+            )
+    for row in rows:
+        if row.training and row.heldout["mean3d_um"] > HELDOUT_RATIO * row.training["mean3d_um"]:
+            found.append(
+                f"{row.label}: held-out mean 3D error {row.heldout['mean3d_um']:.1f} um is "
+                f"{row.heldout['mean3d_um'] / row.training['mean3d_um']:.1f} times its training "
+                f"error {row.training['mean3d_um']:.1f} um: it fits the measured points far "
+                "better than it predicts new ones."
+            )
+    targets = folder.beyond("tables", "compensated_joints.csv")
+    if targets.is_file():
+        q = pd.read_csv(targets).to_numpy(dtype=float)
+        outside = coverage.outside_measured(train.q, q)
+        if outside.any():
+            found.append(
+                f"{int(outside.sum())} of {len(q)} compensation targets "
+                f"({folder.relative(targets)}) have a joint angle outside the measured range: "
+                "the models extrapolate there."
+            )
+    return found
+
+
+def _number(value) -> str:
+    return "–" if value is None else f"{value:.1f}"
+
+
+def _link(path: str) -> str:
+    escaped = markup.escape(path, quote=True)
+    return f'<a href="{escaped}"><code>{escaped}</code></a>'
+
+
+def _table(summary: Summary) -> str:
+    head = (
+        "<tr><th rowspan=2>model</th><th colspan=3>training (saved model, fitted points)</th>"
+        "<th colspan=4>held-out</th></tr><tr><th>MAE</th><th>mean 3D</th><th>max</th>"
+        "<th>MAE</th><th>mean 3D</th><th>&plusmn; fold sd / se</th><th>max</th></tr>"
+    )
+    body = []
+    for row in summary.rows:
+        t, h = row.training, row.heldout
+        spread = (
+            "one fold"
+            if h["fold_sd_um"] is None
+            else f"{h['fold_sd_um']:.1f} / {h['fold_se_um']:.1f} ({h['folds']} folds)"
+        )
+        css = ' class="recommended"' if row.label == summary.recommended else ""
+        body.append(
+            f"<tr{css}><td class=text>{markup.escape(row.label)}</td>"
+            f"<td>{_number(t and t['mae_um']['mean'])}</td><td>{_number(t and t['mean3d_um'])}</td>"
+            f"<td>{_number(t and t['max_um'])}</td><td>{h['mae_um']['mean']:.1f}</td>"
+            f"<td>{h['mean3d_um']:.1f}</td><td>{spread}</td><td>{h['max_um']:.1f}</td></tr>"
+        )
+    return f"<table class=summary-table><thead>{head}</thead><tbody>{''.join(body)}</tbody></table>"
+
+
+STYLE = """
+#summary { font-family: system-ui, sans-serif; max-width: 70em; margin: 1em auto 2em; padding: 0 1em; }
+#summary table { border-collapse: collapse; margin: 0.5em 0; }
+#summary th, #summary td { border: 1px solid #ccc; padding: 0.2em 0.6em; text-align: right; }
+#summary td.text { text-align: left; }
+#summary tr.recommended td { background: #e6f4ea; font-weight: bold; }
+#summary .warnings li { color: #8a4b00; }
+#summary .data { font-size: 1.1em; }
+.math-display { overflow-x: auto; margin: 0.5em 0; }
+"""
+
+
+def html(summary: Summary, dataset_folder: str) -> str:
+    """The summary as an HTML section (its 3D view's plotly library inlined once).
+
+    dataset_folder: the dataset's folder relative to the report's folder.
+    """
+    e = markup.escape
+    kind = "SIMULATED data (not a measurement)" if summary.data == "simulated" else "MEASURED data"
+    recommended = next(r for r in summary.rows if r.label == summary.recommended)
+    saved = (
+        f"saved as {_link(recommended.model_file)} (for <code>calib predict</code>)"
+        if recommended.model_file
+        else "not saved as a model file"
+    )
+    exports = ", ".join(_link(p) for p in summary.exports) or "none"
+    warnings = "".join(f"<li>{e(w)}</li>" for w in summary.warnings) or "<li>none</li>"
+    figure = error_vectors(
+        summary.measured,
+        {
+            label: summary.heldout_predictions[label]
+            for label in dict.fromkeys(["nominal", summary.recommended])
+            if label in summary.heldout_predictions
+        },
+        f"{summary.dataset}: nominal and {summary.recommended}",
+    )
+    source = f" Source: {e(summary.citation)}" if summary.citation else ""
+    view = figure.to_html(full_html=False, include_plotlyjs=True, default_width="100%")
+    return f"""<style>{STYLE}</style>
+<section id="summary">
+<h1>FK calibration report: {e(summary.dataset)}</h1>
+<p class="data"><strong>Data: {kind}</strong>, dataset <code>{e(summary.dataset)}</code>
+(folder {_link(dataset_folder)}), robot <code>{e(summary.robot)}</code>,
+{summary.n_samples} static samples.{source}</p>
+<h2>Every model, training and held out (um)</h2>
+<p>Held-out protocol <code>{e(summary.protocol)}</code>: every sample predicted by a model fitted
+without its group. The spread is the standard deviation of the per-fold mean 3D errors and its
+standard error (sd / sqrt(folds)). MAE: mean of the x, y, z mean absolute errors.</p>
+{_table(summary)}
+<p><strong>Recommended: {e(summary.recommended)}</strong> (lowest held-out mean 3D error,
+{recommended.heldout["mean3d_um"]:.1f} um), {saved}. Exported (geometric model):
+{exports}.</p>
+<h2>Warnings</h2>
+<ul class="warnings">{warnings}</ul>
+<h2>Measured poses and their held-out errors</h2>
+{view}
+</section>
+"""
