@@ -185,7 +185,7 @@ def _table(summary: Summary) -> str:
 
 
 STYLE = """
-#summary { font-family: system-ui, sans-serif; max-width: 70em; margin: 1em auto 2em; padding: 0 1em; }
+#summary { font-family: system-ui, sans-serif; max-width: 70em; margin: 1em auto; padding: 0 1em; }
 #summary table { border-collapse: collapse; margin: 0.5em 0; }
 #summary th, #summary td { border: 1px solid #ccc; padding: 0.2em 0.6em; text-align: right; }
 #summary td.text { text-align: left; }
