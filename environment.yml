@@ -25,4 +25,7 @@ dependencies:
   - pip
   - pip:
       - rosbags==0.11.9
+      - latex2mathml==3.81.1
+      - plotly==7.2.0
+      - playwright==1.66.0  # tests: drives the system chromium (apt-get install chromium)
       - -e .
