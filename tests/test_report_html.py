@@ -239,7 +239,7 @@ def test_summary_numbers_against_the_run_folder(hostile_run):
     heldout = m["holdout"] | {"geometric+compliance": m["beyond"]["geometric_compliance_holdout"]}
     assert set(rows) == set(heldout)
     models_table = pd.read_csv(out / "beyond/tables/models.csv", header=[0, 1], index_col=0)
-    ratios = {}
+    ratios, standard_errors = {}, {}
     for label, stats in heldout.items():
         cells = [_number(c) for c in rows[label]]
         # columns: training MAE, mean 3D, max; held-out MAE, mean 3D, fold sd, max
@@ -253,6 +253,7 @@ def test_summary_numbers_against_the_run_folder(hostile_run):
             for fold in folds
         ]
         sd = np.std(per_fold, ddof=1)
+        standard_errors[label] = sd / np.sqrt(len(folds))
         assert cells[5] == pytest.approx(sd, abs=0.05)
         assert f"{sd / np.sqrt(len(folds)):.1f} ({len(folds)} folds)" in rows[label][5]
         if label == "mlssvr":  # the saved model is Table 3's calibrated one
@@ -269,7 +270,12 @@ def test_summary_numbers_against_the_run_folder(hostile_run):
     best = min(heldout, key=lambda k: heldout[k]["mean3d_um"])
     summary = soup.find(id="summary")
     assert summary.find("tr", class_="recommended").td.get_text() == best
-    assert f"Recommended: {best}" in summary.get_text(" ")
+    recommendation = next(p for p in summary.find_all("p") if "Recommended" in p.get_text())
+    assert f"Recommended: {best}" in recommendation.get_text(" ")
+    limit = heldout[best]["mean3d_um"] + standard_errors[best]
+    close = [k for k in rows if k != best and heldout[k]["mean3d_um"] <= limit]
+    sentence = re.search(r"\. ([\w+, ]+) within one fold standard error", recommendation.text)
+    assert (sentence and sentence.group(1).split(", ")) == (close or None)
     warnings = [li.get_text(" ") for li in summary.find("ul", class_="warnings").find_all("li")]
     flagged = {w.split(":")[0] for w in warnings if "times its training" in w}
     assert flagged == {k for k, r in ratios.items() if r > 3.0} and flagged

@@ -151,6 +151,15 @@ def warnings(folder: RunFolder, content: dict, rows: list[ModelRow], train, robo
     return found
 
 
+def _within_error(summary: Summary, best: ModelRow) -> list[str]:
+    """Other models whose held-out mean 3D error is within best's fold standard error."""
+    se = best.heldout["fold_se_um"]
+    if se is None:
+        return []
+    limit = best.heldout["mean3d_um"] + se
+    return [r.label for r in summary.rows if r is not best and r.heldout["mean3d_um"] <= limit]
+
+
 def _number(value) -> str:
     return "–" if value is None else f"{value:.1f}"
 
@@ -210,6 +219,12 @@ def html(summary: Summary, dataset_folder: str) -> str:
         else "not saved as a model file"
     )
     exports = ", ".join(_link(p) for p in summary.exports) or "none"
+    close = _within_error(summary, recommended)
+    if close:
+        saved += (
+            f". {e(', '.join(close))} within one fold standard error of it: the choice "
+            "between them is not settled by these data"
+        )
     warnings = "".join(f"<li>{e(w)}</li>" for w in summary.warnings) or "<li>none</li>"
     figure = error_vectors(
         summary.measured,
