@@ -203,6 +203,7 @@ def test_markdown_math_outside_code_spans_only():
 
 def test_sanitise_keeps_content_and_drops_active_parts():
     soup = BeautifulSoup(
+        '<meta charset="utf-8"><meta http-equiv="refresh" content="0;url=http://h/">'
         '<p onclick="x()">kept<script>x()</script></p><img src="http://h/a.png" alt="a">'
         '<img src="data:image/png;base64,AA"><a href="javascript:x()">j</a>'
         '<a href="https://h/">web</a><style>@import "http://h/c.css"; p {color: red}</style>'
@@ -211,7 +212,8 @@ def test_sanitise_keeps_content_and_drops_active_parts():
     )
     html_safety.sanitise(soup)
     assert str(soup) == (
-        '<p>kept</p><img alt="a"/><img src="data:image/png;base64,AA"/><a>j</a>'
+        '<meta charset="utf-8"/><p>kept</p><img alt="a"/><img src="data:image/png;base64,AA"/>'
+        "<a>j</a>"
         '<a href="https://h/">web</a><style>none "http://h/c.css"; p {color: red}</style>'
         '<a href="figures/f.png">local</a>'
     )

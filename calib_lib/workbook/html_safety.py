@@ -2,7 +2,7 @@
 
 ``sanitise`` removes from a page (BeautifulSoup tree) everything that could run
 code or load something from the network: script, iframe, object, embed, link,
-base and form elements, event-handler attributes (``on*``), ``javascript:``
+base and form elements, ``meta http-equiv``, event-handler attributes (``on*``), ``javascript:``
 and other non-local URLs in attributes and style sheets. Links (``a href``) to
 web pages stay (following one is the reader's choice, not a load). The page's
 own scripts are added after it.
@@ -29,7 +29,6 @@ REMOVED = (
     "link",
     "base",
     "form",
-    "meta",
     "noscript",
     "portal",
 )
@@ -68,6 +67,8 @@ def _allowed(tag: str, attribute: str, value: str) -> bool:
 def sanitise(soup) -> None:
     """Remove active content and network references from a parsed page, in place."""
     for element in soup.find_all(REMOVED):
+        element.decompose()
+    for element in soup.find_all("meta", attrs={"http-equiv": True}):  # refresh, cookies
         element.decompose()
     for style in soup.find_all("style"):
         style.string = CSS_URL.sub("none", style.get_text())
