@@ -4,18 +4,19 @@
 (00), the synchronisation (01, recordings only), the MLS-SVR fit (02) and the
 figures and Table 3 (03) and the models beyond the paper (04: geometric,
 hybrid, identifiability, planning, compensation, pose-count study) into
-``<out>/<name>/``, then joins them into one
-self-contained ``report.html`` (code hidden, figures embedded). Every run
+``<out>/<name>/``, then joins them into one self-contained ``report.html``
+that works offline: a summary first (``summary_page``), code hidden, figures
+embedded, equations as MathML, no script but the summary's 3D view. Every run
 writes into a temporary folder beside its destination and renames it at the
 end, so an interrupted or failed run never looks finished.
 """
 
 from __future__ import annotations
 
-import html
 import os
 import shutil
 import tempfile
+from html import escape
 from pathlib import Path
 
 import nbformat
@@ -236,10 +237,11 @@ def _assemble_report(dataset, folder: RunFolder, final: Path, settings, executed
     static, samples = inputs.static_samples(dataset, folder, settings)
     summary = summary_page.summarise(folder, samples, static.robot, inputs.fitting_rows(samples))
     dataset_folder = os.path.relpath(dataset.folder.resolve(), final)
-    contents = ", ".join(f"<code>{html.escape(path.stem)}</code>" for path in executed)
+    order = [*executed[1:], executed[0]]
+    contents = ", ".join(f"<code>{escape(path.stem)}</code>" for path in order)
     preface = summary_page.html(summary, dataset_folder) + f"<p>Sections: {contents}.</p>"
     return export_html(
-        [*executed[1:], executed[0]],
+        order,
         folder.report,
         f"FK calibration: {dataset.name}",
         preface,
@@ -250,7 +252,7 @@ def _assemble_report(dataset, folder: RunFolder, final: Path, settings, executed
 
 def _provenance_html(record: dict) -> str:
     """The provenance section at the end of the report (every value escaped)."""
-    e = html.escape
+    e = escape
     git = record["git"]
     commit = git["commit"] or "unknown (not a git checkout)"
     packages = ", ".join(f"{e(k)} {e(str(v))}" for k, v in record["packages"].items())
