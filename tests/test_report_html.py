@@ -260,8 +260,6 @@ def test_summary_numbers_against_the_run_folder(hostile_run):
         assert f"{sd / np.sqrt(len(folds)):.1f} ({len(folds)} folds)" in rows[label][5]
         if label == "mlssvr":  # the saved model is Table 3's calibrated one
             assert cells[0] == pytest.approx(m["table3"]["calibrated"]["mae_um"]["mean"], abs=0.05)
-        elif label == "geometric+compliance":  # no model file of it is saved
-            assert np.isnan(cells[0])
         else:
             assert cells[0] == pytest.approx(
                 models_table.loc[label, ("training", "mae_mean")], 0.05

@@ -172,7 +172,7 @@ def beyond(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> Beyond
     fitted = {"nominal": paper_models(data, folder, settings)["nominal"]}
     fitted |= fit_geometric_models(train, robot, settings.seed)
     geometric = fitted["geometric"]
-    for name in ("geometric", "hybrid"):
+    for name in ("geometric", "geometric+compliance", "hybrid"):
         models.save(fitted[name], folder.model(name))
     export_files = exports.write_all(geometric, folder.beyond("exports"))
     parameters = geometric.parameters()
