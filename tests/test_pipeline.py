@@ -204,7 +204,7 @@ def test_predict_errors_name_the_file(tmp_path, capsys):
         )
         == 2
     )
-    assert "missing.json: model file not found" in capsys.readouterr().err
+    assert "missing.json: file not found" in capsys.readouterr().err
 
 
 def test_table3_sigma_mean_is_quadratic():

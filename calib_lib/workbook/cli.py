@@ -84,7 +84,16 @@ def _run_pipeline(dataset, args) -> None:
 
 
 def _headline(metrics: dict) -> str:
-    """The held-out mean 3D error of the nominal model and of the best calibrated one."""
+    """The held-out mean 3D error of the nominal model and of the best calibrated one, or an
+    ISO 9283 test's largest AP_p and RP_l per stage."""
+    if "iso9283" in metrics:
+        stages = {}
+        for row in metrics["iso9283"]:
+            ap, rp = stages.get(row["stage"], (0.0, 0.0))
+            stages[row["stage"]] = (max(ap, row["AP_p"]), max(rp, row["RP_l"]))
+        return "ISO 9283, largest over the poses: " + "; ".join(
+            f"{stage} AP_p {ap:.4f} mm, RP_l {rp:.4f} mm" for stage, (ap, rp) in stages.items()
+        )
     errors = {method: stats["mean3d_um"] for method, stats in metrics["holdout"].items()}
     nominal = errors.pop("nominal")
     best = min(errors, key=errors.get)
@@ -530,9 +539,8 @@ def _add_plan(sub) -> None:
 
 
 def _iso9283_sight_options(p) -> None:
-    """The line-of-sight options of calib plan and calib iso9283 plan."""
-    from calib_lib.calibrate.line_of_sight import DEFAULT_ACCEPTANCE_DEG, DEFAULT_RANGE_M
-
+    """The line-of-sight options of calib plan and calib iso9283 plan (their defaults are
+    LineOfSight's; not imported here, so that building the parser stays cheap)."""
     p.add_argument(
         "--tracker-position",
         type=float,
@@ -543,12 +551,10 @@ def _iso9283_sight_options(p) -> None:
     p.add_argument(
         "--acceptance-deg",
         type=float,
-        default=DEFAULT_ACCEPTANCE_DEG,
-        help="reflector acceptance half-angle (deg; 30 for a 1.5 in SMR, 180 for 360-degree)",
+        help="reflector acceptance half-angle (deg; default 30, for a 1.5 in SMR; 180 for "
+        "a 360-degree reflector)",
     )
-    p.add_argument(
-        "--tracker-range-m", type=float, default=DEFAULT_RANGE_M, help="tracker range (m)"
-    )
+    p.add_argument("--tracker-range-m", type=float, help="tracker range (m; default 40)")
 
 
 def _iso9283_sight(args):
@@ -557,7 +563,10 @@ def _iso9283_sight(args):
         return None
     from calib_lib.calibrate.line_of_sight import LineOfSight
 
-    return LineOfSight(tuple(args.tracker_position), args.acceptance_deg, args.tracker_range_m)
+    given = {"acceptance_deg": args.acceptance_deg, "range_m": args.tracker_range_m}
+    return LineOfSight(
+        tuple(args.tracker_position), **{k: v for k, v in given.items() if v is not None}
+    )
 
 
 def _iso9283_simulate(rec, args) -> None:
