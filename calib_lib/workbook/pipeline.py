@@ -260,14 +260,18 @@ def run(
 
 
 def _assemble_report(dataset, folder: RunFolder, final: Path, settings, executed, record) -> Path:
-    """report.html of a run whose notebooks have run: the summary, the notebooks (the
-    derivation last), the provenance."""
-    static, samples = inputs.static_samples(dataset, folder, settings)
-    summary = summary_page.summarise(folder, samples, static.robot, inputs.fitting_rows(samples))
-    dataset_folder = os.path.relpath(dataset.folder.resolve(), final)
+    """report.html of a run whose notebooks have run: the summary (of a calibration; an
+    ISO 9283 test's section is its own summary), the notebooks (the derivation last), the
+    provenance."""
     order = [*executed[1:], executed[0]]
     contents = ", ".join(f"<code>{escape(path.stem)}</code>" for path in order)
-    preface = summary_page.html(summary, dataset_folder) + f"<p>Sections: {contents}.</p>"
+    preface = f"<p>Sections: {contents}.</p>"
+    if iso_test(dataset) is None:
+        static, samples = inputs.static_samples(dataset, folder, settings)
+        rows = inputs.fitting_rows(samples)
+        summary = summary_page.summarise(folder, samples, static.robot, rows)
+        dataset_folder = os.path.relpath(dataset.folder.resolve(), final)
+        preface = summary_page.html(summary, dataset_folder) + preface
     return export_html(
         order,
         folder.report,
