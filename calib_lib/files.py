@@ -17,10 +17,16 @@ Rules (issue 13, never destroy a user's data):
 The marker ``.calib-output`` is a one-line text file (the kind, e.g.
 ``report``) that ``staged_folder`` writes into every folder it publishes.
 Remove a folder's marker to protect it from being replaced.
+
+Two checks for the callers: ``name_problem`` (a name read from a file, e.g. a
+dataset's or a robot's, must be one path component) and ``check_apart`` (an
+output is never, contains no and lies inside no input); ``published_path``
+names a staging path as the user will see it, for error messages.
 """
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import re
@@ -30,7 +36,74 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from calib_lib.errors import UsageError
+
 MARKER = ".calib-output"
+MAX_NAME_BYTES = 128  # a name's staging and truth names stay below the 255 bytes of a file name
+_STAGING = re.compile(r"\.(.+)\.staging-\d+-[0-9a-f]+")
+
+
+def name_problem(name) -> str:
+    """Why ``name`` cannot be one file or folder name of an output; "" when it can.
+
+    A name is text, not empty, at most ``MAX_NAME_BYTES`` bytes in UTF-8, holds
+    no ``/``, ``\\``, NUL or other control character and does not start with
+    ``.`` (hidden, ``.`` or ``..``).
+    """
+    if not isinstance(name, str):
+        return f"expected text, got {type(name).__name__}"
+    if not name:
+        return "is empty"
+    if "/" in name or "\\" in name:
+        return "contains '/' or '\\'; it names one folder, not a path"
+    if not name.isprintable():
+        return "contains a control character (NUL, newline, ...)"
+    if name.startswith("."):
+        return "starts with '.' (hidden, '.' or '..')"
+    size = len(name.encode("utf-8", "surrogatepass"))
+    if size > MAX_NAME_BYTES:
+        return f"is {size} bytes long; at most {MAX_NAME_BYTES} are allowed"
+    return ""
+
+
+def check_apart(out: str | Path, inputs, option: str = "--out", what: str = "the input") -> None:
+    """UsageError when the output ``out`` is, contains or lies inside one of ``inputs``.
+
+    Paths are compared after resolving symbolic links, so a link does not hide
+    an input. ``option`` names the output in the message (``--out``, ``--exports``),
+    ``what`` the paths it must keep apart from.
+    """
+    target = Path(out).resolve()
+    for item in inputs:
+        source = Path(item).resolve()
+        if target == source:
+            relation = "is"
+        elif target.is_relative_to(source):
+            relation = "lies inside"
+        elif source.is_relative_to(target):
+            relation = "contains"
+        else:
+            continue
+        raise UsageError(
+            f"{option} {out}: {relation} {what} {item}; an output never goes into or "
+            "over an input or another output: choose a path apart from them"
+        )
+
+
+def published_path(path: str | Path) -> Path:
+    """``path`` with each staging folder ``.<name>.staging-<pid>-<hex>`` named ``<name>``."""
+    parts = [(m.group(1) if (m := _STAGING.fullmatch(p)) else p) for p in Path(path).parts]
+    return Path(*parts)
+
+
+def _make_parent(path: Path) -> None:
+    """Create the folder of ``path``; NotADirectoryError naming it when a file is there."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise NotADirectoryError(
+            errno.ENOTDIR, "is a file, not a directory for the output", str(path.parent)
+        ) from None
 
 
 def _staging_name(final: Path) -> Path:
@@ -94,7 +167,7 @@ def atomic_target(path: str | Path) -> Iterator[Path]:
     a folder (FileExistsError; checked before the caller writes anything).
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    _make_parent(path)
     remove_stale_staging(path)
     if path.is_dir():
         raise FileExistsError(f"{path}: a folder exists there; it is never replaced")
@@ -175,7 +248,7 @@ def staged_folder(final: str | Path, kind: str, replace: bool = False) -> Iterat
     final = Path(final)
     if not kind or "\n" in kind:
         raise ValueError(f"kind: expected a one-line name, got {kind!r}")
-    final.parent.mkdir(parents=True, exist_ok=True)
+    _make_parent(final)
     remove_stale_staging(final)
     _check_replaceable(final, kind, replace)
     staging = _staging_name(final)

@@ -26,8 +26,6 @@ tracker's confirmation keeps beam blunders out of the static set.
 from __future__ import annotations
 
 import json
-import shutil
-import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -35,10 +33,12 @@ import numpy as np
 from scipy import optimize, signal
 
 from calib_lib.errors import DatasetError
+from calib_lib.files import check_apart, staged_folder
 from calib_lib.paper import STATIC_SPEED_MM_S
 from calib_lib.robot import kinematics
 
 GRID_S = 0.1  # correlation grid step (s): the tracker's 10 Hz
+OUTPUT_KIND = "static-dataset"  # the .calib-output marker of a folder written by save
 
 
 @dataclass(frozen=True)
@@ -457,14 +457,15 @@ def save(result: SyncResult, dataset, folder) -> Path:
     x, y, z in mm, group), dataset.yaml (kind static, the recording's name),
     sync.json (``SyncResult.summary``, the settings and the recording's folder)
     and sync_arrays.npz (everything else ``load`` needs to rebuild the result).
-    It is written under a temporary name and renamed when complete.
+    It is staged and published by ``calib_lib.files.staged_folder`` (kind
+    ``static-dataset``): it replaces only an earlier static dataset written
+    here, and never is, contains or lies inside the recording's files.
     """
     from calib_lib import io
 
     final = Path(folder)
-    final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}-", dir=final.parent))
-    try:
+    check_apart(final, [dataset.folder, *dataset.input_files])
+    with staged_folder(final, OUTPUT_KIND, replace=True) as tmp:
         io.write_poses(
             tmp / "poses.csv",
             result.q,
@@ -494,11 +495,6 @@ def save(result: SyncResult, dataset, folder) -> Path:
         }
         (tmp / "sync.json").write_text(json.dumps(summary, indent=2) + "\n")
         np.savez(tmp / ARRAYS, **_arrays(result))
-        if final.exists():
-            shutil.rmtree(final)
-        tmp.rename(final)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
     return final
 
 

@@ -18,6 +18,7 @@ import numpy as np
 import yaml
 
 from calib_lib.errors import DatasetError
+from calib_lib.files import name_problem
 
 UR_JOINT_NAMES = (
     "shoulder_pan_joint",
@@ -223,9 +224,12 @@ def _robot_from_yaml(path: Path) -> Robot:
         isinstance(tool, list) and len(tool) == 3 and all(isinstance(v, int | float) for v in tool)
     ):
         raise DatasetError(path, f"'tool_offset_m' must be 3 numbers in m, got {tool!r}")
+    name = spec.get("name", path.stem)
+    if name_problem(name):
+        raise DatasetError(path, f"name {name!r}: {name_problem(name)} (it names output folders)")
     try:
         robot = Robot(
-            str(spec.get("name", path.stem)),
+            name,
             joint_names=tuple(names),
             tool=tuple(tool),
             source=str(spec.get("source", path)),

@@ -5,22 +5,47 @@ Exit status and messages on stderr:
 - 2, user input: a DatasetError prints ``error: <file>: <what is wrong>``, a
   UsageError (a bad argument) ``error: <what is wrong>``; argparse's own
   checks print its usage line and exit 2 too;
+- 2 too when the system refuses to write an output (a full disk, a
+  read-only or protected folder, a name too long, a file where a folder is
+  needed): ``error: <output path>: <what>``;
+- 130, Ctrl-C: one line; the output being written is removed, none is left
+  half-written;
 - 1, any other exception: a defect in calib_lib, one line that says so;
 - ``--debug`` prints the full traceback before that line.
+
+Every output goes through ``calib_lib.files`` (staged, then renamed) and is
+checked to be apart from the command's inputs (``files.check_apart``).
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
+import re
 import sys
 import traceback
 from pathlib import Path
 
 from calib_lib import __version__
 from calib_lib.errors import DatasetError, UsageError
+from calib_lib.files import check_apart, name_problem, published_path, staged_folder
 from calib_lib.workbook.settings import DEFAULTS, SEARCHES
 
 INTERNAL_ERROR = "calib: internal error (a defect in calib_lib, please report it)"
+INTERRUPTED = "calib: interrupted; the output being written was removed"
+EXPORTS_KIND, PLAN_KIND = "exports", "plan"  # .calib-output markers of calib fit --exports, plan
+# the system refusing to write an output: a problem of the user's output path, not a defect
+OUTPUT_ERRNOS = {
+    errno.ENOSPC,
+    errno.EDQUOT,
+    errno.EROFS,
+    errno.EACCES,
+    errno.EPERM,
+    errno.ENAMETOOLONG,
+    errno.EEXIST,
+    errno.ENOTDIR,
+    errno.EISDIR,
+}
 
 
 def _real_dataset() -> Path:
@@ -119,6 +144,11 @@ def _fit(args) -> None:
     from calib_lib.workbook.steps import inputs
 
     dataset = io.load_dataset(args.dataset)
+    sources = [dataset.folder, *dataset.input_files]
+    check_apart(args.out, sources)
+    if args.exports:
+        check_apart(args.exports, sources, "--exports")
+        check_apart(args.out, [args.exports], what="the --exports folder")
     samples = inputs.samples_of(dataset, _settings(args))
     samples = samples.subset(inputs.fitting_rows(samples))
     options = {}
@@ -129,28 +159,28 @@ def _fit(args) -> None:
         if args.method == "hybrid":
             options["seed"] = args.seed
     model = models.fit(args.method, samples, dataset.robot, **options)
+    written = _write_exports(model, Path(args.exports)) if args.exports else []
     path = models.save(model, args.out)
     print(
         f"{args.method} model of {dataset.name} fitted to {len(samples)} static samples -> {path}"
     )
-    _fit_extras(model, args)
-
-
-def _fit_extras(model, args) -> None:
-    """Outliers of a robust fit and the exports of a geometric or hybrid model."""
     geometric = getattr(model, "geometric", model)
     if args.method in ("geometric", "hybrid"):
         fixed = [n for n, f in zip(geometric.names, geometric.free, strict=True) if not f]
         print(f"{int(geometric.free.sum())} parameters identified; fixed: {', '.join(fixed)}")
         if geometric.robust:
             print(f"{len(geometric.outliers)} outliers flagged: rows {geometric.outliers.tolist()}")
-    if args.exports:
-        if args.method not in ("geometric", "hybrid"):
-            raise UsageError("--exports: only geometric and hybrid models have parameters")
-        from calib_lib.calibrate import exports
+    if written:
+        print("exports: " + ", ".join(str(f) for f in written))
 
-        files = exports.write_all(model, args.exports)
-        print("exports: " + ", ".join(str(f) for f in files.values()))
+
+def _write_exports(model, folder: Path) -> list[Path]:
+    """The exports of a geometric or hybrid model, published as ``folder``; their paths."""
+    from calib_lib.calibrate import exports
+
+    with staged_folder(folder, EXPORTS_KIND, replace=True) as tmp:
+        names = [path.name for path in exports.write_all(model, tmp).values()]
+    return [folder / name for name in names]
 
 
 def _add_fit(sub) -> None:
@@ -184,6 +214,7 @@ def _predict(args) -> None:
     from calib_lib import io
     from calib_lib.calibrate import models
 
+    check_apart(args.out, [args.model, args.joints])
     model = models.load(args.model)
     q = io.read_joint_angles(args.joints, args.angle_unit, model.robot.n_joints)
     path = io.write_positions(args.out, model.predict(q), "mm")
@@ -203,6 +234,7 @@ def _sync(args) -> None:
     from calib_lib import io, sync
 
     dataset = io.load_dataset(args.dataset)
+    check_apart(args.out, [dataset.folder, *dataset.input_files])
     if dataset.kind != "timeseries":
         raise DatasetError(
             dataset.folder / "dataset.yaml",
@@ -387,6 +419,21 @@ def _add_simulate_fleet(sub) -> None:
 
 
 def _plan(args) -> None:
+    from calib_lib.robot.robots import BUILTIN
+
+    out = Path(args.out)
+    if args.robot.lower() not in BUILTIN:
+        check_apart(out, [args.robot])
+    with staged_folder(out, PLAN_KIND, replace=True) as tmp:
+        chosen = _write_plan(args, tmp)
+    print(
+        f"{args.n} of {args.candidates} {args.orientation} poses, {chosen.rank} identifiable "
+        f"parameters, O1 {chosen.observability['O1']:.4g} -> {out}/program.csv, program.script"
+    )
+
+
+def _write_plan(args, folder: Path):
+    """The plan's program.csv, program.script and plan.json into folder; returns the plan."""
     import json
 
     import numpy as np
@@ -406,9 +453,8 @@ def _plan(args) -> None:
         max_tilt=np.radians(args.max_tilt_deg),
     )
     chosen = planning.plan(robot, candidates, args.n, compliance=args.compliance)
-    out = Path(args.out)
-    write_text(out / "program.csv", planning.joint_csv(chosen.q))
-    write_text(out / "program.script", planning.urscript(robot, chosen.q, style=args.style))
+    write_text(folder / "program.csv", planning.joint_csv(chosen.q))
+    write_text(folder / "program.script", planning.urscript(robot, chosen.q, style=args.style))
     summary = {
         "robot": robot.name,
         "tool_m": list(robot.tool),
@@ -419,11 +465,8 @@ def _plan(args) -> None:
         "identifiable_parameters": list(chosen.parameters),
         "observability": chosen.observability,
     }
-    write_text(out / "plan.json", json.dumps(summary, indent=1) + "\n")
-    print(
-        f"{args.n} of {args.candidates} {args.orientation} poses, {chosen.rank} identifiable "
-        f"parameters, O1 {chosen.observability['O1']:.4g} -> {out}/program.csv, program.script"
-    )
+    write_text(folder / "plan.json", json.dumps(summary, indent=1) + "\n")
+    return chosen
 
 
 def _add_plan(sub) -> None:
@@ -474,6 +517,10 @@ def _check_args(args) -> None:
         raise UsageError(f"--n {args.n}: simulate at least 1 robot")
     if args.command == "plan" and not 1 <= args.n <= args.candidates:
         raise UsageError(f"--n {args.n}: choose between 1 and --candidates ({args.candidates})")
+    if args.command == "simulate" and args.name is not None and name_problem(args.name):
+        raise UsageError(f"--name {args.name!r}: {name_problem(args.name)}")
+    if args.command == "fit" and args.exports and args.method not in ("geometric", "hybrid"):
+        raise UsageError("--exports: only geometric and hybrid models have parameters")
 
 
 def _one_line(err: BaseException) -> str:
@@ -483,8 +530,29 @@ def _one_line(err: BaseException) -> str:
     return " ".join(str(err).split())
 
 
+def _refused_write(err: BaseException) -> str:
+    """``<output path>: <what>`` when the system refused to write an output, else ""."""
+    if isinstance(err, OSError):
+        number, what, path = err.errno, err.strerror or _one_line(err), err.filename
+        if number is None and not path:  # raised by calib_lib.files with its own message
+            return _one_line(err)
+    else:  # an OSError in a notebook cell: papermill's ename and evalue
+        found = re.match(r"\[Errno (\d+)\] ([^:]+)(?:: '(.*)')?", str(getattr(err, "evalue", "")))
+        if getattr(err, "ename", None) is None or found is None:
+            return ""
+        number, what, path = int(found[1]), found[2], found[3]
+        if number not in OUTPUT_ERRNOS:
+            return ""
+    return f"{published_path(path)}: {what}" if path else what
+
+
+def _interrupted(err: BaseException) -> bool:
+    """Ctrl-C, in this process or in a notebook's kernel."""
+    return isinstance(err, KeyboardInterrupt) or getattr(err, "ename", "") == "KeyboardInterrupt"
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run one ``calib`` command; returns the exit status (0, 2 bad input, 1 defect)."""
+    """Run one ``calib`` command; returns the exit status (0, 2 bad input, 130 Ctrl-C, 1 defect)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
@@ -498,15 +566,18 @@ def main(argv: list[str] | None = None) -> int:
             traceback.print_exc()
         print(f"error: {_one_line(err)}", file=sys.stderr)
         return 2
-    except OSError as err:  # a path of the user's that the system refuses (--out in /proc)
+    except BaseException as err:
+        if isinstance(err, SystemExit):
+            raise
         if args.debug:
             traceback.print_exc()
-        where = f"{err.filename}: " if err.filename else ""
-        print(f"error: {where}{err.strerror or _one_line(err)}", file=sys.stderr)
-        return 2
-    except Exception as err:
-        if args.debug:
-            traceback.print_exc()
+        if _interrupted(err):
+            print(INTERRUPTED, file=sys.stderr)
+            return 130
+        refused = _refused_write(err)
+        if refused:  # a path of the user's that the system refuses (full, read-only, too long)
+            print(f"error: {refused}", file=sys.stderr)
+            return 2
         hint = "" if args.debug else "; run with --debug for the traceback"
         print(f"{INTERNAL_ERROR}: {type(err).__name__}: {_one_line(err)}{hint}", file=sys.stderr)
         return 1

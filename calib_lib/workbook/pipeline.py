@@ -6,14 +6,14 @@ figures and Table 3 (03) and the models beyond the paper (04: geometric,
 hybrid, identifiability, planning, compensation, pose-count study) into
 ``<out>/<name>/``, then joins them into one
 self-contained ``report.html`` (code hidden, figures embedded). Every run
-writes into a temporary folder beside its destination and renames it at the
-end, so an interrupted or failed run never looks finished.
+writes into a staging folder beside its destination, published by
+``calib_lib.files.staged_folder`` (kind ``report``; it replaces only an
+earlier report), so an interrupted or failed run never looks finished. The
+output folder never is, contains or lies inside an input.
 """
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 from pathlib import Path
 
 import nbformat
@@ -23,9 +23,10 @@ from nbconvert import HTMLExporter
 from calib_lib import config, io
 from calib_lib.errors import DatasetError
 from calib_lib.evaluate import validation
+from calib_lib.files import check_apart, staged_folder
 from calib_lib.io.validate import check_spread
 from calib_lib.robot import kinematics
-from calib_lib.robot.robots import load_robot
+from calib_lib.robot.robots import BUILTIN, load_robot
 from calib_lib.workbook import metrics_file, provenance
 from calib_lib.workbook.describe import source_line
 from calib_lib.workbook.folder import RunFolder
@@ -40,6 +41,8 @@ DERIVE, SYNC, FIT, FIGURES = (
     "03_figures_table3",
 )
 BEYOND = "04_beyond_the_paper"
+REPORT_KIND = "report"  # the .calib-output marker of a run's folder
+KINEMATICS_KIND = "kinematics-report"  # of calib report --robot's folder
 
 
 def execute_notebook(name: str, out_dir: Path, parameters: dict, progress: bool = False) -> Path:
@@ -88,28 +91,14 @@ def export_html(
     return html
 
 
-def _publish(tmp: Path, final: Path) -> None:
-    """Replace final by tmp in one rename (the old output goes only on success)."""
-    if final.exists():
-        shutil.rmtree(final)
-    tmp.rename(final)
-
-
-def _staging(final: Path) -> Path:
-    final.parent.mkdir(parents=True, exist_ok=True)
-    return Path(tempfile.mkdtemp(prefix=f".{final.name}-", dir=final.parent))
-
-
 def run_kinematics_report(robot: str, out: Path) -> Path:
     """Notebook 00 for a robot into <out>/kinematics-<robot>/ (notebook + report.html)."""
+    if str(robot).lower() not in BUILTIN:  # a robot YAML file: an input
+        check_apart(out, [robot])
     final = Path(out) / f"kinematics-{load_robot(robot).name}"
-    tmp = _staging(final)
-    try:
+    with staged_folder(final, KINEMATICS_KIND, replace=True) as tmp:
         notebook = execute_notebook(DERIVE, tmp / "notebooks", {"robot": robot})
         export_html([notebook], tmp / "report.html", f"Kinematics of {robot}")
-        _publish(tmp, final)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
     return final
 
 
@@ -179,19 +168,19 @@ def run(
     folder just before it is renamed into place (the batch writes its record).
     """
     dataset = io.load_dataset(dataset_path)
+    check_apart(out, [dataset.folder, *dataset.input_files])
     record = provenance.record(dataset, settings.parameters())
     final = Path(out).resolve() / dataset.name
-    tmp = _staging(final)
-    folder = RunFolder(tmp)
-    values = settings.parameters() | {
-        "dataset": str(dataset.folder.resolve()),
-        "output_dir": str(tmp),
-        "robot": _robot_parameter(dataset),
-    }
     names = [DERIVE, SYNC, FIT, FIGURES, BEYOND]
     if dataset.kind != "timeseries":
         names.remove(SYNC)
-    try:
+    with staged_folder(final, REPORT_KIND, replace=True) as tmp:
+        folder = RunFolder(tmp)
+        values = settings.parameters() | {
+            "dataset": str(dataset.folder.resolve()),
+            "output_dir": str(tmp),
+            "robot": _robot_parameter(dataset),
+        }
         preflight(dataset, folder, settings)
         executed = [
             execute_notebook(name, folder.notebooks, notebook_parameters(name, values), progress)
@@ -211,9 +200,6 @@ def run(
         )
         if before_publish is not None:
             before_publish(tmp)
-        _publish(tmp, final)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
     return final
 
 

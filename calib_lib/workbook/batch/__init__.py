@@ -9,7 +9,9 @@ to date, 1 when any failed).
 
 - Before anything runs, every dataset is read (a folder that cannot be read
   is a failed row at once) and the names are checked: two folders with one
-  name would write one output folder, so that is an error of the batch.
+  name would write one output folder, so that is an error of the batch, as
+  is an output folder that is, contains or lies inside a dataset or one of
+  its files; a dataset named like the summary files is a failed row.
 - An up-to-date dataset (same input sha256, same parameters, same code
   fingerprint: see ``calib_lib.workbook.batch.jobs``) is skipped unless ``force``.
 - The others run in worker processes (``engines.run_local``: a process pool
@@ -39,7 +41,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from calib_lib.errors import DatasetError
+from calib_lib.errors import DatasetError, UsageError
+from calib_lib.files import check_apart
 from calib_lib.workbook import metrics_file, provenance
 from calib_lib.workbook.batch import engines, jobs, summary
 from calib_lib.workbook.batch.engines import default_workers
@@ -111,7 +114,7 @@ def find_datasets(datasets=(), patterns=()) -> list[Path]:
             raise DatasetError(pattern, "the pattern matches no dataset folder (with dataset.yaml)")
         found += matches
     if not found:
-        raise ValueError("no datasets: give dataset folders or --glob PATTERN")
+        raise UsageError("no datasets: give dataset folders or --glob PATTERN")
     unique, seen = [], set()
     for path in found:
         key = path.resolve()
@@ -129,11 +132,18 @@ def plan_batch(paths, out, parameters: dict, force: bool = False) -> Plan:
     code = code_fingerprint()
     plan, sources = Plan(), {}
     for path in paths:
+        check_apart(out, [path])
         try:
             dataset = io.load_dataset(path)
         except DatasetError as err:
             name = Path(path).resolve().name
             plan.rows.append(jobs.row(name, "failed", jobs.one_line(err), source=str(path)))
+            continue
+        check_apart(out, dataset.input_files)
+        if dataset.name in summary.FILES:
+            message = f"dataset name {dataset.name!r} is the name of the batch's summary file"
+            error = jobs.one_line(DatasetError(dataset.folder / "dataset.yaml", message))
+            plan.rows.append(jobs.row(dataset.name, "failed", error, source=str(path)))
             continue
         if dataset.name in sources:
             raise DatasetError(
@@ -184,12 +194,13 @@ def run_batch(
 
     Raises:
         DatasetError: two datasets with one name, or a glob matching nothing.
-        ValueError: no datasets, workers < 1, Dask missing or its scheduler unreachable.
+        UsageError: no datasets, workers < 1, Dask missing or its scheduler
+            unreachable, an output folder that is, contains or lies inside an input.
     """
     start = time.perf_counter()
     workers = default_workers() if workers is None else int(workers)
     if workers < 1:
-        raise ValueError(f"workers must be at least 1 (got {workers})")
+        raise UsageError(f"--workers {workers}: give at least 1")
     parameters = settings.parameters()
     if scheduler:
         engines.require_dask(scheduler)
@@ -222,7 +233,7 @@ def run_batch(
     engine = f"Dask scheduler {scheduler}" if scheduler else f"local pool of {workers} workers"
     settings = ", ".join(f"{k}={v!r}" for k, v in parameters.items())
     notes = f"Output folder {out}. Parameters: {settings}. Engine: {engine}."
-    csv_path = summary.write_csv(ordered, out / "summary.csv")
+    csv_path = summary.write_csv(ordered, out / summary.CSV)
     title = f"Batch summary: {out.name}"
-    html_path = summary.write_html(ordered, out / "summary.html", title, notes)
+    html_path = summary.write_html(ordered, out / summary.HTML, title, notes)
     return BatchResult(ordered, out, csv_path, html_path, time.perf_counter() - start)

@@ -27,6 +27,7 @@ from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 
+from calib_lib.errors import UsageError
 from calib_lib.workbook.batch import kernels
 from calib_lib.workbook.batch.jobs import Job, execute, one_line, row
 
@@ -95,12 +96,12 @@ def _isolated(job: Job, scratch: str) -> dict:
 
 
 def require_dask(scheduler: str = "local") -> None:
-    """Raise a ValueError that says how to install Dask when it is missing."""
+    """Raise a UsageError that says how to install Dask when it is missing."""
     try:
         import dask  # noqa: F401
         import distributed  # noqa: F401
     except ImportError:
-        raise ValueError(f"--scheduler {scheduler}: {DASK_MISSING}") from None
+        raise UsageError(f"--scheduler {scheduler}: {DASK_MISSING}") from None
 
 
 def run_dask(jobs: list[Job], scheduler: str, workers: int) -> Iterator[dict]:
@@ -129,8 +130,8 @@ def run_dask(jobs: list[Job], scheduler: str, workers: int) -> Iterator[dict]:
             try:
                 client = Client(scheduler, timeout="20s")
             except (OSError, TimeoutError) as err:
-                raise ValueError(
-                    f"{scheduler}: cannot connect to the Dask scheduler ({one_line(err)})"
+                raise UsageError(
+                    f"--scheduler {scheduler}: cannot connect to it ({one_line(err)})"
                 ) from None
         try:
             token = uuid.uuid4().hex[:8]

@@ -7,7 +7,8 @@ failure's one-line message), ``static_count``, ``offset_s`` and ``drift_ppm``
 axes) and ``holdout_<method>_mean3d_um``, ``elapsed_s`` (this batch's time on
 the dataset; 0 when skipped) and ``source`` (the dataset folder). Skipped
 datasets show the numbers of their existing output. Both files are written to
-a temporary name and renamed.
+a staging name and renamed (``calib_lib.files.write_text``); each replaces
+only a file, never a folder.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ from urllib.parse import quote
 
 from calib_lib.files import write_text
 
+CSV, HTML = "summary.csv", "summary.html"
+FILES = (CSV, HTML)  # no dataset of a batch may take these names
 FIXED = ("dataset", "status", "error")
 MEASURED = (
     "static_count",
