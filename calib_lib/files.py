@@ -91,9 +91,30 @@ def check_apart(out: str | Path, inputs, option: str = "--out", what: str = "the
 
 
 def published_path(path: str | Path) -> Path:
-    """``path`` with each staging folder ``.<name>.staging-<pid>-<hex>`` named ``<name>``."""
-    parts = [(m.group(1) if (m := _STAGING.fullmatch(p)) else p) for p in Path(path).parts]
+    """``path`` with each staging folder ``.<name>.staging-<pid>-<hex>`` named ``<name>``.
+
+    The file ``<name>`` inside the staging folder of ``atomic_target`` is ``<name>``.
+    """
+    parts, staged = [], None
+    for part in Path(path).parts:
+        if part == staged:
+            staged = None
+            continue
+        match = _STAGING.fullmatch(part)
+        staged = match[1] if match else None
+        parts.append(staged or part)
     return Path(*parts)
+
+
+@contextmanager
+def _named(path: Path) -> Iterator[None]:
+    """An OSError that names no file (a failed write, a full disk) is raised naming ``path``."""
+    try:
+        yield
+    except OSError as err:
+        if err.filename is None and err.errno is not None:
+            raise OSError(err.errno, err.strerror, str(path)) from err
+        raise
 
 
 def _make_parent(path: Path) -> None:
@@ -174,13 +195,14 @@ def atomic_target(path: str | Path) -> Iterator[Path]:
     staging = _staging_name(path)
     staging.mkdir()
     try:
-        tmp = staging / path.name
-        yield tmp
-        if path.is_dir() or (tmp.is_dir() and os.path.lexists(path)):
-            raise FileExistsError(f"{path}: exists; a folder never replaces or is replaced")
-        _fsync_tree(tmp)
-        os.replace(tmp, path)
-        _fsync(path.parent)
+        with _named(path):
+            tmp = staging / path.name
+            yield tmp
+            if path.is_dir() or (tmp.is_dir() and os.path.lexists(path)):
+                raise FileExistsError(f"{path}: exists; a folder never replaces or is replaced")
+            _fsync_tree(tmp)
+            os.replace(tmp, path)
+            _fsync(path.parent)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
 
@@ -255,9 +277,10 @@ def staged_folder(final: str | Path, kind: str, replace: bool = False) -> Iterat
     staging.mkdir()
     retired = None
     try:
-        yield staging
-        write_text(staging / MARKER, kind + "\n")
-        _fsync_tree(staging)
+        with _named(final):
+            yield staging
+            write_text(staging / MARKER, kind + "\n")
+            _fsync_tree(staging)
         _check_replaceable(final, kind, replace)
         if os.path.lexists(final):
             retired = _staging_name(final)

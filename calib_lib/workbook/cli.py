@@ -146,6 +146,7 @@ def _fit(args) -> None:
     dataset = io.load_dataset(args.dataset)
     sources = [dataset.folder, *dataset.input_files]
     check_apart(args.out, sources)
+    _check_file_output(Path(args.out), "a model file of calib fit", _is_model)
     if args.exports:
         check_apart(args.exports, sources, "--exports")
         check_apart(args.out, [args.exports], what="the --exports folder")
@@ -215,10 +216,35 @@ def _predict(args) -> None:
     from calib_lib.calibrate import models
 
     check_apart(args.out, [args.model, args.joints])
+    _check_file_output(Path(args.out), "a positions CSV of calib predict", _is_positions)
     model = models.load(args.model)
     q = io.read_joint_angles(args.joints, args.angle_unit, model.robot.n_joints)
     path = io.write_positions(args.out, model.predict(q), "mm")
     print(f"{len(q)} positions (mm, {model.method} model frame) -> {path}")
+
+
+def _check_file_output(path: Path, kind: str, is_earlier) -> None:
+    """UsageError when the file ``path`` exists and is not an earlier output of this kind."""
+    if path.is_file() and not is_earlier(path):
+        raise UsageError(
+            f"--out {path}: exists and is not {kind}; it is not replaced: "
+            "move it away or choose another name"
+        )
+
+
+def _is_model(path: Path) -> bool:
+    from calib_lib.calibrate import models
+
+    try:
+        models.load(path)
+    except DatasetError:
+        return False
+    return True
+
+
+def _is_positions(path: Path) -> bool:
+    with open(path, "rb") as lines:
+        return lines.readline(64).rstrip(b"\r\n") == b"x,y,z"
 
 
 def _add_predict(sub) -> None:
@@ -572,6 +598,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.debug:
             traceback.print_exc()
         if _interrupted(err):
+            import logging
+
+            # the interrupted kernel's pending tasks, reported at exit, are not news
+            logging.getLogger("asyncio").setLevel(logging.CRITICAL)
             print(INTERRUPTED, file=sys.stderr)
             return 130
         refused = _refused_write(err)

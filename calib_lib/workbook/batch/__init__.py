@@ -206,8 +206,8 @@ def run_batch(
         engines.require_dask(scheduler)
     out = Path(out).resolve()
     paths = find_datasets(datasets, glob)
-    out.mkdir(parents=True, exist_ok=True)
     plan = plan_batch(paths, out, parameters, force)
+    out.mkdir(parents=True, exist_ok=True)
     rows = list(plan.rows)
     if scheduler:
         run = engines.run_dask(plan.jobs, scheduler, workers)
