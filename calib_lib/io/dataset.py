@@ -124,9 +124,12 @@ def check_spec(path: Path, spec) -> None:
         if key not in spec:
             raise DatasetError(path, f"missing key {key!r}")
     name = spec["name"]
-    if not isinstance(name, str) or name_problem(name) or not NAME_PATTERN.fullmatch(name):
-        why = name_problem(name) or "use letters, digits, '.', '_' and '-'"
-        raise DatasetError(path, f"name {name!r}: {why} (it names output folders)")
+    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
+        raise DatasetError(
+            path, f"name {name!r}: use letters, digits, '.', '_' and '-' (it names output folders)"
+        )
+    if name_problem(name):  # one path component of bounded length
+        raise DatasetError(path, f"name {name!r}: {name_problem(name)} (it names output folders)")
     _one_of(path, "kind", spec["kind"], KINDS)
     _one_of(path, "source", spec["source"], SOURCES)
     if not isinstance(spec["robot"], str) or not spec["robot"]:
