@@ -35,8 +35,6 @@ most ``MAX_SPAN_S``.
 from __future__ import annotations
 
 import json
-import shutil
-import tempfile
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -44,6 +42,7 @@ import numpy as np
 from scipy import ndimage, optimize, signal
 
 from calib_lib.errors import DatasetError
+from calib_lib.files import check_apart, staged_folder
 from calib_lib.paper import STATIC_SPEED_MM_S
 from calib_lib.robot import kinematics
 
@@ -52,6 +51,7 @@ ISOLATION_S = 1.0  # a sample this far (and 100 median steps) from both neighbou
 ISOLATION_STEPS = 100
 JUMP_M = 0.5  # farther than any arm's tool moves in the 5 samples around a sample (m)
 MAX_SPAN_S = 86400.0  # longest stream (s): a day of recording
+OUTPUT_KIND = "static-dataset"  # the .calib-output marker of a folder written by save
 
 
 @dataclass(frozen=True)
@@ -515,14 +515,15 @@ def save(result: SyncResult, dataset, folder) -> Path:
     x, y, z in mm, group), dataset.yaml (kind static, the recording's name),
     sync.json (``SyncResult.summary``, the settings and the recording's folder)
     and sync_arrays.npz (everything else ``load`` needs to rebuild the result).
-    It is written under a temporary name and renamed when complete.
+    It is staged and published by ``calib_lib.files.staged_folder`` (kind
+    ``static-dataset``): it replaces only an earlier static dataset written
+    here, and never is, contains or lies inside the recording's files.
     """
     from calib_lib import io
 
     final = Path(folder)
-    final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}-", dir=final.parent))
-    try:
+    check_apart(final, [dataset.folder, *dataset.input_files])
+    with staged_folder(final, OUTPUT_KIND, replace=True) as tmp:
         io.write_poses(
             tmp / "poses.csv",
             result.q,
@@ -552,11 +553,6 @@ def save(result: SyncResult, dataset, folder) -> Path:
         }
         (tmp / "sync.json").write_text(json.dumps(summary, indent=2) + "\n")
         np.savez(tmp / ARRAYS, **_arrays(result))
-        if final.exists():
-            shutil.rmtree(final)
-        tmp.rename(final)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
     return final
 
 

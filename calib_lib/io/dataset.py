@@ -16,7 +16,7 @@ import numpy as np
 import yaml
 
 from calib_lib.errors import DatasetError
-from calib_lib.files import write_text
+from calib_lib.files import name_problem, write_text
 from calib_lib.io.jacobi import read_jacobi
 from calib_lib.io.poses import read_poses
 from calib_lib.io.records import Dataset
@@ -126,6 +126,8 @@ def check_spec(path: Path, spec) -> None:
         raise DatasetError(
             path, f"name {name!r}: use letters, digits, '.', '_' and '-' (it names output folders)"
         )
+    if name_problem(name):  # one path component of bounded length
+        raise DatasetError(path, f"name {name!r}: {name_problem(name)} (it names output folders)")
     _one_of(path, "kind", spec["kind"], KINDS)
     _one_of(path, "source", spec["source"], SOURCES)
     if not isinstance(spec["robot"], str) or not spec["robot"]:

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from calib_lib.errors import DatasetError
+from calib_lib.files import name_problem
 from calib_lib.reading import MAX_CONFIG_BYTES, load_yaml, read_text
 
 UR_JOINT_NAMES = (
@@ -262,9 +263,12 @@ def _robot_from_yaml(path: Path) -> Robot:
         problem = value_problem("tool", value)
         if problem:
             raise DatasetError(path, f"tool_offset_m, {axis}: {problem}")
+    name = spec.get("name", path.stem)
+    if name_problem(name):
+        raise DatasetError(path, f"name {name!r}: {name_problem(name)} (it names output folders)")
     try:
         robot = Robot(
-            str(spec.get("name", path.stem)),
+            name,
             joint_names=tuple(names),
             tool=tuple(tool),
             source=str(spec.get("source", path)),

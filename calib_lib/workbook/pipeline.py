@@ -7,15 +7,15 @@ hybrid, identifiability, planning, compensation, pose-count study) into
 ``<out>/<name>/``, then joins them into one self-contained ``report.html``
 that works offline: a summary first (``summary_page``), code hidden, figures
 embedded, equations as MathML, no script but the summary's 3D view. Every run
-writes into a temporary folder beside its destination and renames it at the
-end, so an interrupted or failed run never looks finished.
+writes into a staging folder beside its destination, published by
+``calib_lib.files.staged_folder`` (kind ``report``; it replaces only an
+earlier report), so an interrupted or failed run never looks finished. The
+output folder never is, contains or lies inside an input.
 """
 
 from __future__ import annotations
 
 import os
-import shutil
-import tempfile
 import time
 from html import escape
 from pathlib import Path
@@ -29,10 +29,10 @@ from calib_lib import config, io
 from calib_lib.errors import DatasetError
 from calib_lib.evaluate import validation
 from calib_lib.evaluate.iso9283 import iso_test
-from calib_lib.files import write_text
+from calib_lib.files import check_apart, staged_folder, write_text
 from calib_lib.io.validate import check_spread
 from calib_lib.robot import kinematics
-from calib_lib.robot.robots import load_robot
+from calib_lib.robot.robots import BUILTIN, load_robot
 from calib_lib.workbook import html_safety, mathml, metrics_file, provenance, summary_page
 from calib_lib.workbook.folder import RunFolder
 from calib_lib.workbook.settings import DEFAULTS, RunSettings
@@ -55,6 +55,8 @@ WHAT = {
     BEYOND: "geometric and hybrid models, identifiability, planning, compensation",
     ISO9283: "ISO 9283 pose accuracy and repeatability",
 }  # what each notebook does, in its progress line
+REPORT_KIND = "report"  # the .calib-output marker of a run's folder
+KINEMATICS_KIND = "kinematics-report"  # of calib report --robot's folder
 
 
 def execute_notebook(name: str, out_dir: Path, parameters: dict, progress: bool = False) -> Path:
@@ -136,28 +138,14 @@ def export_html(
     return Path(html)
 
 
-def _publish(tmp: Path, final: Path) -> None:
-    """Replace final by tmp in one rename (the old output goes only on success)."""
-    if final.exists():
-        shutil.rmtree(final)
-    tmp.rename(final)
-
-
-def _staging(final: Path) -> Path:
-    final.parent.mkdir(parents=True, exist_ok=True)
-    return Path(tempfile.mkdtemp(prefix=f".{final.name}-", dir=final.parent))
-
-
 def run_kinematics_report(robot: str, out: Path) -> Path:
     """Notebook 00 for a robot into <out>/kinematics-<robot>/ (notebook + report.html)."""
+    if str(robot).lower() not in BUILTIN:  # a robot YAML file: an input
+        check_apart(out, [robot])
     final = Path(out) / f"kinematics-{load_robot(robot).name}"
-    tmp = _staging(final)
-    try:
+    with staged_folder(final, KINEMATICS_KIND, replace=True) as tmp:
         notebook = execute_notebook(DERIVE, tmp / "notebooks", {"robot": robot})
         export_html([notebook], tmp / "report.html", f"Kinematics of {robot}", published=final)
-        _publish(tmp, final)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
     return final
 
 
@@ -227,22 +215,24 @@ def run(
     folder just before it is renamed into place (the batch writes its record).
     """
     dataset = io.load_dataset(dataset_path)
+    check_apart(
+        out, [dataset.folder, *dataset.input_files, *([settings.model] if settings.model else [])]
+    )
     record = provenance.record(dataset, settings.parameters())
     final = Path(out).resolve() / dataset.name
-    tmp = _staging(final)
-    folder = RunFolder(tmp)
-    values = settings.parameters() | {
-        "dataset": str(dataset.folder.resolve()),
-        "output_dir": str(tmp),
-        "robot": _robot_parameter(dataset),
-    }
     if iso_test(dataset) is not None:  # five poses visited 30 times: a test, not a calibration
         names = [DERIVE, ISO9283]
     else:
         names = [DERIVE, SYNC, FIT, FIGURES, BEYOND]
         if dataset.kind != "timeseries":
             names.remove(SYNC)
-    try:
+    with staged_folder(final, REPORT_KIND, replace=True) as tmp:
+        folder = RunFolder(tmp)
+        values = settings.parameters() | {
+            "dataset": str(dataset.folder.resolve()),
+            "output_dir": str(tmp),
+            "robot": _robot_parameter(dataset),
+        }
         if ISO9283 not in names:
             preflight(dataset, folder, settings)
         executed = [
@@ -253,9 +243,6 @@ def run(
         _assemble_report(dataset, folder, final, settings, executed, record)
         if before_publish is not None:
             before_publish(tmp)
-        _publish(tmp, final)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
     return final
 
 
