@@ -188,7 +188,7 @@ def test_bad_arguments(setup, tmp_path, capsys):
         "set_tcp(p[0, 0, 0.3, 0, 0, 0])\nmovel(p[0.1, -0.5, 0.2, 3.14, 0, 0])\n"
     )
     cases = [
-        ([model, "--targets", str(targets), "--out", str(targets)], "that is the input file"),
+        ([model, "--targets", str(targets), "--out", str(targets)], "is the input"),
         ([str(folder / "m.json"), "--targets", str(targets), "--out", "o.csv"], "no base frame"),
         (
             [
