@@ -10,6 +10,7 @@ import json
 import time
 
 import numpy as np
+from timing import best_time
 
 from calib_lib import config
 from calib_lib.calibrate import compensation, models, planning
@@ -22,16 +23,6 @@ from calib_lib.simulate import truth
 
 N = 1000
 GOAL_S = 1.0
-
-
-def best_time(function, repeats: int) -> float:
-    """Shortest wall time of several calls (s)."""
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def calibration_samples(rng) -> tuple:

@@ -8,21 +8,12 @@ import json
 import time
 
 import numpy as np
+from timing import best_time
 
 from calib_lib import config
 from calib_lib.robot import kinematics
 
 N = 100_000
-
-
-def best_time(function, repeats: int) -> float:
-    """Shortest wall time of several calls (s)."""
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def main() -> None:
