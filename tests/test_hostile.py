@@ -224,10 +224,11 @@ def test_an_unreadable_model_file_gives_one_line(text, message, tmp_path, capsys
 
 
 def test_a_model_that_is_a_folder_gives_one_line(tmp_path, capsys):
-    joints = BAD / "_base_static" / "poses.csv"
-    code = main(["predict", str(tmp_path), "--joints", str(joints), "--out", str(tmp_path / "p")])
+    joints, model = BAD / "_base_static" / "poses.csv", tmp_path / "model.json"
+    model.mkdir()
+    code = main(["predict", str(model), "--joints", str(joints), "--out", str(tmp_path / "p")])
     assert code == 2
-    assert capsys.readouterr().err == f"error: {tmp_path}: is a folder, expected a model file\n"
+    assert capsys.readouterr().err == f"error: {model}: is a folder, expected a model file\n"
 
 
 def test_a_non_ur_robot_names_the_step_that_needs_a_ur_type_arm(tmp_path, capsys):

@@ -137,7 +137,7 @@ def test_random_damage_beyond_the_corpus_gives_clear_errors(base, file, tmp_path
         io.write_dataset_yaml(folder, spec)
         try:
             pipeline.preflight(
-                io.load_dataset(folder), RunFolder(folder / "run"), RunSettings(cv=5)
+                io.load_dataset(folder), RunFolder(tmp_path / f"run{trial}"), RunSettings(cv=5)
             )
             outcomes["ok"] += 1
         except DatasetError as err:

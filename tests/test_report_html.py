@@ -37,7 +37,8 @@ CITATION = (
     "onerror=\"alert('XSS-c2')\"> [XSS-c3](javascript:alert(3)) ![XSS-c4](http://example."
     'invalid/i.png) <b class="XSS-c5">bold</b> & `tick` | pipe'
 )
-ROBOT_NAME = "<script>alert('XSS-r1')</script><i onclick=alert(1)>XSS-r2</i>"
+# a robot name is one path component (no slash), so its markup cannot close tags
+ROBOT_NAME = "<script>alert('XSS-r1')<i onclick=alert(1)>XSS-r2<img src=x onerror=alert(2)>"
 ROBOT_SOURCE = '<iframe src="http://example.invalid/XSS-r3"></iframe>'
 JOINT_NAMES = [f"j{i}<b onmouseover=alert({i})>XSS-j{i}</b>" for i in range(1, 7)]
 JOINT_FILE = "joints<img src=x onerror=alert('XSS-f1')>.csv"
