@@ -257,11 +257,20 @@ def _relative_difference(a, b, path=""):
     return 0.0
 
 
-def test_default_run_equals_the_committed_expected_results(tmp_path):
-    """metrics.json and table3.csv of the default dataset, as committed before the
-    workbook layer was rebuilt (provenance aside), to 1e-9 relative."""
+def test_default_run_equals_the_committed_expected_results(tmp_path, capfd):
+    """``calib run`` on the default dataset: progress and no warning on the console; its
+    metrics.json and table3.csv as committed before the workbook layer was rebuilt
+    (provenance aside; ``beyond.compensation`` since issue 17's compensation), to 1e-9
+    relative."""
+    from calib_lib.workbook.cli import main
+
     folder = write_recording(simulate("paper", seed=0), tmp_path / "raw")
-    out = pipeline.run(folder, tmp_path / "reports", DEFAULTS)
+    assert main(["run", str(folder), "--out", str(tmp_path / "reports")]) == 0
+    console = capfd.readouterr()
+    assert not [line for line in console.err.splitlines() if line.strip()], console.err
+    progress = [line for line in console.out.splitlines() if " ... " in line]
+    assert [line.split(":")[0] for line in progress] == [p.stem for p in NOTEBOOKS[:5]]
+    out = tmp_path / "reports" / "sim-paper-seed0"
     got = json.loads((out / "metrics.json").read_text())
     want = json.loads((EXPECTED / "default-metrics.json").read_text())
     got.pop("provenance"), want.pop("provenance")
