@@ -189,11 +189,12 @@ def _robot_speed_at(tracker_t, clock_offset, drift_ppm, t_ref, joint_t, position
     """Robot tool speed (m/s) at tracker samples, with the tracker's own differencing.
 
     All times (s) on one origin; clock_offset (s) and drift_ppm as in the module doc.
+    NaN where a neighbour's robot time lies outside the joint stream (never extrapolated).
     """
     robot_t = t_ref + (tracker_t - clock_offset - t_ref) / (1.0 + drift_ppm * 1e-6)
-    return central_speed(robot_t, _interp_positions(robot_t, joint_t, positions), np.inf) * (
-        1.0 + drift_ppm * 1e-6
-    )
+    at = _interp_positions(robot_t, joint_t, positions)
+    at[(robot_t < joint_t[0]) | (robot_t > joint_t[-1])] = np.nan
+    return central_speed(robot_t, at, np.inf) * (1.0 + drift_ppm * 1e-6)
 
 
 # --- clock offset and drift -------------------------------------------------

@@ -5,6 +5,7 @@ import json
 import nbformat
 import numpy as np
 import pytest
+from clock_truth import BLUNDER_CLOCK_S, assert_clock
 
 from calib_lib import io, sync
 from calib_lib.evaluate import metrics, validation
@@ -34,7 +35,7 @@ def test_beam_breaks(tmp_path, clean):
     rec = simulate("quick", seed=31, dropout=0.10)
     data, result, truth = _synchronised(tmp_path, rec)
     assert result.counts["tracker_read"] == pytest.approx(0.9 * 750, abs=2)
-    assert abs(result.clock.offset_s - truth["offset_s"]) < 2e-3
+    assert_clock(result, rec, truth)
     assert result.counts["static"] >= 0.8 * clean.counts["static"]
 
 
@@ -44,14 +45,16 @@ def test_gross_blunders_stay_out_of_the_static_points(tmp_path, clean):
     assert rec.tracker_outlier.sum() == 15
     blunders = set(np.round(rec.tracker_t[rec.tracker_outlier], 4))
     assert not blunders & set(np.round(result.time, 4))
-    assert abs(result.clock.offset_s - truth["offset_s"]) < 2e-3
+    assert_clock(result, rec, truth, within=BLUNDER_CLOCK_S)
     assert abs(result.counts["static"] - clean.counts["static"]) <= 0.1 * clean.counts["static"]
 
 
 def test_clock_drift_of_100_ppm(tmp_path):
-    data, result, truth = _synchronised(tmp_path, simulate("paper", seed=32, drift_ppm=100.0))
-    assert abs(result.clock.drift_ppm - 100.0) < 5.0
-    assert abs(result.clock.offset_s - truth["offset_s"]) < 2e-3
+    rec = simulate("paper", seed=32, drift_ppm=100.0)
+    data, result, truth = _synchronised(tmp_path, rec)
+    assert truth["drift_ppm"] == 100.0
+    assert_clock(result, rec, truth)
+    assert np.abs(result.q - rec.tracker_q[result.static]).max() < 1e-4
     assert 170 <= result.counts["static"] <= 250
 
 
@@ -61,12 +64,14 @@ def test_duplicated_and_out_of_order_joint_samples(tmp_path, clean):
     def damage(t, q):
         return faults.swap_neighbours(rng, *faults.duplicate_samples(rng, t, q, 0.01), 0.005)
 
-    data, result, truth = _synchronised(tmp_path, simulate("quick", seed=31), damage)
+    rec = simulate("quick", seed=31)
+    data, result, truth = _synchronised(tmp_path, rec, damage)
     notes = " ".join(data.joints.notes)
-    assert f"dropped {int(round(0.01 * 9389))} rows" in notes or "dropped" in notes
+    duplicated = int(round(0.01 * len(rec.joint_t)))  # what duplicate_samples repeats
+    assert f"dropped {duplicated} rows whose time repeats" in notes
     assert "sorted by time" in notes
-    assert data.joints.dropped_duplicates >= 90
-    assert abs(result.clock.offset_s - truth["offset_s"]) < 2e-3
+    assert data.joints.dropped_duplicates == duplicated
+    assert_clock(result, rec, truth)
     assert result.counts["static"] == clean.counts["static"]
     assert np.abs(result.q - clean.q).max() < 1e-9
 
@@ -104,7 +109,7 @@ def test_pipeline_completes_on_a_faulty_recording_and_says_so(tmp_path):
             - rec.offset_s
             + (metrics["sync"]["drift_ppm"] - 100.0) * 1e-6 * elapsed
         )
-        assert abs(error) < 2e-3
+        assert abs(error) < BLUNDER_CLOCK_S  # 2 % blunders among the faults
     executed = nbformat.read(out / "notebooks" / "01_synchronize.ipynb", as_version=4)
     text = json.dumps([c.get("outputs", []) for c in executed.cells])
     assert "dropped" in text and "sorted by time" in text

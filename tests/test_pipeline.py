@@ -1,13 +1,16 @@
 """The whole pipeline through papermill on small simulated data, and calib fit / predict."""
 
 import json
+import re
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from conftest import robot_positions
 
-from calib_lib import io, paper
+from calib_lib import config, io, paper
 from calib_lib.calibrate import models
 from calib_lib.errors import DatasetError
 from calib_lib.evaluate import metrics
@@ -19,6 +22,124 @@ from calib_lib.workbook.settings import RunSettings
 
 AXES_KEYS = {"x", "y", "z", "mean"}
 STAT_KEYS = {"mae_um", "mean3d_um", "rms_um", "p95_um", "max_um", "n"}
+README = Path(__file__).resolve().parent.parent / "README.md"
+EXPECTED = Path(__file__).resolve().parent / "data" / "expected"
+
+
+def _horn_registration(src, dst):
+    """Rigid (R, t) with dst ~ src @ R.T + t by Horn's unit quaternion (1987): a second
+    method beside the code's SVD (Kabsch)."""
+    a, b = src - src.mean(axis=0), dst - dst.mean(axis=0)
+    (xx, xy, xz), (yx, yy, yz), (zx, zy, zz) = a.T @ b
+    n = np.array(
+        [
+            [xx + yy + zz, yz - zy, zx - xz, xy - yx],
+            [yz - zy, xx - yy - zz, xy + yx, zx + xz],
+            [zx - xz, xy + yx, -xx + yy - zz, yz + zy],
+            [xy - yx, zx + xz, yz + zy, -xx - yy + zz],
+        ]
+    )
+    w, x, y, z = np.linalg.eigh(n)[1][:, -1]
+    rotation = np.array(
+        [
+            [w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (y * x + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
+            [2 * (z * x - w * y), 2 * (z * y + w * x), w * w - x * x - y * y + z * z],
+        ]
+    )
+    return rotation, dst.mean(axis=0) - src.mean(axis=0) @ rotation.T
+
+
+def _uncalibrated(robot, q, xyz, fit_rows):
+    """The uncalibrated FK: an independent DH chain registered by Horn's method (m)."""
+    positions = robot_positions(robot, q)
+    rotation, translation = _horn_registration(positions[fit_rows], xyz[fit_rows])
+    return positions @ rotation.T + translation
+
+
+def _percentile_95(values):
+    """The 95th percentile by linear interpolation between order statistics, by hand."""
+    ordered = sorted(values)
+    rank = 0.95 * (len(ordered) - 1)
+    low = int(rank)
+    high = min(low + 1, len(ordered) - 1)
+    return ordered[low] + (rank - low) * (ordered[high] - ordered[low])
+
+
+def _axis_stats_by_hand(predicted, measured):
+    """Table 3's statistics in plain numpy (um): MAE per axis and their mean, sigma per
+    axis (RMS) and their quadratic mean."""
+    error = (predicted - measured) * 1e6
+    mae = np.abs(error).mean(axis=0)
+    sigma = np.sqrt((error**2).mean(axis=0))
+    return {
+        "mae_um": {**dict(zip("xyz", mae, strict=True)), "mean": mae.sum() / 3},
+        "sigma_um": {**dict(zip("xyz", sigma, strict=True)), "mean": np.sqrt(sigma @ sigma / 3)},
+    }
+
+
+def _heldout_stats_by_hand(predicted, measured):
+    """Held-out statistics in plain numpy (um) on the rows that were held out."""
+    tested = np.isfinite(predicted).all(axis=1)
+    error = (predicted[tested] - measured[tested]) * 1e6
+    norm = np.sqrt((error**2).sum(axis=1))
+    mae = np.abs(error).mean(axis=0)
+    return {
+        "mae_um": {**dict(zip("xyz", mae, strict=True)), "mean": mae.sum() / 3},
+        "mean3d_um": norm.sum() / len(norm),
+        "rms_um": np.sqrt((norm**2).sum() / len(norm)),
+        "p95_um": _percentile_95(norm),
+        "max_um": max(norm),
+        "n": len(norm),
+    }
+
+
+def _close(got, want, rel, path=""):
+    """Every number of want equals got's to rel (keys of want must be in got)."""
+    if isinstance(want, dict):
+        for key, value in want.items():
+            _close(got[key], value, rel, f"{path}/{key}")
+    else:
+        assert got == pytest.approx(want, rel=rel), path
+
+
+def check_run_against_independent_numbers(out, samples, robot, recomputed_heldout=("nominal",)):
+    """table3.csv, metrics.json and the report's tables of a run, recomputed from the saved
+    models, held-out predictions and the measurements with plain numpy."""
+    m = json.loads((out / "metrics.json").read_text())
+    fit_rows = np.arange(len(samples)) if samples.split is None else samples.split == "train"
+    q, xyz = samples.q[fit_rows], samples.xyz[fit_rows]
+    uncalibrated = _uncalibrated(robot, samples.q, samples.xyz, fit_rows)[fit_rows]
+    calibrated = models.load(out / "models" / "mlssvr.json").predict(q)
+    want = {
+        "uncalibrated": _axis_stats_by_hand(uncalibrated, xyz),
+        "calibrated": _axis_stats_by_hand(calibrated, xyz),
+    }
+    _close(m["table3"], want, rel=1e-6)  # two registrations agree to rounding
+    table = pd.read_csv(out / "table3.csv", index_col=[0, 1])
+    html = (out / "report.html").read_text()
+    for index, label in (("mae_um", "MAE"), ("sigma_um", "sigma")):
+        for axis in ("x", "y", "z", "mean"):
+            row = (label, "Mean" if axis == "mean" else axis.upper())
+            for column in ("calibrated", "uncalibrated"):
+                value = want[column][index][axis]
+                assert table.loc[row, f"{column}_um"] == pytest.approx(value, abs=0.0051), row
+                assert f"<td>{value:.1f}</td>" in html, (row, column, value)
+    for model, stats in m["holdout"].items():
+        predicted = pd.read_csv(out / "heldout" / f"{model}.csv").to_numpy(dtype=float)
+        expected = _heldout_stats_by_hand(predicted, samples.xyz)
+        _close(stats, expected, rel=1e-9)
+        assert stats["n"] == expected["n"]
+        if model in ("nominal", "mlssvr"):
+            for key in ("mean3d_um", "rms_um", "p95_um", "max_um"):
+                assert f"<td>{expected[key]:.1f}</td>" in html, (model, key)
+    folds = json.loads((out / "heldout" / "nominal.folds.json").read_text())
+    predicted = pd.read_csv(out / "heldout" / "nominal.csv").to_numpy(dtype=float)
+    for test in folds:  # the held-out file itself: each fold by a registration without it
+        train = np.setdiff1d(np.arange(len(samples)), test)
+        again = _uncalibrated(robot, samples.q, samples.xyz, train)[test]
+        assert np.abs(again - predicted[test]).max() < 1e-9
+    return m
 
 
 @pytest.fixture(scope="module")
@@ -75,6 +196,53 @@ def test_metrics_keys_and_values(quick_run):
     unc, cal = m["table3"]["uncalibrated"]["mae_um"], m["table3"]["calibrated"]["mae_um"]
     assert cal["mean"] < 0.4 * unc["mean"]
     assert unc["mean"] == pytest.approx(np.mean([unc[a] for a in "xyz"]))
+
+
+def test_numbers_equal_an_independent_computation(quick_run):
+    """Table 3, the held-out statistics and the report's tables of the quick run."""
+    _, out, _ = quick_run
+    static = io.load_dataset(out / "static")
+    m = check_run_against_independent_numbers(out, static.poses, static.robot)
+    assert m["holdout"]["nominal"]["n"] == len(static.poses)  # every point held out once
+
+
+@pytest.fixture(scope="module")
+def real_run(tmp_path_factory):
+    """The pipeline on the committed real UR5 dataset, without the simulated pose-count study."""
+    out = tmp_path_factory.mktemp("real")
+    return pipeline.run(config.REAL_UR5_DIR, out, RunSettings(pose_counts=()))
+
+
+def test_real_dataset_numbers_equal_an_independent_computation(real_run):
+    data = io.load_dataset(config.REAL_UR5_DIR)
+    m = check_run_against_independent_numbers(real_run, data.poses, data.robot)
+    assert m["data"] == "measured" and m["holdout_protocol"] == "group-kfold"
+    assert m["holdout"]["nominal"]["n"] == len(data.poses) == 1000
+    # the README's numbers, at its precision: held-out mean 3D error 0.83 mm uncalibrated,
+    # 0.106 mm with MLS-SVR
+    assert round(m["holdout"]["nominal"]["mean3d_um"] / 1e3, 2) == 0.83
+    assert round(m["holdout"]["mlssvr"]["mean3d_um"] / 1e3, 3) == 0.106
+
+
+def test_readme_numbers_of_the_default_run():
+    """The README's default-run figures at its precision, against the committed expected
+    metrics.json (which tests/test_workbook.py ties to a fresh default run to 1e-9)."""
+    text = " ".join(README.read_text().split())
+    m = json.loads((EXPECTED / "default-metrics.json").read_text())
+    mae = re.search(r"Table 3 MAE \(mean of x, y, z\): ([\d.]+) / ([\d.]+) um", text)
+    unc, cal = m["table3"]["uncalibrated"]["mae_um"], m["table3"]["calibrated"]["mae_um"]
+    assert mae.groups() == (f"{unc['mean']:.1f}", f"{cal['mean']:.1f}")
+    held = re.search(r"MAE ([\d.]+) / ([\d.]+) um, mean 3D error ([\d.]+) / ([\d.]+) um", text)
+    nominal, mlssvr = m["holdout"]["nominal"], m["holdout"]["mlssvr"]
+    assert held.groups() == (
+        f"{nominal['mae_um']['mean']:.1f}",
+        f"{mlssvr['mae_um']['mean']:.1f}",
+        f"{nominal['mean3d_um']:.0f}",
+        f"{mlssvr['mean3d_um']:.0f}",
+    )
+    sync_line = re.search(r"seed 0: offset within ([\d.]+) ms, (\d+) static samples in (\d+)", text)
+    assert sync_line.groups()[1:] == (str(m["sync"]["static_count"]), "38")
+    assert float(sync_line.group(1)) == 0.06  # tests/test_sync.py checks it against the truth
 
 
 def test_table3_and_report_say_which_data(quick_run):

@@ -6,6 +6,7 @@ import json
 import nbformat
 import numpy as np
 import pytest
+from clock_truth import CLOCK_S, assert_clock
 
 from calib_lib import io, sync
 from calib_lib.io.truth import read_truth
@@ -53,17 +54,37 @@ def test_clock_offset_and_drift_recovered(tmp_path, seed, offset_s, drift_ppm):
     )
     assert len(data.tracker.t) < 0.96 * 6000  # 5% of the tracker samples lost in bursts
     result = sync.synchronize(data.joints, data.tracker, data.robot)
-    assert result.clock.t_ref_s == pytest.approx(truth["t_ref_s"], abs=1e-6)
-    assert abs(result.clock.offset_s - truth["offset_s"]) < 2e-3
-    assert abs(result.clock.drift_ppm - truth["drift_ppm"]) < 5.0
+    assert_clock(result, rec, truth)
     assert result.clock.peak_ratio > 1.5
     assert abs(result.counts["static"] - _true_rule_count(rec)) <= 0.1 * _true_rule_count(rec)
+
+
+def test_clock_map_and_its_inverse_in_closed_form():
+    """tracker = robot + offset + drift (robot - t_ref), and its inverse, written out here."""
+    empty = np.array([])
+    clock = sync.ClockFit(12.5, 100.0, 1000.0, 2.0, empty, empty, empty, empty)
+    robot = np.array([1000.0, 1300.0, 1600.0])
+    expected = robot + 12.5 + 100e-6 * (robot - 1000.0)
+    np.testing.assert_allclose(clock.tracker_time(robot), expected, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(clock.robot_time(expected), robot, rtol=0, atol=1e-9)
+    # 600 s after t_ref the drift alone is 60 ms: a sign error in either map shows
+    assert clock.tracker_time(1600.0) - clock.tracker_time(1000.0) == pytest.approx(600.06)
+
+
+def test_static_angles_under_drift_are_the_true_angles(tmp_path):
+    """100 ppm over ten minutes: joints resampled at the robot time the clock maps to."""
+    rec, data, truth = _recorded(tmp_path, seed=9, drift_ppm=100.0, offset_s=-3.0)
+    result = sync.synchronize(data.joints, data.tracker, data.robot)
+    assert_clock(result, rec, truth)
+    assert np.abs(result.q - rec.tracker_q[result.static]).max() < 1e-4
 
 
 def test_paper_scenario_defaults(tmp_path):
     rec, data, truth = _recorded(tmp_path)
     result = sync.synchronize(data.joints, data.tracker, data.robot)
-    assert 170 <= result.counts["static"] <= 250
+    assert abs(result.clock.offset_s - truth["offset_s"]) < 0.06e-3  # the README's claim
+    assert_clock(result, rec, truth)
+    assert result.counts["static"] == 203  # the README's number
     assert abs(result.counts["static"] - _true_rule_count(rec)) <= 0.1 * _true_rule_count(rec)
     assert result.groups == 38  # one group per waypoint dwell
     assert result.counts["matched"] == 6000 and result.counts["dropped"] == 0
@@ -87,8 +108,7 @@ def test_every_format_and_other_programs(tmp_path, joints_format, tracker_format
         tmp_path, "quick", seed, joints_format, tracker_format, **overrides
     )
     result = sync.synchronize(data.joints, data.tracker, data.robot)
-    assert abs(result.clock.offset_s - truth["offset_s"]) < 2e-3
-    assert abs(result.clock.drift_ppm - truth["drift_ppm"]) < 5.0
+    assert_clock(result, rec, truth)
     expected = _true_rule_count(rec)
     assert expected > 30 and abs(result.counts["static"] - expected) <= 0.1 * expected
     assert result.groups == len(rec.dwell_times)
@@ -99,8 +119,8 @@ def test_partial_overlap_drops_and_counts(tmp_path):
     keep = data.joints.t < data.joints.t[0] + 400.0  # the joint log stopped early
     joints = io.JointStream(data.joints.t[keep], data.joints.q[keep], data.joints.path)
     result = sync.synchronize(joints, data.tracker, data.robot)
-    assert abs(result.clock.offset_s - truth["offset_s"]) < 2e-3
-    robot_t = result.clock.robot_time(data.tracker.t)
+    assert_clock(result, rec, truth)
+    robot_t = rec.tracker_robot_t  # the simulator's truth, not the map under test
     outside = int(np.sum(robot_t > joints.t[-1]))
     assert outside > 1000
     assert result.counts["dropped"] == outside
@@ -187,7 +207,8 @@ def test_calib_sync_writes_a_static_dataset_and_leaves_raw_untouched(tmp_path, c
     summary = json.loads((out / "sync.json").read_text())
     assert set(summary) >= {"offset_s", "drift_ppm", "t_ref_s", "peak_ratio", "counts", "groups"}
     assert set(summary["counts"]) == {"joints_read", "tracker_read", "matched", "dropped", "static"}
-    assert abs(summary["offset_s"] - truth["offset_s"]) < 2e-3
+    assert abs(summary["offset_s"] - truth["offset_s"]) < CLOCK_S
+    assert abs(summary["drift_ppm"] - truth["drift_ppm"]) * 77.0 * 1e-6 < CLOCK_S
     static = io.load_dataset(out)
     assert static.kind == "static" and static.name == data.name
     assert static.source == "simulated" and static.robot.tool == data.robot.tool
