@@ -234,3 +234,26 @@ def test_calib_fit_and_predict_on_held_back_joints(real, tmp_path, capsys):
     text = capsys.readouterr().out
     assert "parameters identified; fixed: theta1, d1" in text and "outliers flagged" in text
     assert (tmp_path / "exports" / "calibration.conf").is_file()
+
+
+def test_outlier_cut_at_its_edge():
+    """Blunders of 0.8 and 1.25 times the cut (outlier_k = 5 robust sigma, 3D): only the
+    outer ones are flagged. The noise is +-10 um per axis, so the robust sigma is known:
+    1.4826 x 10 um before the fit (a little less after it absorbs some of the noise)."""
+    robot, true_model = true_robot(seed=8)
+    q = general_joints(np.random.default_rng(2), 200)
+    rng = np.random.default_rng(3)
+    xyz = true_model.predict(q) + 10e-6 * rng.choice([-1.0, 1.0], (200, 3))
+    cut = 5 * 1.4826 * 10e-6
+    inside, outside = np.array([10, 60, 110]), np.array([30, 90, 170])
+    for rows, factor in ((inside, 0.8), (outside, 1.25)):
+        direction = rng.standard_normal((len(rows), 3))
+        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+        xyz[rows] = true_model.predict(q[rows]) + factor * cut * direction
+    model = GeometricModel.fit(StaticSamples(q, xyz, np.arange(200)), robot, robust=True)
+    np.testing.assert_array_equal(model.outliers, outside)
+    assert model.n_fitted == 197
+    tighter = GeometricModel.fit(
+        StaticSamples(q, xyz, np.arange(200)), robot, robust=True, outlier_k=3.5
+    )
+    np.testing.assert_array_equal(tighter.outliers, np.sort(np.concatenate([inside, outside])))

@@ -131,3 +131,23 @@ def test_measurement_jacobian_matches_finite_differences():
         numeric = (model.predict(q, x + step) - model.predict(q, x - step)) / (2 * h)
         np.testing.assert_allclose(jac[:, :, j], numeric, atol=2e-6 if j >= 39 else 1e-7)
     assert kinematics.param_names() == model.names[:33]
+
+
+@pytest.mark.parametrize("angle, kept", [(1.2e-3, True), (0.8e-3, False)])
+def test_identifiability_tolerance_at_its_edge(angle, kept):
+    """A column at an angle to the one before it: its new component is sin(angle),
+    kept above the tolerance (1e-3) and fixed below it; the rank follows the same edge."""
+    rng = np.random.default_rng(8)
+    basis = np.linalg.qr(rng.normal(size=(30, 3)))[0]
+    first, second, third = basis.T
+    jac = np.column_stack(
+        [first * 2.0, 5.0 * (np.cos(angle) * first + np.sin(angle) * second), third]
+    )
+    selection = identifiability.select(jac, ["a", "b", "c"])
+    assert selection.residual[1] == pytest.approx(np.sin(angle), rel=1e-9)
+    assert selection.free.tolist() == [True, kept, True]
+    assert ("b" in selection.reasons) is not kept
+    # singular values of the unit columns [e1, cos e1 + sin e2, e3]: sqrt(1 +- cos), 1
+    ratio = np.sqrt((1 - np.cos(angle)) / (1 + np.cos(angle)))  # s_min / s_1
+    assert identifiability.analyse(jac, ["a", "b", "c"], tol=ratio * 1.01).rank == 2
+    assert identifiability.analyse(jac, ["a", "b", "c"], tol=ratio * 0.99).rank == 3

@@ -138,6 +138,33 @@ def test_gap_in_the_joint_stream_is_not_bridged(tmp_path):
     assert result.counts["dropped"] >= in_gap.sum() >= 19
 
 
+def test_static_threshold_at_its_edge():
+    """A tool creeping at 1.99 mm/s is static, at 2.01 mm/s it is not (2 mm/s threshold);
+    noise-free 10 Hz positions, so the one-sided speeds are exact."""
+    t = np.arange(30) * 0.1
+    speeds = np.repeat([1.99e-3, 0.5, 2.01e-3], 10)  # creep, a move, creep (m/s)
+    x = np.concatenate([[0.0], np.cumsum(speeds[:-1] * 0.1)])
+    xyz = np.column_stack([x, np.zeros(30), np.zeros(30)])
+    speed = sync.static_speed(t, xyz)
+    static, group = sync.static_runs(
+        t, speed, sync.SyncSettings().speed_threshold_mm_s * 1e-3, 0, 3
+    )
+    # the move's first sample still sees the creep behind it (the smaller one-sided speed)
+    assert np.flatnonzero(static).tolist() == list(range(11))
+    assert set(group[:11]) == {0} and set(group[11:]) == {-1}
+    higher = sync.static_runs(t, speed, 2.02e-3, 0, 3)[0]
+    assert np.flatnonzero(higher).tolist() == list(range(11)) + list(range(20, 30))
+
+
+def test_static_runs_shorter_than_min_run_are_dropped():
+    t = np.arange(12) * 0.1
+    speed = np.array([0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 0, 1]) * 1e-2
+    static, group = sync.static_runs(t, speed, 2e-3, 0, 3)
+    assert group.tolist() == [-1, -1, -1, 0, 0, 0, -1, 1, 1, 1, 1, -1]
+    trimmed = sync.static_runs(t, speed, 2e-3, 1, 2)[1]
+    assert trimmed.tolist() == [-1] * 8 + [0, 0] + [-1, -1]
+
+
 def test_angles_across_pi_are_resampled_without_a_jump():
     t = np.arange(0.0, 1.0, 0.008)
     q = np.zeros((len(t), 6))
