@@ -12,7 +12,6 @@ import shutil
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import pytest
@@ -68,14 +67,12 @@ def first(fleet):
     """The batch of the 4 robots and the broken dataset, 2 workers (4 datasets on 2 kernels)."""
     root, robots, broken = fleet
     out = root / "out"
-    start = time.perf_counter()
     status = batch_cli(*robots, broken, "--workers", "2", "--out", out)
-    elapsed = time.perf_counter() - start
     kept = root / "first-summary"  # the second run rewrites the summary
     kept.mkdir()
     for name in ("summary.csv", "summary.html"):
         shutil.copy(out / name, kept)
-    return out, status, elapsed, kept
+    return out, status, kept
 
 
 def test_fleet_robots_differ_and_are_reproducible(fleet, tmp_path):
@@ -95,7 +92,7 @@ def test_fleet_robots_differ_and_are_reproducible(fleet, tmp_path):
 
 
 def test_four_complete_outputs_and_one_failure(first, fleet):
-    out, status, _, _ = first
+    out, status, _ = first
     _, robots, _ = fleet
     assert status == 1
     for robot in robots:
@@ -115,7 +112,7 @@ def test_four_complete_outputs_and_one_failure(first, fleet):
 
 
 def test_summary_rows(first, fleet):
-    out, _, _, kept = first
+    out, _, kept = first
     _, robots, _ = fleet
     rows = read_summary(kept)
     assert list(rows) == [r.name for r in robots] + [BROKEN]  # the order given
@@ -132,7 +129,7 @@ def test_summary_rows(first, fleet):
         for method in ("nominal", "mlssvr"):
             held = metrics["holdout"][method]["mean3d_um"]
             assert float(r[f"holdout_{method}_mean3d_um"]) == pytest.approx(held, abs=0.01)
-        assert float(r["elapsed_s"]) > 1
+        assert 0 < float(r["elapsed_s"]) < float("inf")  # a duration, whatever the machine
     page = (kept / "summary.html").read_text()
     assert "4 ok, 0 skipped (up to date),\n1 failed" in page and PEAK in page
     assert f'<a href="{robots[0].name}/report.html">' in page
@@ -140,22 +137,29 @@ def test_summary_rows(first, fleet):
 
 
 def test_second_run_skips_the_up_to_date(first, fleet):
-    out, _, _, _ = first
+    out, _, _ = first
     _, robots, broken = fleet
-    stamps = {r.name: (out / r.name / "metrics.json").stat().st_mtime_ns for r in robots}
-    start = time.perf_counter()
+
+    def stamps():  # every file of the four outputs: a skipped dataset is not run again
+        return {
+            p: p.stat().st_mtime_ns
+            for r in robots
+            for p in (out / r.name).rglob("*")
+            if p.is_file()
+        }
+
+    before = stamps()
     status = batch_cli(*robots, broken, "--workers", "2", "--out", out)
-    assert time.perf_counter() - start < 20  # a run of the 4 takes a minute
     assert status == 1  # the broken one fails again
     rows = read_summary(out)
     assert [rows[r.name]["status"] for r in robots] == ["skipped"] * 4
     assert rows[BROKEN]["status"] == "failed" and PEAK in rows[BROKEN]["error"]
     assert rows[robots[0].name]["table3_calibrated_mae_um"] != ""  # numbers of the output
-    assert stamps == {r.name: (out / r.name / "metrics.json").stat().st_mtime_ns for r in robots}
+    assert stamps() == before and len(before) > 4 * 30
 
 
 def test_up_to_date_rule(first, fleet):
-    out, _, _, _ = first
+    out, _, _ = first
     _, robots, _ = fleet
     final = out / robots[0].name
     inputs = provenance.input_hashes(io.load_dataset(robots[0]))
@@ -318,43 +322,42 @@ def test_worker_kernels_ipc_one_thread_and_retried_startups(tmp_path):
     assert not Path(result["private_dir"]).exists()  # removed when the worker exits
 
 
-def test_a_dead_worker_fails_only_its_own_dataset(fleet, tmp_path):
-    """A worker killed mid-run breaks the pool: its jobs run again, one process each."""
-    psutil = pytest.importorskip("psutil")
+def test_a_dead_worker_fails_only_its_own_dataset(fleet, tmp_path, monkeypatch):
+    """A worker killed mid-run breaks the pool: its jobs run again, one process each.
+
+    The kills are synchronised on the pools themselves: a worker of the first pool is
+    killed right after both jobs were submitted to it, and the worker of the first
+    isolated re-run right after its job was; each job takes seconds, so neither can
+    have finished."""
     from calib_lib.workbook.batch import engines
     from calib_lib.workbook.batch.jobs import Job
 
     broken = str(fleet[2])
     batch_jobs = [Job(broken, name, str(tmp_path), PARAMETERS) for name in ("first", "second")]
-    killed = []
+    real_pool, lock, pools, killed = engines._pool, threading.Lock(), [], []
 
-    def workers() -> dict:
-        found = {}
-        for child in psutil.Process().children():
-            try:
-                if "spawn_main" in " ".join(child.cmdline()):
-                    found[child.pid] = child
-            except psutil.Error:
-                pass
-        return found
+    def pool_that_loses_a_worker(workers, scratch):
+        pool = real_pool(workers, scratch)
+        with lock:
+            pools.append(pool)
+            index = len(pools)  # 1: the pool of both jobs, 2: the first isolated re-run
+        submitted, real_submit = [], pool.submit
 
-    def killer():  # kill one worker of the pool, then one of the isolated re-runs
-        old = set(workers())  # not ours
-        deadline = time.time() + 60
-        while len(killed) < 2 and time.time() < deadline:
-            new = [child for pid, child in workers().items() if pid not in old]
-            if new:
-                time.sleep(0.3)  # well inside the worker's start-up (imports take seconds)
-                new[0].kill()
-                killed.append(new[0].pid)
-                old |= set(workers())  # the pool's other worker is not an isolated re-run
-            time.sleep(0.05)
+        def submit(*args, **kwargs):
+            future = real_submit(*args, **kwargs)
+            submitted.append(future)
+            if index <= 2 and len(submitted) == (2 if index == 1 else 1):
+                victim = next(iter(pool._processes.values()))
+                victim.kill()
+                killed.append(victim.pid)
+            return future
 
-    thread = threading.Thread(target=killer)
-    thread.start()
+        pool.submit = submit
+        return pool
+
+    monkeypatch.setattr(engines, "_pool", pool_that_loses_a_worker)
     rows = list(engines.run_local(batch_jobs, 2))
-    thread.join()
-    assert len(killed) == 2
+    assert len(killed) == 2 and len(pools) == 3  # the pool, then one per job
     errors = sorted(r["error"] for r in rows)
     assert sorted(r["dataset"] for r in rows) == ["first", "second"]
     assert {r["status"] for r in rows} == {"failed"}

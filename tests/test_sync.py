@@ -241,8 +241,10 @@ def test_calib_sync_writes_a_static_dataset_and_leaves_raw_untouched(tmp_path, c
     assert static.source == "simulated" and static.robot.tool == data.robot.tool
     assert len(static.poses.q) == summary["counts"]["static"]
     assert np.array_equal(np.unique(static.poses.group), np.arange(summary["groups"]))
-    header = (out / "poses.csv").read_text().splitlines()[0]
-    assert header.split(",")[:1] == ["time"] or "time" in header.split(",")
+    header = (out / "poses.csv").read_text().splitlines()[0].split(",")
+    assert header == [f"q{i}" for i in range(1, 7)] + ["x", "y", "z", "group", "time"]
+    np.testing.assert_allclose(static.poses.time, np.sort(static.poses.time))
+    assert np.all(np.diff(static.poses.time) > 0)
 
 
 def test_calib_sync_error_is_one_line(tmp_path, capsys):
