@@ -5,7 +5,6 @@ import json
 
 import numpy as np
 import pytest
-from beyond_data import general_joints, measure, true_robot
 
 from calib_lib import paper
 from calib_lib.errors import DatasetError
@@ -41,20 +40,23 @@ def test_three_d_statistics_by_hand():
 
 
 @pytest.mark.parametrize(
-    "predicted, measured",
+    "predicted, measured, shapes",
     [
-        (np.zeros((3, 3)), np.zeros((4, 3))),
-        (np.zeros((3, 2)), np.zeros((3, 2))),
-        (np.zeros(3),) * 2,
+        (np.zeros((3, 3)), np.zeros((4, 3)), r"\(3, 3\) and \(4, 3\)"),
+        (np.zeros((3, 2)), np.zeros((3, 2)), r"\(3, 2\) and \(3, 2\)"),
+        (np.zeros(3), np.zeros(3), r"\(3,\) and \(3,\)"),
     ],
 )
-def test_statistics_reject_arrays_that_are_not_matching_points(predicted, measured):
-    with pytest.raises(ValueError, match=r"expected two \(N, 3\) arrays"):
+def test_statistics_reject_arrays_that_are_not_matching_points(predicted, measured, shapes):
+    message = rf"^predicted and measured: expected two \(N, 3\) arrays, got {shapes}$"
+    with pytest.raises(ValueError, match=message):
         metrics.error_stats(predicted, measured)
+    with pytest.raises(ValueError, match=message):
+        metrics.axis_stats(predicted, measured)
 
 
 def test_statistics_of_no_samples_is_an_error():
-    with pytest.raises(ValueError, match="no samples"):
+    with pytest.raises(ValueError, match="^predicted and measured: no samples$"):
         metrics.axis_stats(np.zeros((0, 3)), np.zeros((0, 3)))
 
 
@@ -169,6 +171,8 @@ def test_protocols_by_name_and_by_kind():
 def test_heldout_predictions_never_see_their_fold():
     """Nominal registration per fold: each fold's prediction is the model fitted without it;
     rows in no fold stay NaN."""
+    from beyond_data import general_joints, measure, true_robot
+
     from calib_lib.calibrate import models
 
     robot, true_model = true_robot(seed=2)

@@ -1,0 +1,47 @@
+"""Mutation score per module from mutmut's cache (``make mutate`` prints it).
+
+Killed and timed-out mutants count as caught; a module's score is caught over
+tested (untested mutants, if a run was cut short, are shown apart).
+Usage: python tests/mutation_score.py [.mutmut-cache]
+"""
+
+import sqlite3
+import sys
+from collections import Counter
+
+CAUGHT = ("ok_killed", "bad_timeout")
+
+
+def scores(cache: str) -> dict[str, Counter]:
+    """{source file: Counter of mutant statuses}."""
+    rows = sqlite3.connect(cache).execute(
+        "SELECT SourceFile.filename, Mutant.status FROM Mutant"
+        " JOIN Line ON Mutant.line = Line.id JOIN SourceFile ON Line.sourcefile = SourceFile.id"
+    )
+    found: dict[str, Counter] = {}
+    for filename, status in rows:
+        found.setdefault(filename, Counter())[status] += 1
+    return found
+
+
+def main(cache: str = ".mutmut-cache") -> None:
+    total = Counter()
+    for filename, counts in sorted(scores(cache).items()):
+        total += counts
+        print(_line(filename, counts))
+    print(_line("all", total))
+
+
+def _line(name: str, counts: Counter) -> str:
+    caught = sum(counts[s] for s in CAUGHT)
+    tested = sum(counts.values()) - counts["untested"]
+    score = f"{100 * caught / tested:5.1f} %" if tested else "  n/a"
+    return (
+        f"{name:45s} {score}  caught {caught} of {tested} tested"
+        f" (survived {counts['bad_survived']}, suspicious {counts['ok_suspicious']},"
+        f" untested {counts['untested']})"
+    )
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:])
