@@ -194,7 +194,10 @@ def test_metrics_file_sections_merge_and_order(tmp_path):
     with pytest.raises(DatasetError, match="metrics.json not found"):
         metrics_file.read(path)
     metrics_file.update(path, table3={"a": 1}, holdout={"nominal": {"n": 1}})
-    metrics_file.update(path, table3={"b": 2}, holdout={"mlssvr": {"n": 2}, "nominal": {"n": 3}})
+    metrics_file.update(path, table3={"b": 2}, holdout={"mlssvr": {"n": 2}})
+    merged = metrics_file.read(path)
+    assert merged == {"table3": {"b": 2}, "holdout": {"nominal": {"n": 1}, "mlssvr": {"n": 2}}}
+    metrics_file.update(path, holdout={"nominal": {"n": 3}})  # an entry is replaced whole
     content = metrics_file.read(path)
     assert content == {"table3": {"b": 2}, "holdout": {"nominal": {"n": 3}, "mlssvr": {"n": 2}}}
     text = path.read_text()

@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from clock_truth import CLOCK_S
 from conftest import robot_positions
 
 from calib_lib import config, io, paper
@@ -185,7 +186,7 @@ def test_metrics_keys_and_values(quick_run):
     m = json.loads((out / "metrics.json").read_text())
     assert m["dataset"] == folder.name and m["data"] == "simulated" and m["robot"] == "ur5"
     truth = read_truth(folder).spec["clock"]
-    assert abs(m["sync"]["offset_s"] - truth["offset_s"]) < 2e-3
+    assert abs(m["sync"]["offset_s"] - truth["offset_s"]) < CLOCK_S
     assert m["sync"]["static_count"] == len(io.load_dataset(out / "static").poses.q)
     for column in ("uncalibrated", "calibrated"):
         assert set(m["table3"][column]) == {"mae_um", "sigma_um"}
@@ -193,9 +194,7 @@ def test_metrics_keys_and_values(quick_run):
     assert set(m["holdout"]) == {"nominal", "mlssvr", "geometric", "hybrid"}
     for stats in m["holdout"].values():
         assert set(stats) == STAT_KEYS and set(stats["mae_um"]) == AXES_KEYS
-    unc, cal = m["table3"]["uncalibrated"]["mae_um"], m["table3"]["calibrated"]["mae_um"]
-    assert cal["mean"] < 0.4 * unc["mean"]
-    assert unc["mean"] == pytest.approx(np.mean([unc[a] for a in "xyz"]))
+    # the numbers themselves: test_numbers_equal_an_independent_computation
 
 
 def test_numbers_equal_an_independent_computation(quick_run):
