@@ -2,6 +2,7 @@
 test command of ``make mutate`` for these modules)."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -126,16 +127,25 @@ def test_random_group_folds_follow_numpys_permutation():
 
 
 def test_too_few_groups_for_the_folds():
-    with pytest.raises(ValueError, match="k=8 folds need at least 8 groups, got 7"):
+    with pytest.raises(ValueError, match="^k=8 folds need at least 8 groups, got 7$"):
         validation.random_group_folds(GROUPS, 8)
     assert len(validation.random_group_folds(GROUPS, 7)) == 7
+    twelve = np.repeat(np.arange(12), 2)
+    by_default = validation.random_group_folds(twelve)  # ten folds, seed 0
+    assert len(by_default) == 10
+    seeded = validation.random_group_folds(twelve, 10, 0)
+    assert all(np.array_equal(a, b) for a, b in zip(by_default, seeded, strict=True))
+    default_seed = validation.folds_for(_samples(), "group-kfold", k=3)
+    assert [f.tolist() for f in default_seed] == [
+        f.tolist() for f in validation.random_group_folds(GROUPS, 3, 0)
+    ]
 
 
 def test_given_split():
     split = np.array(["train", "test", "train", "test"])
     assert [f.tolist() for f in validation.given_split(split)] == [[1, 3]]
     for bad in (np.array(["train", "train"]), np.array(["test", "test"])):
-        with pytest.raises(ValueError, match="needs both train and test rows"):
+        with pytest.raises(ValueError, match="^split: needs both train and test rows$"):
             validation.given_split(bad)
 
 
@@ -158,9 +168,10 @@ def test_protocols_by_name_and_by_kind():
         validation.folds_for(samples, "group-kfold")
     split = _samples(np.array(["train"] * 10 + ["test"] * 2))
     assert [f.tolist() for f in validation.folds_for(split, "split")] == [[10, 11]]
-    with pytest.raises(ValueError, match="has no split column"):
+    with pytest.raises(ValueError, match="^protocol 'split': the dataset has no split column$"):
         validation.folds_for(samples, "split")
-    with pytest.raises(ValueError, match="expected one of leave-one-group-out, group-kfold"):
+    expected = "^protocol: expected one of leave-one-group-out, group-kfold, split, got 'loo'$"
+    with pytest.raises(ValueError, match=expected):
         validation.folds_for(samples, "loo")
     assert validation.default_protocol(samples, recording=True) == "leave-one-group-out"
     assert validation.default_protocol(split, recording=True) == "leave-one-group-out"
@@ -191,8 +202,10 @@ def test_heldout_predictions_never_see_their_fold():
 def test_metrics_file_sections_merge_and_order(tmp_path):
     path = tmp_path / "metrics.json"
     assert metrics_file.read_if_present(path) == {}
-    with pytest.raises(DatasetError, match="metrics.json not found"):
+    with pytest.raises(DatasetError) as missing:
         metrics_file.read(path)
+    assert missing.value.message == "metrics.json not found (has the run finished?)"
+    assert missing.value.path == path
     metrics_file.update(path, table3={"a": 1}, holdout={"nominal": {"n": 1}})
     metrics_file.update(path, table3={"b": 2}, holdout={"mlssvr": {"n": 2}})
     merged = metrics_file.read(path)
@@ -203,25 +216,43 @@ def test_metrics_file_sections_merge_and_order(tmp_path):
     text = path.read_text()
     assert text.endswith("}\n") and text.index('"holdout"') < text.index('"table3"')
     assert json.loads(text) == content and text.startswith('{\n  "holdout"')
-    with pytest.raises(ValueError, match="has no section figures, tables"):
+    with pytest.raises(ValueError, match="^metrics.json has no section figures, tables$"):
         metrics_file.update(path, tables={}, figures={})
     assert metrics_file.read(path) == content  # a refused update writes nothing
     assert set(metrics_file.SECTIONS) >= {"dataset", "sync", "provenance"}
 
 
+#: the sections README.md and the module's docstring list, in that order
+DOCUMENTED = (
+    "dataset data robot citation sync table3 table3_protocol holdout holdout_protocol "
+    "hyperparameters beyond provenance"
+).split()
+
+
+def test_metrics_file_takes_every_documented_section(tmp_path):
+    path = tmp_path / "metrics.json"
+    sections = {name: {"value": k} for k, name in enumerate(DOCUMENTED)}
+    metrics_file.update(path, **sections)
+    assert metrics_file.read(path) == sections  # all of them at once: a subset, not less
+
+
 @pytest.mark.parametrize(
     "text, message",
     [
-        ("{not json", "not a readable metrics.json"),
-        ("[1, 2]", "unknown sections"),
-        ('{"table3": {}, "extra": 1}', "unknown sections"),
-        (b"\xff\xfe", "not a readable metrics.json"),
+        ("{not json", "^not a readable metrics.json \\(Expecting property name"),
+        ("[1, 2]", "^not a metrics.json of the workbook \\(unknown sections\\)$"),
+        (
+            '{"table3": {}, "extra": 1}',
+            "^not a metrics.json of the workbook \\(unknown sections\\)$",
+        ),
+        (b"\xff\xfe", "^not a readable metrics.json \\('utf-8' codec can't decode"),
     ],
 )
 def test_metrics_file_that_is_not_one(tmp_path, text, message):
     path = tmp_path / "metrics.json"
     path.write_bytes(text if isinstance(text, bytes) else text.encode())
-    with pytest.raises(DatasetError, match=message):
-        metrics_file.read(path)
-    with pytest.raises(DatasetError, match=message):
-        metrics_file.read_if_present(path)
+    for reader in (metrics_file.read, metrics_file.read_if_present):
+        with pytest.raises(DatasetError) as error:
+            reader(path)
+        assert re.search(message, error.value.message), error.value.message
+        assert error.value.path == path
