@@ -6,6 +6,7 @@ import json
 import nbformat
 import numpy as np
 import pytest
+from clock_truth import CLOCK_S, assert_clock
 
 from calib_lib import io, sync
 from calib_lib.io.truth import read_truth
@@ -53,17 +54,37 @@ def test_clock_offset_and_drift_recovered(tmp_path, seed, offset_s, drift_ppm):
     )
     assert len(data.tracker.t) < 0.96 * 6000  # 5% of the tracker samples lost in bursts
     result = sync.synchronize(data.joints, data.tracker, data.robot)
-    assert result.clock.t_ref_s == pytest.approx(truth["t_ref_s"], abs=1e-6)
-    assert abs(result.clock.offset_s - truth["offset_s"]) < 2e-3
-    assert abs(result.clock.drift_ppm - truth["drift_ppm"]) < 5.0
+    assert_clock(result, rec, truth)
     assert result.clock.peak_ratio > 1.5
     assert abs(result.counts["static"] - _true_rule_count(rec)) <= 0.1 * _true_rule_count(rec)
+
+
+def test_clock_map_and_its_inverse_in_closed_form():
+    """tracker = robot + offset + drift (robot - t_ref), and its inverse, written out here."""
+    empty = np.array([])
+    clock = sync.ClockFit(12.5, 100.0, 1000.0, 2.0, empty, empty, empty, empty)
+    robot = np.array([1000.0, 1300.0, 1600.0])
+    expected = robot + 12.5 + 100e-6 * (robot - 1000.0)
+    np.testing.assert_allclose(clock.tracker_time(robot), expected, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(clock.robot_time(expected), robot, rtol=0, atol=1e-9)
+    # 600 s after t_ref the drift alone is 60 ms: a sign error in either map shows
+    assert clock.tracker_time(1600.0) - clock.tracker_time(1000.0) == pytest.approx(600.06)
+
+
+def test_static_angles_under_drift_are_the_true_angles(tmp_path):
+    """100 ppm over ten minutes: joints resampled at the robot time the clock maps to."""
+    rec, data, truth = _recorded(tmp_path, seed=9, drift_ppm=100.0, offset_s=-3.0)
+    result = sync.synchronize(data.joints, data.tracker, data.robot)
+    assert_clock(result, rec, truth)
+    assert np.abs(result.q - rec.tracker_q[result.static]).max() < 1e-4
 
 
 def test_paper_scenario_defaults(tmp_path):
     rec, data, truth = _recorded(tmp_path)
     result = sync.synchronize(data.joints, data.tracker, data.robot)
-    assert 170 <= result.counts["static"] <= 250
+    assert abs(result.clock.offset_s - truth["offset_s"]) < 0.06e-3  # the README's claim
+    assert_clock(result, rec, truth)
+    assert result.counts["static"] == 203  # the README's number
     assert abs(result.counts["static"] - _true_rule_count(rec)) <= 0.1 * _true_rule_count(rec)
     assert result.groups == 38  # one group per waypoint dwell
     assert result.counts["matched"] == 6000 and result.counts["dropped"] == 0
@@ -87,8 +108,7 @@ def test_every_format_and_other_programs(tmp_path, joints_format, tracker_format
         tmp_path, "quick", seed, joints_format, tracker_format, **overrides
     )
     result = sync.synchronize(data.joints, data.tracker, data.robot)
-    assert abs(result.clock.offset_s - truth["offset_s"]) < 2e-3
-    assert abs(result.clock.drift_ppm - truth["drift_ppm"]) < 5.0
+    assert_clock(result, rec, truth)
     expected = _true_rule_count(rec)
     assert expected > 30 and abs(result.counts["static"] - expected) <= 0.1 * expected
     assert result.groups == len(rec.dwell_times)
@@ -99,8 +119,8 @@ def test_partial_overlap_drops_and_counts(tmp_path):
     keep = data.joints.t < data.joints.t[0] + 400.0  # the joint log stopped early
     joints = io.JointStream(data.joints.t[keep], data.joints.q[keep], data.joints.path)
     result = sync.synchronize(joints, data.tracker, data.robot)
-    assert abs(result.clock.offset_s - truth["offset_s"]) < 2e-3
-    robot_t = result.clock.robot_time(data.tracker.t)
+    assert_clock(result, rec, truth)
+    robot_t = rec.tracker_robot_t  # the simulator's truth, not the map under test
     outside = int(np.sum(robot_t > joints.t[-1]))
     assert outside > 1000
     assert result.counts["dropped"] == outside
@@ -116,6 +136,33 @@ def test_gap_in_the_joint_stream_is_not_bridged(tmp_path):
     robot_t = result.clock.robot_time(data.tracker.t)
     in_gap = (robot_t > t[0] + 30.0 + 0.01) & (robot_t < t[0] + 32.0 - 0.01)
     assert result.counts["dropped"] >= in_gap.sum() >= 19
+
+
+def test_static_threshold_at_its_edge():
+    """A tool creeping at 1.99 mm/s is static, at 2.01 mm/s it is not (2 mm/s threshold);
+    noise-free 10 Hz positions, so the one-sided speeds are exact."""
+    t = np.arange(30) * 0.1
+    speeds = np.repeat([1.99e-3, 0.5, 2.01e-3], 10)  # creep, a move, creep (m/s)
+    x = np.concatenate([[0.0], np.cumsum(speeds[:-1] * 0.1)])
+    xyz = np.column_stack([x, np.zeros(30), np.zeros(30)])
+    speed = sync.static_speed(t, xyz)
+    static, group = sync.static_runs(
+        t, speed, sync.SyncSettings().speed_threshold_mm_s * 1e-3, 0, 3
+    )
+    # the move's first sample still sees the creep behind it (the smaller one-sided speed)
+    assert np.flatnonzero(static).tolist() == list(range(11))
+    assert set(group[:11]) == {0} and set(group[11:]) == {-1}
+    higher = sync.static_runs(t, speed, 2.02e-3, 0, 3)[0]
+    assert np.flatnonzero(higher).tolist() == list(range(11)) + list(range(20, 30))
+
+
+def test_static_runs_shorter_than_min_run_are_dropped():
+    t = np.arange(12) * 0.1
+    speed = np.array([0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 0, 1]) * 1e-2
+    static, group = sync.static_runs(t, speed, 2e-3, 0, 3)
+    assert group.tolist() == [-1, -1, -1, 0, 0, 0, -1, 1, 1, 1, 1, -1]
+    trimmed = sync.static_runs(t, speed, 2e-3, 1, 2)[1]
+    assert trimmed.tolist() == [-1] * 8 + [0, 0] + [-1, -1]
 
 
 def test_angles_across_pi_are_resampled_without_a_jump():
@@ -195,14 +242,17 @@ def test_calib_sync_writes_a_static_dataset_and_leaves_raw_untouched(tmp_path, c
         "dropped",
         "static",
     }
-    assert abs(summary["offset_s"] - truth["offset_s"]) < 2e-3
+    assert abs(summary["offset_s"] - truth["offset_s"]) < CLOCK_S
+    assert abs(summary["drift_ppm"] - truth["drift_ppm"]) * 77.0 * 1e-6 < CLOCK_S
     static = io.load_dataset(out)
     assert static.kind == "static" and static.name == data.name
     assert static.source == "simulated" and static.robot.tool == data.robot.tool
     assert len(static.poses.q) == summary["counts"]["static"]
     assert np.array_equal(np.unique(static.poses.group), np.arange(summary["groups"]))
-    header = (out / "poses.csv").read_text().splitlines()[0]
-    assert header.split(",")[:1] == ["time"] or "time" in header.split(",")
+    header = (out / "poses.csv").read_text().splitlines()[0].split(",")
+    assert header == [f"q{i}" for i in range(1, 7)] + ["x", "y", "z", "group", "time"]
+    np.testing.assert_allclose(static.poses.time, np.sort(static.poses.time))
+    assert np.all(np.diff(static.poses.time) > 0)
 
 
 def test_calib_sync_error_is_one_line(tmp_path, capsys):
