@@ -40,7 +40,7 @@ test: $(STAMP) lint ## Run ruff and the test suite
 MUTMUT = PYTHONPATH=$(CURDIR) $(BIN)/mutmut run --tests-dir tests --no-progress --simple-output
 PYTEST_X = $(BIN)/python -m pytest -x -q -p no:cacheprovider
 # any failing run kills the mutant (mutmut 2 itself counts only exit status 1)
-mutate_module = $(MUTMUT) --paths-to-mutate $(1) --runner "$(PYTEST_X) $(2) || exit 1" || true
+mutate_module = $(MUTMUT) --paths-to-mutate $(1) --runner "sh -c '$(PYTEST_X) $(2) || exit 1'" || true
 SYNC_TESTS = $(addprefix tests/test_sync.py::test_,clock_map_and_its_inverse_in_closed_form \
 	static_threshold_at_its_edge static_runs_shorter_than_min_run_are_dropped \
 	angles_across_pi_are_resampled_without_a_jump gap_in_the_joint_stream_is_not_bridged \

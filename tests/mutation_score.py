@@ -1,7 +1,8 @@
 """Mutation score per module from mutmut's cache (``make mutate`` prints it).
 
-Killed and timed-out mutants count as caught; a module's score is caught over
-tested (untested mutants, if a run was cut short, are shown apart).
+Killed (also slowly: "suspicious") and timed-out mutants count as caught; a
+module's score is caught over tested (untested mutants, if a run was cut
+short, are shown apart).
 Usage: python tests/mutation_score.py [.mutmut-cache]
 """
 
@@ -9,7 +10,7 @@ import sqlite3
 import sys
 from collections import Counter
 
-CAUGHT = ("ok_killed", "bad_timeout")
+CAUGHT = ("ok_killed", "ok_suspicious", "bad_timeout")  # suspicious: killed, slowly
 
 
 def scores(cache: str) -> dict[str, Counter]:
@@ -38,7 +39,7 @@ def _line(name: str, counts: Counter) -> str:
     score = f"{100 * caught / tested:5.1f} %" if tested else "  n/a"
     return (
         f"{name:45s} {score}  caught {caught} of {tested} tested"
-        f" (survived {counts['bad_survived']}, suspicious {counts['ok_suspicious']},"
+        f" (survived {counts['bad_survived']},"
         f" untested {counts['untested']})"
     )
 
