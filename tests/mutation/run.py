@@ -1,0 +1,73 @@
+"""``make mutate`` for one module: mutmut 2, a warm pytest, and the tests that run each line.
+
+Usage: python tests/mutation/run.py MODULE TEST [TEST ...]   (from the project folder)
+
+1. record which of the given tests run which lines of MODULE (``lines.py``);
+2. start the warm pytest (``server.py``);
+3. run mutmut over MODULE: each mutant with the tests that run its line, or
+   with all the given tests for a line none of them runs (``mutmut_config.py``);
+4. stop the server. Results accumulate in ``.mutmut-cache`` (``mutmut results``,
+   ``mutmut show ID``, ``python tests/mutation/score.py``).
+
+mutmut writes each mutant over MODULE and puts the original back after it;
+if a run is cut short, MODULE may be left mutated: ``git diff`` shows it and
+``git checkout MODULE`` (or MODULE.bak) restores it.
+"""
+
+import os
+import shlex
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+PYTEST = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider"]
+
+
+def main(module: str, tests: list[str]) -> int:
+    work = Path(tempfile.mkdtemp(prefix="calib-mutate-"))
+    lines = work / "lines.json"
+    socket_path = work / "pytest.sock"
+    env = {**os.environ, "PYTHONPATH": os.getcwd(), "MPLBACKEND": "Agg"}
+    print(f"mutate {module}: recording which of {len(tests)} tests run which lines", flush=True)
+    traced = {**env, "MUTATION_TRACE": module, "MUTATION_LINES": str(lines)}
+    plugin = ["-p", "lines", "-q", "-p", "no:cacheprovider"]
+    trace_env = {**traced, "PYTHONPATH": f"{os.getcwd()}{os.pathsep}{HERE}"}
+    subprocess.run([sys.executable, "-m", "pytest", *plugin, *tests], env=trace_env, check=True)
+    server = subprocess.Popen([sys.executable, str(HERE / "server.py"), "serve", str(socket_path)], env=env)
+    try:
+        _wait_for(socket_path, server)
+        client = [sys.executable, str(HERE / "server.py"), "run", str(socket_path), *PYTEST[3:]]
+        runner = shlex.join(client)
+        mutmut_env = {
+            **env,
+            "PYTHONPATH": f"{os.getcwd()}{os.pathsep}{HERE}",
+            "MUTATION_LINES": str(lines),
+            "MUTATION_RUNNER": runner,
+        }
+        command = [
+            str(Path(sys.executable).with_name("mutmut")), "run", "--paths-to-mutate", module,
+            "--tests-dir", "tests", "--no-progress", "--simple-output",
+            "--runner", runner + " " + " ".join(shlex.quote(t) for t in tests),
+        ]  # fmt: skip
+        status = subprocess.run(command, env=mutmut_env).returncode
+        return status & 1  # mutmut 2's bit 1 is a fatal error; the others report mutants
+    finally:
+        subprocess.run([sys.executable, str(HERE / "server.py"), "stop", str(socket_path)])
+        server.wait()
+
+
+def _wait_for(socket_path: Path, server: subprocess.Popen, timeout_s: float = 120) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not socket_path.exists():
+        if server.poll() is not None or time.monotonic() > deadline:
+            raise SystemExit(f"the warm pytest did not start (status {server.poll()})")
+        time.sleep(0.2)
+
+
+if __name__ == "__main__":
+    if len(sys.argv) < 3:
+        raise SystemExit(__doc__)
+    sys.exit(main(sys.argv[1], sys.argv[2:]))
