@@ -36,30 +36,23 @@ batch: $(STAMP) ## calib run on many datasets: DATASETS='a b' or GLOB='data/raw/
 test: $(STAMP) lint ## Run ruff and the test suite
 	$(BIN)/python -m pytest
 
-# mutation testing: each module with only the fast tests that cover it (a mutant in seconds)
-MUTMUT = PYTHONPATH=$(CURDIR) $(BIN)/mutmut run --tests-dir tests --no-progress --simple-output
-PYTEST_X = $(BIN)/python -m pytest -x -q -p no:cacheprovider
-# any failing run kills the mutant (mutmut 2 itself counts only exit status 1)
-mutate_module = $(MUTMUT) --paths-to-mutate $(1) --runner "sh -c '$(PYTEST_X) $(2) || exit 1'" || true
-SYNC_TESTS = $(addprefix tests/test_sync.py::test_,clock_map_and_its_inverse_in_closed_form \
-	static_threshold_at_its_edge static_runs_shorter_than_min_run_are_dropped \
-	angles_across_pi_are_resampled_without_a_jump gap_in_the_joint_stream_is_not_bridged \
-	average_dwells_gives_one_sample_per_group too_few_static_points_says_how_many \
-	every_format_and_other_programs unrelated_streams_have_no_clear_peak)
-MODEL_TESTS = tests/test_metrics.py::test_heldout_predictions_never_see_their_fold \
-	$(addprefix tests/test_geometric.py::test_,identifiable_combinations_match_the_truth \
-	robust_fit_flags_tracker_blunders outlier_cut_at_its_edge model_files_round_trip \
-	compliance_option_recovers_the_joint_stiffness) tests/test_mlssvr.py
+# mutation testing: each module with the fast tests that cover it (tests/mutation/run.py)
+MUTATE = PYTHONPATH=$(CURDIR) OMP_NUM_THREADS=1 $(BIN)/python tests/mutation/run.py
+SYNC_TESTS = tests/test_sync.py tests/test_faults.py \
+	--deselect tests/test_sync.py::test_sync_notebook_runs_under_papermill \
+	--deselect tests/test_faults.py::test_pipeline_completes_on_a_faulty_recording_and_says_so
+MODEL_TESTS = tests/test_geometric.py tests/test_selection.py tests/test_terms.py \
+	tests/test_full_pose.py tests/test_metrics.py tests/test_mlssvr.py tests/test_samples.py
 
-mutate: $(STAMP) ## Mutation testing (mutmut) of the core modules, one at a time (hours; not in CI)
+mutate: $(STAMP) ## Mutation testing (mutmut) of the core modules, each with the tests that run its lines (about 2 h; not in CI)
 	rm -f .mutmut-cache
-	$(call mutate_module,calib_lib/evaluate/metrics.py,tests/test_metrics.py)
-	$(call mutate_module,calib_lib/evaluate/validation.py,tests/test_metrics.py)
-	$(call mutate_module,calib_lib/workbook/metrics_file.py,tests/test_metrics.py)
-	$(call mutate_module,calib_lib/calibrate/identifiability.py,tests/test_identifiability.py)
-	$(call mutate_module,calib_lib/sync.py,$(SYNC_TESTS))
-	$(call mutate_module,calib_lib/calibrate/models,$(MODEL_TESTS))
-	$(BIN)/python tests/mutation_score.py
+	$(MUTATE) calib_lib/evaluate/metrics.py tests/test_metrics.py
+	$(MUTATE) calib_lib/evaluate/validation.py tests/test_metrics.py
+	$(MUTATE) calib_lib/workbook/metrics_file.py tests/test_metrics.py
+	$(MUTATE) calib_lib/calibrate/identifiability.py tests/test_identifiability.py
+	$(MUTATE) calib_lib/sync.py $(SYNC_TESTS)
+	$(MUTATE) calib_lib/calibrate/models $(MODEL_TESTS)
+	$(BIN)/python tests/mutation/score.py
 	$(BIN)/mutmut results
 
 lint: $(STAMP) ## Ruff lint and format check

@@ -56,10 +56,10 @@ class LineRecorder:
 
 def pytest_configure(config):
     if os.environ.get("MUTATION_TRACE"):
-        config.pluginmanager.register(LineRecorder(Path(os.environ["MUTATION_TRACE"])), "lines")
+        config.pluginmanager.register(LineRecorder(Path(os.environ["MUTATION_TRACE"])), "line-recorder")
 
 
 def pytest_unconfigure(config):
-    recorder = config.pluginmanager.get_plugin("lines")
+    recorder = config.pluginmanager.get_plugin("line-recorder")
     if recorder is not None:
         recorder.write(Path(os.environ["MUTATION_LINES"]))
