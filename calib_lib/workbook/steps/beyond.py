@@ -78,6 +78,46 @@ class Beyond:
         mae = {k: self.comparison[k]["holdout"]["mae_um"]["mean"] for k in self.comparison}
         return mae["geometric"] / mae["noise_floor"]
 
+    def fit_summary(self, relative) -> str:
+        """The geometric fit, its options and exports in lines; ``relative`` names a path."""
+        geometric, (c2, c3) = self.geometric, self.compliance
+        lines = [
+            f"{int(geometric.free.sum())} of {len(geometric.free)} parameters identified; "
+            f"residual sigma {geometric.sigma_m * 1e6:.1f} um per axis",
+            f"compliance option: c2 = {c2:.3g}, c3 = {c3:.3g} rad/(N m)",
+            *(
+                f"implausible in {label}: {name}: {why}"
+                for label, flagged in self.flags.items()
+                for name, why in flagged.items()
+            ),
+            f"robust option (soft-L1): {self.robust_outliers} samples flagged as outliers",
+            "exports: " + ", ".join(relative(p) for p in self.exports.values()),
+        ]
+        return "\n".join(lines)
+
+    def comparison_summary(self) -> str:
+        """The noise-floor ratio, what was skipped or extended, and the best held-out model."""
+        ratio = self.floor_ratio()
+        best = self.best_model()
+        lines = [
+            f"geometric held-out MAE / noise floor MAE = {ratio:.3f}" if ratio is not None else "",
+            self.skipped,
+            self.kernel_note,
+            f"best held-out model: {best}, {self.comparison[best]['holdout']['mean3d_um']:.1f} um",
+        ]
+        return "\n".join(line for line in lines if line)
+
+    def auto_summary(self) -> str:
+        """The terms the auto method chose, and whether the ablation ran."""
+        terms = self.auto.terms
+        lines = [f"auto chose: {terms.label()}"]
+        if terms.harmonics:
+            pairs = ", ".join(f"{j}/{k}" for j, k in terms.harmonics)
+            lines.append(f"joint-periodic (joint, order): {pairs}")
+        if self.ablation is None:
+            lines.append("ablation skipped (ablation = False)")
+        return "\n".join(lines)
+
 
 def implausible(fitted: dict) -> dict:
     """{label: {parameter: flag}} of the fitted geometric models' flagged parameters."""
