@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pandas as pd
 import pytest
 from beyond_data import TOOL
 
@@ -136,6 +137,21 @@ def test_notebook_04_adds_its_models_to_the_report(beyond_run):
     ):
         assert (out / "beyond" / name).is_file(), name
     assert "Beyond the paper" in (out / "report.html").read_text()
+    printed = _printed(out / "notebooks" / "04_beyond_the_paper.ipynb")
+    table = pd.read_csv(out / "beyond" / "tables" / "models.csv", header=[0, 1], index_col=0)
+    held_out = table[("holdout", "mean3d")].drop("noise_floor")
+    assert f"best held-out model: {held_out.idxmin()}, {held_out.min():.1f} um" in printed
+    mae = table[("holdout", "mae_mean")]
+    assert f"noise floor MAE = {mae['geometric'] / mae['noise_floor']:.3f}" in printed
+    assert f"{m['beyond']['identifiability']['rank']} of " in printed
+    assert "auto chose: " in printed and "ablation skipped" not in printed
+
+
+def _printed(notebook) -> str:
+    """Everything the executed notebook's cells printed."""
+    cells = json.loads(notebook.read_text())["cells"]
+    streams = [o for c in cells if c["cell_type"] == "code" for o in c.get("outputs", [])]
+    return "".join("".join(o.get("text", "")) for o in streams if o["output_type"] == "stream")
 
 
 def test_identifiability_threshold_is_documented():

@@ -56,7 +56,9 @@ class LineRecorder:
 
 def pytest_configure(config):
     if os.environ.get("MUTATION_TRACE"):
-        config.pluginmanager.register(LineRecorder(Path(os.environ["MUTATION_TRACE"])), "line-recorder")
+        config.pluginmanager.register(
+            LineRecorder(Path(os.environ["MUTATION_TRACE"])), "line-recorder"
+        )
 
 
 def pytest_unconfigure(config):

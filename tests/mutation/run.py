@@ -31,12 +31,14 @@ def main(module: str, tests: list[str]) -> int:
     lines = work / "lines.json"
     socket_path = work / "pytest.sock"
     env = {**os.environ, "PYTHONPATH": os.getcwd(), "MPLBACKEND": "Agg"}
-    print(f"mutate {module}: recording which of {len(tests)} tests run which lines", flush=True)
+    print(f"mutate {module}: recording which tests run which of its lines", flush=True)
     traced = {**env, "MUTATION_TRACE": module, "MUTATION_LINES": str(lines)}
     plugin = ["-p", "lines", "-q", "-p", "no:cacheprovider"]
     trace_env = {**traced, "PYTHONPATH": f"{os.getcwd()}{os.pathsep}{HERE}"}
     subprocess.run([sys.executable, "-m", "pytest", *plugin, *tests], env=trace_env, check=True)
-    server = subprocess.Popen([sys.executable, str(HERE / "server.py"), "serve", str(socket_path)], env=env)
+    server = subprocess.Popen(
+        [sys.executable, str(HERE / "server.py"), "serve", str(socket_path)], env=env
+    )
     try:
         _wait_for(socket_path, server)
         client = [sys.executable, str(HERE / "server.py"), "run", str(socket_path), *PYTEST[3:]]

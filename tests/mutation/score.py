@@ -1,21 +1,25 @@
-"""Mutation score per module from mutmut's cache (``make mutate`` prints it).
+"""Mutation score per module from mutmut's caches (``make mutate`` prints it).
 
 Killed (also slowly: "suspicious") and timed-out mutants count as caught; a
 module's score is caught over tested (untested mutants, if a run was cut
-short, are shown apart).
-Usage: python tests/mutation_score.py [.mutmut-cache]
+short, are shown apart). Several caches (runs of different modules in
+different copies of the project) are added up.
+Usage: python tests/mutation/score.py [.mutmut-cache ...]
 """
 
 import sqlite3
 import sys
 from collections import Counter
+from pathlib import Path
 
 CAUGHT = ("ok_killed", "ok_suspicious", "bad_timeout")  # suspicious: killed, slowly
 
 
-def scores(cache: str) -> dict[str, Counter]:
-    """{source file: Counter of mutant statuses}."""
-    rows = sqlite3.connect(cache).execute(
+def scores(cache: Path) -> dict[str, Counter]:
+    """{source file: Counter of mutant statuses}, read without writing to the cache."""
+    if not cache.is_file():
+        raise SystemExit(f"{cache}: no mutmut cache here (make mutate writes it)")
+    rows = sqlite3.connect(f"file:{cache}?mode=ro", uri=True).execute(
         "SELECT SourceFile.filename, Mutant.status FROM Mutant"
         " JOIN Line ON Mutant.line = Line.id JOIN SourceFile ON Line.sourcefile = SourceFile.id"
     )
@@ -25,9 +29,13 @@ def scores(cache: str) -> dict[str, Counter]:
     return found
 
 
-def main(cache: str = ".mutmut-cache") -> None:
+def main(caches: list[str]) -> None:
+    found: dict[str, Counter] = {}
+    for cache in caches or [".mutmut-cache"]:
+        for filename, counts in scores(Path(cache)).items():
+            found[filename] = found.get(filename, Counter()) + counts
     total = Counter()
-    for filename, counts in sorted(scores(cache).items()):
+    for filename, counts in sorted(found.items()):
         total += counts
         print(_line(filename, counts))
     print(_line("all", total))
@@ -45,4 +53,4 @@ def _line(name: str, counts: Counter) -> str:
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:])
+    main(sys.argv[1:])

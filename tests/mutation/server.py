@@ -19,7 +19,7 @@ import signal
 import socket
 import sys
 
-TIMEOUT_S = 120  # a mutant that makes the tests loop is killed (and counted caught)
+TIMEOUT_S = 900  # a mutant that makes the tests loop is killed (and counted caught)
 PRELOAD = (
     "numpy",
     "scipy.linalg",
