@@ -37,14 +37,15 @@ test: $(STAMP) lint ## Run ruff and the test suite
 	$(BIN)/python -m pytest
 
 # mutation testing: each module with the fast tests that cover it (tests/mutation/run.py)
-MUTATE = PYTHONPATH=$(CURDIR) OMP_NUM_THREADS=1 $(BIN)/python tests/mutation/run.py
+MUTATION_SAMPLE ?= 1
+MUTATE = MUTATION_SAMPLE=$(MUTATION_SAMPLE) OMP_NUM_THREADS=1 $(BIN)/python tests/mutation/run.py
 SYNC_TESTS = tests/test_sync.py tests/test_faults.py \
 	--deselect tests/test_sync.py::test_sync_notebook_runs_under_papermill \
 	--deselect tests/test_faults.py::test_pipeline_completes_on_a_faulty_recording_and_says_so
 MODEL_TESTS = tests/test_geometric.py tests/test_selection.py tests/test_terms.py \
 	tests/test_full_pose.py tests/test_metrics.py tests/test_mlssvr.py tests/test_samples.py
 
-mutate: $(STAMP) ## Mutation testing (mutmut) of the core modules, each with the tests that run its lines (about 2 h; not in CI)
+mutate: $(STAMP) ## Mutation testing (mutmut) of the core modules (MUTATION_SAMPLE=0.3: a fixed 30 % of the mutants); hours, not in CI
 	rm -f .mutmut-cache
 	$(MUTATE) calib_lib/evaluate/metrics.py tests/test_metrics.py
 	$(MUTATE) calib_lib/evaluate/validation.py tests/test_metrics.py

@@ -1,6 +1,8 @@
 """``make mutate`` for one module: mutmut 2, a warm pytest, and the tests that run each line.
 
 Usage: python tests/mutation/run.py MODULE TEST [TEST ...]   (from the project folder)
+MUTATION_SAMPLE=f (0 < f <= 1, default 1) tests a fixed random fraction f of the
+mutants (``mutmut_config.py``); the others are counted as skipped.
 
 1. record which of the given tests run which lines of MODULE (``lines.py``);
 2. start the warm pytest (``server.py``);

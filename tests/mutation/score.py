@@ -2,8 +2,8 @@
 
 Killed (also slowly: "suspicious") and timed-out mutants count as caught; a
 module's score is caught over tested (untested mutants, if a run was cut
-short, are shown apart). Several caches (runs of different modules in
-different copies of the project) are added up.
+short, and skipped ones, outside a sample, are shown apart). Several caches
+(runs of different modules in different copies of the project) are added up.
 Usage: python tests/mutation/score.py [.mutmut-cache ...]
 """
 
@@ -43,12 +43,12 @@ def main(caches: list[str]) -> None:
 
 def _line(name: str, counts: Counter) -> str:
     caught = sum(counts[s] for s in CAUGHT)
-    tested = sum(counts.values()) - counts["untested"]
+    tested = sum(counts.values()) - counts["untested"] - counts["skipped"]
     score = f"{100 * caught / tested:5.1f} %" if tested else "  n/a"
     return (
         f"{name:45s} {score}  caught {caught} of {tested} tested"
         f" (survived {counts['bad_survived']},"
-        f" untested {counts['untested']})"
+        f" untested {counts['untested']}, outside the sample {counts['skipped']})"
     )
 
 
