@@ -43,7 +43,11 @@ SYNC_TESTS = tests/test_sync.py tests/test_faults.py \
 	--deselect tests/test_sync.py::test_sync_notebook_runs_under_papermill \
 	--deselect tests/test_faults.py::test_pipeline_completes_on_a_faulty_recording_and_says_so
 MODEL_TESTS = tests/test_geometric.py tests/test_selection.py tests/test_terms.py \
-	tests/test_full_pose.py tests/test_metrics.py tests/test_mlssvr.py tests/test_samples.py
+	tests/test_full_pose.py tests/test_metrics.py tests/test_mlssvr.py tests/test_samples.py \
+	tests/test_hostile.py tests/test_compensation.py tests/test_compensate_cli.py \
+	tests/test_reliability.py \
+	--deselect tests/test_hostile.py::test_a_fifo_in_every_input_slot_gives_one_line_and_no_hang \
+	--deselect "tests/test_reliability.py::test_calib_run_on_the_corpus[extra-unknown-column]"
 
 mutate: $(STAMP) ## Mutation testing (mutmut) of the core modules (MUTATION_SAMPLE=0.3: a fixed 30 % of the mutants); hours, not in CI
 	rm -f .mutmut-cache

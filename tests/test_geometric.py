@@ -263,3 +263,17 @@ def test_outlier_cut_at_its_edge():
         StaticSamples(q, xyz, np.arange(200)), robot, robust=True, outlier_k=3.5
     )
     np.testing.assert_array_equal(tighter.outliers, np.sort(np.concatenate([inside, outside])))
+
+
+def test_robust_fit_needs_a_third_of_the_free_parameters_plus_three_samples():
+    """The robust fit refuses when fewer than P // 3 + 3 samples survive the outlier cut
+    (P free parameters): 30 poses identify all 25, which need 11. A tight cut (outlier_k
+    1.3 robust sigma) keeps 11 of them, a tighter one (1.25) 9."""
+    robot, true_model = true_robot(seed=8)
+    q = general_joints(np.random.default_rng(4), 30)
+    xyz = true_model.predict(q) + 10e-6 * np.random.default_rng(5).standard_normal((30, 3))
+    samples = StaticSamples(q, xyz, np.arange(30))
+    model = GeometricModel.fit(samples, robot, robust=True, outlier_k=1.3)
+    assert model.free.sum() == 25 and model.n_fitted == 11
+    with pytest.raises(io.DatasetError, match=r"outliers \(9; 25 free parameters need 11\)"):
+        GeometricModel.fit(samples, robot, robust=True, outlier_k=1.25)

@@ -1,25 +1,32 @@
 """mutmut 2's hook for ``make mutate``: each mutant is tested by the tests that run its line.
 
 ``run.py`` sets ``MUTATION_LINES`` (the map of ``lines.py``) and
-``MUTATION_RUNNER`` (the test command without tests). A line run only at
-import (a module constant, a field of a dataclass) is tested by the tests that
-run the module's lines that use its name; a line with neither keeps mutmut's
-default command, all the module's tests. A use of the name in another module
-is not seen: a mutant that survives is checked by hand (``survivors.md``).
+``MUTATION_RUNNER`` (the test command without tests). A line that the tracer
+did not see on its own (the continuation of a statement) takes the tests of
+the innermost statement around it. A line inside a function that no test
+runs cannot change any test's outcome: its mutant is recorded as surviving
+without running the tests. A line run only at import (a module constant, a
+field of a dataclass) is tested by the tests that run the module's lines that
+use its name; a line with none of these keeps mutmut's default command, all
+the module's tests. A use of the name in another module is not seen: a mutant
+that survives is checked by hand (``survivors.md``).
 With ``MUTATION_SAMPLE`` = f < 1, a fixed random fraction f of the mutants is
 tested (chosen by a hash of file, line and mutation, so every run draws the
 same ones) and the others are skipped.
 """
 
+import ast
 import hashlib
 import json
 import os
 import re
 import shlex
+import sys
 from functools import cache
 
 _TESTS_BY_LINE = json.loads(open(os.environ["MUTATION_LINES"]).read())
 _SAMPLE = float(os.environ.get("MUTATION_SAMPLE", "1"))
+_SURVIVES = shlex.join([sys.executable, "-c", "pass"])  # no test runs the line
 _ASSIGNED = re.compile(r"^\s*([A-Za-z_]\w*)\s*(?::[^=]+)?=(?!=)")
 
 
@@ -28,7 +35,9 @@ def pre_mutation(context):
         context.skip = True
         return
     tests = tests_for(context.filename, context.current_line_index + 1)
-    if tests:
+    if tests == ("",):
+        context.config.test_command = _SURVIVES
+    elif tests:
         runner = os.environ["MUTATION_RUNNER"]
         context.config.test_command = runner + " " + " ".join(shlex.quote(t) for t in tests)
 
@@ -41,20 +50,46 @@ def in_sample(filename: str, line_index: int, index: int) -> bool:
 
 @cache
 def tests_for(filename: str, line: int) -> tuple[str, ...]:
-    """The tests that run ``line`` of ``filename``, or those that use the name it assigns."""
+    """The tests of a mutant on ``line`` of ``filename``: ("",) when none can see it,
+    () when all the module's tests should run."""
     by_line = _TESTS_BY_LINE.get(filename, {})
-    if str(line) in by_line:
-        return tuple(by_line[str(line)])
+    first, last, in_function = _statements(filename).get(line, (line, line, False))
+    found = dict.fromkeys(t for n in range(first, last + 1) for t in by_line.get(str(n), ()))
+    if found:
+        return tuple(found)
+    if in_function:
+        return ("",)
     source = _source(filename)
     assigned = _ASSIGNED.match(source[line - 1])
     if assigned is None:
         return ()
     name = re.compile(rf"\b{re.escape(assigned.group(1))}\b")
-    found: dict[str, None] = {}
     for number, text in enumerate(source, start=1):
         if number != line and name.search(text.split("#")[0]):
             found.update(dict.fromkeys(by_line.get(str(number), ())))
     return tuple(found)
+
+
+@cache
+def _statements(filename: str) -> dict[int, tuple[int, int, bool]]:
+    """{line: (first, last) line of the innermost simple statement around it, and whether
+    it is inside a function}; compound statements count only their header (a def: its
+    signature)."""
+    found: dict[int, tuple[int, int, bool]] = {}
+
+    def visit(node, in_function: bool) -> None:
+        for child in ast.iter_child_nodes(node):
+            inside = in_function or isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef)
+            if isinstance(child, ast.stmt):
+                bodies = [v for v in vars(child).values() if isinstance(v, list)
+                          and v and isinstance(v[0], ast.stmt)]  # fmt: skip
+                last = max(child.lineno, bodies[0][0].lineno - 1) if bodies else child.end_lineno
+                for line in range(child.lineno, last + 1):
+                    found[line] = (child.lineno, last, in_function)
+            visit(child, inside)
+
+    visit(ast.parse("\n".join(_source(filename))), False)
+    return found
 
 
 @cache

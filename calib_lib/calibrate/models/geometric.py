@@ -48,7 +48,7 @@ final least-squares fit (and its standard errors) uses the others.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
@@ -111,15 +111,15 @@ class GeometricModel:
     reasons: dict
     sigma_m: float
     n_fitted: int
-    outliers: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
-    robust: str = ""
-    harmonics: tuple = ()
-    temperature: bool = False
-    drift: bool = False
-    reference_temperature: float = 0.0
-    reference_time: float = 0.0
-    probe_rotation0: np.ndarray | None = None
-    sigma_rad: float = float("nan")
+    outliers: np.ndarray
+    robust: str
+    harmonics: tuple
+    temperature: bool
+    drift: bool
+    reference_temperature: float
+    reference_time: float
+    probe_rotation0: np.ndarray | None
+    sigma_rad: float
     method = "geometric"
 
     @property
@@ -203,8 +203,13 @@ class GeometricModel:
                 scale = 3 * max(robust_sigma(problem.vector(x)), 1e-7)
             norm = np.linalg.norm(problem.positions(x), axis=1)
             keep = np.flatnonzero(norm <= outlier_k * scale / 3)
-            if len(keep) < free.sum() // 3 + 3:
-                raise DatasetError(None, "robust fit: too few samples left after flagging outliers")
+            needed = int(free.sum()) // 3 + 3  # a third of the free parameters, plus 3
+            if len(keep) < needed:
+                raise DatasetError(
+                    None,
+                    f"robust fit: too few samples left after flagging outliers ({len(keep)}; "
+                    f"{int(free.sum())} free parameters need {needed})",
+                )
         problem = problem.subset(keep)
         x = _solve(problem, x, free, "linear", 1.0)
         if problem.full_pose:  # weights from the residuals' own sizes, then the final fit
