@@ -1,5 +1,6 @@
 """Synchronisation and static points on simulated recordings, truth from truth.yaml."""
 
+import dataclasses
 import hashlib
 import json
 
@@ -27,15 +28,9 @@ def _recorded(
 
 
 def _true_rule_count(rec):
-    """Static count by the same rule on the simulator's true tool speed."""
-    settings = sync.SyncSettings()
-    static, _ = sync.static_runs(
-        rec.tracker_t,
-        rec.tracker_speed,
-        settings.speed_threshold_mm_s * 1e-3,
-        settings.trim_samples,
-        settings.min_run,
-    )
+    """Static count by the documented rule (below 2 mm/s, runs of 3 samples or more, no
+    trimming) on the simulator's true tool speed."""
+    static, _ = sync.static_runs(rec.tracker_t, rec.tracker_speed, 2e-3, trim=0, min_run=3)
     return int(static.sum())
 
 
@@ -224,6 +219,82 @@ def _hashes(folder):
     }
 
 
+def test_joint_gap_at_its_edge(tmp_path):
+    """Joint samples missing for 0.1 s around a tracker sample's robot time leave it without
+    angles (max_joint_gap_s 0.05 s by default); missing for 0.04 s, they are bridged."""
+    _, data, _ = _recorded(tmp_path, "quick", 2)
+    base = sync.synchronize(data.joints, data.tracker, data.robot)
+    target = base.clock.robot_time(data.tracker.t[len(data.tracker.t) // 2])
+    dropped = {}
+    for half_gap in (0.02, 0.05):
+        keep = np.abs(data.joints.t - target) > half_gap
+        joints = io.JointStream(data.joints.t[keep], data.joints.q[keep], data.joints.path)
+        dropped[half_gap] = sync.synchronize(joints, data.tracker, data.robot).counts["dropped"]
+    assert dropped == {0.02: base.counts["dropped"], 0.05: base.counts["dropped"] + 1}
+
+
+def test_dwells_of_three_samples_are_kept(tmp_path):
+    """Dwells of 0.3 s hold 3 static tracker samples at 10 Hz: the default shortest run
+    (3) keeps every dwell, as the documented rule does on the true tool speed."""
+    rec, data, truth = _recorded(tmp_path, "quick", 3, dwell=0.3)
+    result = sync.synchronize(data.joints, data.tracker, data.robot)
+    assert_clock(result, rec, truth)
+    assert result.counts["static"] == _true_rule_count(rec) == 30 and result.groups == 10
+
+
+def test_no_static_point_is_no_error_by_default(tmp_path):
+    """min_static is 0 by default: a threshold no sample meets gives an empty result."""
+    _, data, _ = _recorded(tmp_path, "quick", 1)
+    slow = sync.SyncSettings(speed_threshold_mm_s=1e-9)
+    assert sync.synchronize(data.joints, data.tracker, data.robot, slow).counts["static"] == 0
+
+
+def test_lone_time_stamps_at_their_edges():
+    """A sample is lone when both neighbours are more than max(1 s, 100 median steps)
+    away: at 125 Hz the 1 s floor decides, at 50 Hz the 100 steps (2 s). Gaps of 0.99
+    and 1.005 times that limit on both sides of one sample."""
+    for step, limit in ((0.008, 1.0), (0.02, 2.0)):
+        for factor, lone in ((0.99, False), (1.005, True)):
+            before = np.arange(500) * step
+            middle = before[-1] + factor * limit
+            t = np.concatenate([before, [middle], middle + factor * limit + before])
+            np.testing.assert_array_equal(
+                np.flatnonzero(sync.lone_samples(t)), [500] if lone else [], err_msg=str(step)
+            )
+    assert not sync.lone_samples(np.array([0.0])).any()
+
+
+def test_position_jumps_at_their_edge():
+    """A point 0.45 m from the median of the five around it is kept, one 0.55 m away is a
+    jump (JUMP_M = 0.5 m); fewer than five points are never jumps."""
+    xyz = np.zeros((9, 3)) + np.linspace(0, 1e-3, 9)[:, None]
+    near, far = xyz.copy(), xyz.copy()
+    near[4, 0] += 0.45
+    far[4, 0] += 0.55
+    assert not sync.position_jumps(near).any()
+    np.testing.assert_array_equal(np.flatnonzero(sync.position_jumps(far)), [4])
+    assert not sync.position_jumps(far[2:6]).any()
+
+
+def test_a_stream_longer_than_a_day_is_refused(tmp_path):
+    """A tracker stream of 86400.5 s at 10 Hz is refused (the limit is one day, 86400 s)."""
+    _, data, _ = _recorded(tmp_path, "quick", 1)
+    t = np.arange(864006) * 0.1 + 0.05
+    tracker = io.TrackerStream(t, np.zeros((len(t), 3)) + 0.5, data.tracker.path)
+    with pytest.raises(io.DatasetError, match=r"spans 8\.64e\+04 s, more than 86400 s"):
+        sync.synchronize(data.joints, tracker, data.robot)
+
+
+def test_settings_and_clock_fit_are_immutable_and_short_to_print(tmp_path):
+    """Settings are a shared default argument: frozen. A clock fit prints without its arrays."""
+    _, data, _ = _recorded(tmp_path, "quick", 1)
+    clock = sync.synchronize(data.joints, data.tracker, data.robot).clock
+    for value, name in ((sync.SyncSettings(), "min_run"), (clock, "offset_s")):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(value, name, 0)
+    assert len(repr(clock)) < 200 and "offset_s=" in repr(clock)
+
+
 def test_calib_sync_writes_a_static_dataset_and_leaves_raw_untouched(tmp_path, capsys):
     _, data, truth = _recorded(tmp_path / "raw", "quick", 1, drift_ppm=10.0)
     before = _hashes(data.folder)
@@ -253,6 +324,7 @@ def test_calib_sync_writes_a_static_dataset_and_leaves_raw_untouched(tmp_path, c
     assert header == [f"q{i}" for i in range(1, 7)] + ["x", "y", "z", "group", "time"]
     np.testing.assert_allclose(static.poses.time, np.sort(static.poses.time))
     assert np.all(np.diff(static.poses.time) > 0)
+    assert (out / ".calib-output").read_text() == "static-dataset\n"  # README's marker kinds
 
 
 def test_calib_sync_error_is_one_line(tmp_path, capsys):
