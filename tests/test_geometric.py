@@ -277,3 +277,25 @@ def test_robust_fit_needs_a_third_of_the_free_parameters_plus_three_samples():
     assert model.free.sum() == 25 and model.n_fitted == 11
     with pytest.raises(io.DatasetError, match=r"outliers \(9; 25 free parameters need 11\)"):
         GeometricModel.fit(samples, robot, robust=True, outlier_k=1.25)
+
+
+def test_robust_model_file_keeps_its_outliers_and_fixed_parameters(tmp_path):
+    """A blunder in the last sample is flagged, saved and read back (outliers index the
+    n_fitted + len(outliers) fitting samples); fixed parameters read back with NaN
+    standard errors, free ones with theirs, a position-only model has no orientation."""
+    robot, true_model = true_robot(seed=8)
+    q = general_joints(np.random.default_rng(2), 60)
+    xyz = true_model.predict(q) + 10e-6 * np.random.default_rng(3).standard_normal((60, 3))
+    xyz[59] += [0.01, 0.0, 0.0]
+    model = GeometricModel.fit(StaticSamples(q, xyz, np.arange(60)), robot, robust=True)
+    assert model.outliers.tolist() == [59] and model.n_fitted == 59
+    again = models.load(models.save(model, tmp_path / "robust.json"))
+    assert again.outliers.tolist() == [59] and again.robust == "soft_l1"
+    np.testing.assert_array_equal(np.isnan(again.std_errors), ~model.free)
+    np.testing.assert_array_equal(again.std_errors[model.free], model.std_errors[model.free])
+    assert np.isnan(again.sigma_rad)
+    without = "the model was fitted without orientation$"
+    with pytest.raises(ValueError, match=f"^predict_orientation: {without}"):
+        again.predict_orientation(q[:2])
+    with pytest.raises(ValueError, match=f"^probe_rotation: {without}"):
+        again.probe_rotation()

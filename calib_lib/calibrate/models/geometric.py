@@ -376,6 +376,8 @@ class GeometricModel:
         if not isinstance(reasons, dict) or not all(isinstance(v, str) for v in reasons.values()):
             raise fields.ModelFileError("reasons: expected an object of texts")
         n_fitted = int(fields.integers(spec, "n_fitted", (), 0, 10**9))
+        flagged = optional["outliers"]  # indices into the n_fitted + len(flagged) samples
+        fitting = n_fitted + (len(flagged) if isinstance(flagged, list) else 0)
         sigma_rad = float("nan")
         if optional["sigma_rad"] is not None:
             sigma_rad = fields.number(optional, "sigma_rad", 0.0, np.pi)
@@ -389,7 +391,7 @@ class GeometricModel:
             dict(reasons),
             fields.number(spec, "sigma_m", 0.0, fields.MAX_POSITION_M),
             n_fitted,
-            fields.integers(optional, "outliers", (None,), 0, n_fitted - 1),
+            fields.integers(optional, "outliers", (None,), 0, fitting - 1),
             fields.choice(optional, "robust", ("", *LOSSES)),
             probe_rotation0=probe,
             sigma_rad=sigma_rad,
