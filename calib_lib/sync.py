@@ -193,7 +193,7 @@ def static_speed(t, xyz, max_step_s: float = 0.15) -> np.ndarray:
     return np.fmin(backward, forward)
 
 
-def local_speed(t_query, t, xyz, half_width_s: float = 0.016, points: int = 7) -> np.ndarray:
+def local_speed(t_query, t, xyz, half_width_s: float, points: int = 7) -> np.ndarray:
     """Speed (m/s) at t_query: least-squares slope of xyz over +-half_width_s.
 
     For the dense joint stream: the slope over several samples keeps encoder

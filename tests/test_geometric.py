@@ -299,3 +299,20 @@ def test_robust_model_file_keeps_its_outliers_and_fixed_parameters(tmp_path):
         again.predict_orientation(q[:2])
     with pytest.raises(ValueError, match=f"^probe_rotation: {without}"):
         again.probe_rotation()
+
+
+def test_parameter_table_layout_and_the_robust_option_names_its_losses():
+    """The table of ``parameters()`` (its docstring's columns, a "parameter" index), the
+    reasons of fixed parameters in "note", and the robust option's error."""
+    robot, true_model = true_robot(seed=12)
+    samples = measure(true_model, general_joints(np.random.default_rng(13), 60))
+    model = GeometricModel.fit(samples, robot)
+    table = model.parameters()
+    assert table.index.name == "parameter" and list(table.index) == list(model.names)
+    assert list(table.columns) == [
+        "value", "nominal", "delta", "std_error", "unit", "identified", "note", "flag",
+    ]  # fmt: skip
+    fixed = table.loc[~table["identified"]]
+    assert len(fixed) and all(fixed["note"] == [model.reasons[n] for n in fixed.index])
+    with pytest.raises(ValueError, match=r"^robust: expected True, False or one of soft_l1, huber"):
+        GeometricModel.fit(samples, robot, robust="cauchy")

@@ -200,6 +200,10 @@ def test_model_with_every_term_round_trips(full_model, tmp_path):
         ({"harmonics": [[1, 13]]}, "names"),
         ({"temperature": "yes"}, "temperature"),
         ({"reference_temperature_c": None}, "reference_temperature_c"),
+        ({"reference_temperature_c": 10000.5}, r"10000\.5 is not within \[-273\.15, 10000\]"),
+        ({"reference_time_s": -1.5e12}, r"-1\.5e\+12 is not within \[-1e\+12, 1e\+12\]"),
+        ({"n_fitted": 10**9 + 1}, r"n_fitted: expected whole numbers in \[0, 1000000000\]"),
+        ({"names": ["d1"]}, r"names: do not match the geometric model's parameters\)$"),
     ],
 )
 def test_damaged_model_files_are_one_line_errors(full_model, tmp_path, change, message):
@@ -210,6 +214,22 @@ def test_damaged_model_files_are_one_line_errors(full_model, tmp_path, change, m
     with pytest.raises(DatasetError, match=message) as err:
         models.load(path)
     assert "\n" not in str(err.value)
+
+
+def test_model_file_of_an_earlier_version_has_no_terms(tmp_path):
+    """A geometric model file written before the error terms (no harmonics, temperature,
+    drift or reference keys) reads back as the same model without terms."""
+    robot, true_model = true_robot(seed=12)
+    samples = measure(true_model, general_joints(np.random.default_rng(13), 60))
+    model = GeometricModel.fit(samples, robot)
+    spec = model.to_dict()
+    for key in ("harmonics", "temperature", "drift", "reference_temperature_c", "reference_time_s"):
+        del spec[key]
+    path = tmp_path / "earlier.json"
+    path.write_text(json.dumps(spec))
+    again = models.load(path)
+    assert (again.harmonics, again.temperature, again.drift) == ((), False, False)
+    np.testing.assert_array_equal(again.predict(samples.q), model.predict(samples.q))
 
 
 def test_heldout_predictions_use_the_heldout_temperature():
