@@ -11,8 +11,10 @@ use its name; a line with none of these keeps mutmut's default command, all
 the module's tests. A use of the name in another module is not seen: a mutant
 that survives is checked by hand (``survivors.md``).
 With ``MUTATION_SAMPLE`` = f < 1, a fixed random fraction f of the mutants is
-tested (chosen by a hash of file, line and mutation, so every run draws the
-same ones) and the others are skipped.
+tested (chosen by a hash of file, line and mutation, uniform in [0, 1), so
+every run draws the same ones) and the others are skipped; ``a:b`` tests the
+mutants whose hash lies in [a, b), so that copies of the project can share a
+sample (``score.py`` merges their caches).
 """
 
 import ast
@@ -25,7 +27,8 @@ import sys
 from functools import cache
 
 _TESTS_BY_LINE = json.loads(open(os.environ["MUTATION_LINES"]).read())
-_SAMPLE = float(os.environ.get("MUTATION_SAMPLE", "1"))
+_SAMPLE = [float(v) for v in os.environ.get("MUTATION_SAMPLE", "1").split(":")]
+_SAMPLE_FROM, _SAMPLE_TO = _SAMPLE if len(_SAMPLE) == 2 else (0.0, _SAMPLE[0])
 _SURVIVES = shlex.join([sys.executable, "-c", "pass"])  # no test runs the line
 _ASSIGNED = re.compile(r"^\s*([A-Za-z_]\w*)\s*(?::[^=]+)?=(?!=)")
 
@@ -45,7 +48,7 @@ def pre_mutation(context):
 def in_sample(filename: str, line_index: int, index: int) -> bool:
     """Whether a mutant is in the fixed sample of ``MUTATION_SAMPLE``."""
     digest = hashlib.sha256(f"{filename}:{line_index}:{index}".encode()).digest()
-    return int.from_bytes(digest[:8], "big") / 2**64 < _SAMPLE
+    return _SAMPLE_FROM <= int.from_bytes(digest[:8], "big") / 2**64 < _SAMPLE_TO
 
 
 @cache

@@ -3,7 +3,7 @@
 Killed (also slowly: "suspicious") and timed-out mutants count as caught; a
 module's score is caught over tested (untested mutants, if a run was cut
 short, and skipped ones, outside a sample, are shown apart). Several caches
-(runs of different modules in different copies of the project) are added up.
+(runs in different copies of the project) are merged mutant by mutant.
 Usage: python tests/mutation/score.py [.mutmut-cache ...]
 """
 
@@ -15,25 +15,27 @@ from pathlib import Path
 CAUGHT = ("ok_killed", "ok_suspicious", "bad_timeout")  # suspicious: killed, slowly
 
 
-def scores(cache: Path) -> dict[str, Counter]:
-    """{source file: Counter of mutant statuses}, read without writing to the cache."""
+def statuses(cache: Path) -> dict[tuple, tuple[str, str]]:
+    """{(file, line number, line, index): (file, status)}, read without writing to the cache."""
     if not cache.is_file():
         raise SystemExit(f"{cache}: no mutmut cache here (make mutate writes it)")
     rows = sqlite3.connect(f"file:{cache}?mode=ro", uri=True).execute(
-        "SELECT SourceFile.filename, Mutant.status FROM Mutant"
-        " JOIN Line ON Mutant.line = Line.id JOIN SourceFile ON Line.sourcefile = SourceFile.id"
+        "SELECT SourceFile.filename, Line.line_number, Line.line, Mutant.'index', Mutant.status"
+        " FROM Mutant JOIN Line ON Mutant.line = Line.id"
+        " JOIN SourceFile ON Line.sourcefile = SourceFile.id"
     )
-    found: dict[str, Counter] = {}
-    for filename, status in rows:
-        found.setdefault(filename, Counter())[status] += 1
-    return found
+    return {(f, n, line, i): (f, status) for f, n, line, i, status in rows}
 
 
 def main(caches: list[str]) -> None:
-    found: dict[str, Counter] = {}
+    merged: dict[tuple, tuple[str, str]] = {}
     for cache in caches or [".mutmut-cache"]:
-        for filename, counts in scores(Path(cache)).items():
-            found[filename] = found.get(filename, Counter()) + counts
+        for key, (filename, status) in statuses(Path(cache)).items():
+            if key not in merged or merged[key][1] in ("untested", "skipped"):
+                merged[key] = (filename, status)  # a tested status wins over none
+    found: dict[str, Counter] = {}
+    for filename, status in merged.values():
+        found.setdefault(filename, Counter())[status] += 1
     total = Counter()
     for filename, counts in sorted(found.items()):
         total += counts
