@@ -25,7 +25,7 @@ from calib_lib.workbook.batch import code_fingerprint, jobs, kernels, run_batch,
 from calib_lib.workbook.cli import main
 from calib_lib.workbook.settings import RunSettings
 
-PARAMETERS = RunSettings(cv=5).parameters()
+PARAMETERS = RunSettings(cv=5, pose_counts=(), ablation=False).parameters()  # quick runs
 BROKEN = "broken-run"
 PEAK = "no clear correlation peak"
 
@@ -38,7 +38,8 @@ def read_summary(out: Path) -> dict[str, dict]:
 def batch_cli(*args) -> int:
     """calib batch ... through main(); its exit status (SystemExit(1) when a dataset failed)."""
     try:
-        return main(["batch", "--no-progress", "--cv", "5", *map(str, args)])
+        quick = ["--cv", "5", "--pose-counts", "", "--no-ablation"]
+        return main(["batch", "--no-progress", *quick, *map(str, args)])
     except SystemExit as stop:
         return stop.code
 

@@ -14,6 +14,8 @@ from calib_lib.simulate import faults, simulate, write_recording
 from calib_lib.workbook import pipeline
 from calib_lib.workbook.settings import RunSettings
 
+QUICK = RunSettings(cv=5, pose_counts=(), ablation=False)  # no pose-count study, no ablation
+
 
 def _synchronised(tmp_path, rec, joint_fault=None):
     """(dataset, sync result, truth clock) of a recording written, maybe damaged, and read."""
@@ -100,7 +102,7 @@ def test_pipeline_completes_on_a_faulty_recording_and_says_so(tmp_path):
     folder = write_recording(rec, tmp_path / "raw")
     t, q = faults.duplicate_samples(rng, rec.joint_t, faults.wrap_joint(rec.joint_q), 0.01)
     io.write_joints(folder / "joints.csv", *faults.swap_neighbours(rng, t, q, 0.005))
-    out = pipeline.run(folder, tmp_path / "reports", RunSettings(cv=5))
+    out = pipeline.run(folder, tmp_path / "reports", QUICK)
     metrics = json.loads((out / "metrics.json").read_text())
     span = rec.joint_t[-1] - rec.joint_t[0]  # 77 s: judge the clock by its time error
     for elapsed in (0.0, span):

@@ -263,7 +263,8 @@ def test_table3_and_report_say_which_data(quick_run):
 
 def test_static_dataset_skips_synchronisation(quick_run, tmp_path):
     _, out, _ = quick_run
-    static = pipeline.run(out / "static", tmp_path, RunSettings(cv=5, protocol="group-kfold"))
+    quick = RunSettings(cv=5, protocol="group-kfold", pose_counts=(), ablation=False)
+    static = pipeline.run(out / "static", tmp_path, quick)
     notebooks = sorted(p.stem for p in (static / "notebooks").iterdir())
     assert "01_synchronize" not in notebooks and len(notebooks) == 4
     m = json.loads((static / "metrics.json").read_text())

@@ -67,7 +67,7 @@ def hostile_run(tmp_path_factory):
     spec |= {"citation": CITATION, "robot": "robot.yaml"}
     spec["joints"]["file"] = JOINT_FILE
     (folder / "dataset.yaml").write_text(yaml.safe_dump(spec))
-    out = pipeline.run(folder, root / "reports", RunSettings(cv=5))
+    out = pipeline.run(folder, root / "reports", RunSettings(cv=5, pose_counts=(), ablation=False))
     return folder, out
 
 

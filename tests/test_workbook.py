@@ -116,6 +116,17 @@ def test_cli_defaults_are_the_run_settings():
         assert _settings(parser.parse_args(command)) == DEFAULTS
     args = parser.parse_args(["fit", "x", "--method", "nominal", "--out", "m.json"])
     assert _settings(args) == RunSettings()
+    quick = parser.parse_args(["batch", "x", "--pose-counts", "", "--no-ablation"])
+    assert _settings(quick) == RunSettings(pose_counts=(), ablation=False)
+    other = parser.parse_args(["run", "x", "--pose-counts", "12, 30"])
+    assert _settings(other).pose_counts == (12, 30) and _settings(other).ablation
+
+
+def test_pose_counts_that_are_not_numbers_are_one_line(capsys):
+    with pytest.raises(SystemExit) as stop:
+        build_parser().parse_args(["run", "x", "--pose-counts", "ten"])
+    assert stop.value.code == 2
+    assert "expected whole numbers separated by commas, got 'ten'" in capsys.readouterr().err
 
 
 NOTEBOOKS = sorted(config.NOTEBOOKS_DIR.glob("*.ipynb"))

@@ -73,9 +73,37 @@ def _settings_options(p) -> None:
     )
 
 
+def _pose_counts(text: str) -> tuple[int, ...]:
+    """'10,38,75' -> (10, 38, 75); '' -> () (no pose-count study)."""
+    try:
+        return tuple(int(n) for n in text.split(",") if n.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected whole numbers separated by commas, got {text!r}"
+        ) from None
+
+
+def _study_options(p) -> None:
+    """Notebook 04's optional studies, which calib run and batch can leave out."""
+    default = ",".join(str(n) for n in DEFAULTS.pose_counts)
+    p.add_argument(
+        "--pose-counts",
+        type=_pose_counts,
+        default=DEFAULTS.pose_counts,
+        help=f"waypoint counts of the simulated pose-count study ('' skips it; default {default})",
+    )
+    p.add_argument(
+        "--no-ablation",
+        dest="ablation",
+        action="store_false",
+        help="leave out the ablation of the auto method's error terms",
+    )
+
+
 def _run_options(p) -> None:
     p.add_argument("--out", default="reports", help="output folder; writes OUT/<name>/")
     _settings_options(p)
+    _study_options(p)
     p.add_argument(
         "--protocol",
         default="",
@@ -96,6 +124,7 @@ def _settings(args):
 
     names = {"seed": "seed", "search": "search", "cv": "cv", "threshold": "threshold_mm_s"}
     names |= {"protocol": "protocol", "model": "model"}
+    names |= {"pose_counts": "pose_counts", "ablation": "ablation"}
     values = {field: getattr(args, opt) for opt, field in names.items() if hasattr(args, opt)}
     return RunSettings(**values)
 
