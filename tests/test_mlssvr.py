@@ -1,5 +1,7 @@
 """MLS-SVR against the original toolbox (Octave outputs), the literal solver and sklearn."""
 
+import json
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -386,3 +388,35 @@ def test_linear_grid_on_collinear_features_equals_reference_loop():
     expected = loop_reference(X, Y, "linear", grid["gammas"], grid["lams"], [1.0], folds)
     np.testing.assert_allclose(result.table["mse"], expected, rtol=1e-6)
     assert result.best["mse"] == pytest.approx(expected.min(), rel=1e-6)
+
+
+def test_regression_model_folds_tables_and_file(tmp_path):
+    """The MLS-SVR model's search needs 2 folds (of groups for the grouped search), its
+    coefficient table is Pi plus the bias row, and its file keeps no search table."""
+    from beyond_data import general_joints, measure, true_robot
+
+    from calib_lib.calibrate import models
+    from calib_lib.errors import DatasetError
+    from calib_lib.io import StaticSamples
+    from calib_lib.robot import kinematics
+
+    robot, true_model = true_robot(seed=12)
+    measured = measure(true_model, general_joints(np.random.default_rng(13), 40))
+    one_group = StaticSamples(measured.q, measured.xyz, np.zeros(40, dtype=int))
+    message = r"search 'grouped': needs at least 2 folds, the groups allow 1$"
+    with pytest.raises(DatasetError, match=message):
+        models.fit("mlssvr", one_group, robot, search="grouped", cv=5)
+    two_groups = StaticSamples(measured.q, measured.xyz, np.arange(40) % 2)
+    model = models.fit("mlssvr", two_groups, robot, search="grouped", cv=5)
+    assert model.search == "grouped" and len(model.search_table)
+    table = model.coefficients()
+    assert list(table.columns) == ["x_m", "y_m", "z_m"]
+    assert list(table.index) == [*kinematics.regressor_names(robot), "bias b"]
+    np.testing.assert_array_equal(table.to_numpy(), np.vstack([model.coef, model.bias]))
+    again = models.load(models.save(model, tmp_path / "mlssvr.json"))
+    assert again.search_table is None and again.gamma == model.gamma
+    np.testing.assert_array_equal(again.predict(measured.q), model.predict(measured.q))
+    spec = model.to_dict() | {"regressors": ["x"]}
+    (tmp_path / "other.json").write_text(json.dumps(spec))
+    with pytest.raises(DatasetError, match=r"\(regressors: do not match its robot's derivation\)$"):
+        models.load(tmp_path / "other.json")
