@@ -344,3 +344,35 @@ def test_sync_notebook_runs_under_papermill(tmp_path):
     assert "static samples in 10 groups" in text
     assert text.count("image/png") == 3  # correlation, speeds, static timeline
     assert (tmp_path / "run" / "static" / "sync.json").is_file()
+
+
+def test_values_on_the_correlation_grid_stop_at_gaps_and_ends():
+    """``_on_grid`` (the coarse correlation's resampling): NaN before the first and after
+    the last sample and across a gap longer than max_gap_s, interpolated elsewhere."""
+    t = np.array([0.0, 0.1, 0.2, 0.5, 0.6])
+    grid = np.array([-0.05, 0.05, 0.35, 0.55, 0.65])
+    out = sync._on_grid(t, np.arange(5.0), grid, max_gap_s=0.15)
+    np.testing.assert_allclose(out, [np.nan, 0.5, np.nan, 3.5, np.nan])
+
+
+def test_robot_speed_is_never_extrapolated_past_the_joint_stream():
+    """``_robot_speed_at`` (central differences of tracker samples 0.1 s apart): finite when
+    both neighbours lie within the joint stream, the later one 4 ms before its end; NaN
+    when a neighbour lies past the end."""
+    joint_t = np.arange(0.0, 1.0001, 0.008)
+    positions = np.column_stack([0.1 * joint_t, np.zeros_like(joint_t), np.zeros_like(joint_t)])
+    tracker_t = joint_t[-1] + np.array([-0.204, -0.104, -0.004, 0.096])
+    speed = sync._robot_speed_at(tracker_t, 0.0, 0.0, 0.0, joint_t, positions)
+    np.testing.assert_allclose(speed, [np.nan, 0.1, np.nan, np.nan])
+
+
+def test_fine_clock_fit_is_exact_on_noise_free_speeds():
+    """``_fit_offset`` recovers offset and drift from tracker speeds made by its own model
+    with the truth (50 ppm over 100 s): to 1 us and 0.01 ppm, from a start 2 ms off."""
+    joint_t = np.arange(0.0, 100.0, 0.008)
+    path = np.column_stack([np.sin(0.7 * joint_t), np.cos(0.3 * joint_t), 0.2 * np.sin(joint_t)])
+    tracker_t = np.arange(1.0, 99.0, 0.1)
+    offset, drift = 0.0123, 50.0
+    speed = sync._robot_speed_at(tracker_t, offset, drift, 0.0, joint_t, path)
+    fitted = sync._fit_offset(tracker_t, speed, joint_t, path, offset + 2e-3, 0.0, fit_drift=True)
+    assert abs(fitted[0] - offset) < 1e-6 and abs(fitted[1] - drift) < 0.01
