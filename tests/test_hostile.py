@@ -379,3 +379,14 @@ def test_non_finite_predictions_are_an_error_not_a_table(tmp_path):
     assert not path.exists()
     io.write_positions(path, [[0.1, 0.2, 0.3]])
     assert path.read_text() == "x,y,z\n100.000000,200.000000,300.000000\n"
+
+
+def test_whole_numbers_of_a_model_file_at_their_bounds():
+    """``fields.integers``: the bounds themselves are accepted, one beyond is refused."""
+    from calib_lib.calibrate.models import fields
+
+    got = fields.integers({"k": [0, 3, 5]}, "k", (None,), 0, 5)
+    assert got.tolist() == [0, 3, 5] and got.dtype == np.int64
+    for wrong in ([-1, 3], [3, 6], [2.5]):
+        with pytest.raises(fields.ModelFileError, match=r"^k: expected whole numbers in \[0, 5\]$"):
+            fields.integers({"k": wrong}, "k", (None,), 0, 5)

@@ -235,7 +235,7 @@ def test_auto_model_file_whose_terms_disagree_with_its_model_is_refused(tmp_path
     assert spec["terms"]["harmonics"] == [[1, 13]]
     spec["terms"]["harmonics"] = [[1, 14]]
     path.write_text(json.dumps(spec))
-    with pytest.raises(DatasetError, match="do not match the fitted model"):
+    with pytest.raises(DatasetError, match=r"\(terms: do not match the fitted model's terms\)$"):
         models.load(path)
 
 
@@ -251,3 +251,29 @@ def test_exports_of_an_auto_model_name_what_the_dh_files_leave_out():
         "calibration.conf and kinematics.yaml hold the chain only, not the joint-periodic "
         "terms (their values are here; calib compensate applies them)"
     )
+
+
+def test_the_kernel_residual_of_given_hyperparameters_and_its_heldout_folds():
+    """fit_terms keeps the kernel it is given; kernel_heldout predicts a smooth residual
+    held out (to 20 % of its size; 13 % measured) on the folds of kernel_search, whose table it
+    reproduces (the best point's CV mean squared error, within 1 %)."""
+    from calib_lib.calibrate.models import hybrid
+    from calib_lib.calibrate.models.auto import AutoModel, fit_terms
+
+    rng = np.random.default_rng(7)
+    q = rng.uniform(-1, 1, (150, 6))
+    residual = 1e-4 * np.sin(q[:, :3])
+    search = hybrid.kernel_search(q, residual, np.arange(150) // 3)
+    assert list(search.table.columns) == ["log2_gamma", "log2_lam", "log2_p", "mse"]
+    assert list(search.table.index) == list(range(len(search.table)))
+    best = {k: search.best[k] for k in ("gamma", "lam", "p")}
+    predicted = hybrid.kernel_heldout(q, residual, np.arange(150) // 3, best)
+    assert np.abs(predicted - residual).mean() < 0.2 * np.abs(residual).mean()
+    mse = np.mean(((predicted - residual) * hybrid.SCALE) ** 2)
+    assert mse == pytest.approx(search.table["mse"].min(), rel=0.01)
+    robot, samples = _samples(n=60)
+    given = {"gamma": 2.0**3, "lam": 2.0**-2, "p": 2.0**1}
+    model = fit_terms(samples, robot, selection.Terms(kernel=True), kernel=given)
+    assert model.search is None and model.hyperparameters == given
+    auto = AutoModel(selection.Selection(selection.Terms(), []), model.geometric)
+    assert auto.robot is model.geometric.robot and auto.geometric is model.geometric

@@ -376,3 +376,17 @@ def test_fine_clock_fit_is_exact_on_noise_free_speeds():
     speed = sync._robot_speed_at(tracker_t, offset, drift, 0.0, joint_t, path)
     fitted = sync._fit_offset(tracker_t, speed, joint_t, path, offset + 2e-3, 0.0, fit_drift=True)
     assert abs(fitted[0] - offset) < 1e-6 and abs(fitted[1] - drift) < 0.01
+
+
+def test_drift_windows_skip_a_window_without_motion():
+    """``_window_offsets`` (10 s windows): a window where the robot stands still is skipped,
+    the windows after it are still timed (each to 1 us of the true offset)."""
+    joint_t = np.arange(0.0, 40.0, 0.008)
+    moving = np.where((joint_t > 10.0) & (joint_t < 20.0), 10.0, joint_t)  # still in 10-20 s
+    path = np.column_stack([0.1 * np.sin(moving), 0.1 * np.cos(0.5 * moving), 0 * moving])
+    offset = 0.0042
+    tracker_t = np.arange(0.05, 39.9, 0.1) + offset
+    speed = sync._robot_speed_at(tracker_t, offset, 0.0, 0.0, joint_t, path)
+    centres, offsets = sync._window_offsets(tracker_t, speed, joint_t, path, offset, 10.0)
+    np.testing.assert_allclose(centres, [5.05, 25.05, 35.05])
+    np.testing.assert_allclose(offsets, offset, atol=1e-6)
