@@ -277,3 +277,21 @@ def test_the_kernel_residual_of_given_hyperparameters_and_its_heldout_folds():
     assert model.search is None and model.hyperparameters == given
     auto = AutoModel(selection.Selection(selection.Terms(), []), model.geometric)
     assert auto.robot is model.geometric.robot and auto.geometric is model.geometric
+
+
+def test_kernel_grid_edges_and_a_frozen_hybrid_model():
+    """``hybrid._edges``: a best value on a grid's first or last point is an edge, never
+    on a grid of one value; a hybrid model cannot be changed after its fit."""
+    import dataclasses
+
+    from calib_lib.calibrate.models import hybrid
+
+    grids = {"gamma": np.array([1.0, 2.0]), "lam": np.array([1.0, 2.0, 4.0]), "p": np.array([3.0])}
+    assert hybrid._edges(grids, {"gamma": 2.0, "lam": 1.0, "p": 3.0}) == [("gamma", 1), ("lam", -1)]
+    assert hybrid._edges(grids, {"gamma": 1.0, "lam": 2.0, "p": 3.0}) == [("gamma", -1)]
+    one = grids | {"gamma": np.array([2.0])}
+    assert hybrid._edges(one, {"gamma": 2.0, "lam": 2.0, "p": 3.0}) == []
+    robot, samples = _samples(n=60)
+    model = hybrid.HybridModel.fit(samples, robot, gamma=8.0, lam=0.25, p=2.0)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        model.search = None

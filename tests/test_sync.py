@@ -390,3 +390,13 @@ def test_drift_windows_skip_a_window_without_motion():
     centres, offsets = sync._window_offsets(tracker_t, speed, joint_t, path, offset, 10.0)
     np.testing.assert_allclose(centres, [5.05, 25.05, 35.05])
     np.testing.assert_allclose(offsets, offset, atol=1e-6)
+
+
+def test_peak_ratio_of_a_single_peak_is_infinite():
+    """``_peak_ratio``: no other local maximum beyond the exclusion makes the peak clear
+    (ratio inf); another one makes it the ratio of the two."""
+    single = np.array([0.0, 0.5, 1.0, 0.5, 0.0])
+    assert sync._peak_ratio(single, 2, exclusion=1) == np.inf
+    double = np.array([0.0, 0.9, 0.0, 0.0, 1.0, 0.5, 0.0])
+    assert sync._peak_ratio(double, 4, exclusion=2) == pytest.approx(1.0 / 0.9)
+    assert sync._peak_ratio(double, 4, exclusion=3) == np.inf
