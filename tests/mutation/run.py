@@ -16,6 +16,7 @@ if a run is cut short, MODULE may be left mutated: ``git diff`` shows it and
 ``git checkout MODULE`` (or MODULE.bak) restores it.
 """
 
+import contextlib
 import os
 import shlex
 import subprocess
@@ -26,49 +27,50 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 PYTEST = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider"]
+ENV = {**os.environ, "PYTHONPATH": os.getcwd(), "MPLBACKEND": "Agg"}
+HOOKS = f"{os.getcwd()}{os.pathsep}{HERE}"  # the project, then lines.py and mutmut_config.py
 
 
 def main(module: str, tests: list[str]) -> int:
     work = Path(tempfile.mkdtemp(prefix="calib-mutate-"))
-    lines = work / "lines.json"
-    socket_path = work / "pytest.sock"
-    env = {**os.environ, "PYTHONPATH": os.getcwd(), "MPLBACKEND": "Agg"}
-    print(f"mutate {module}: recording which tests run which of its lines", flush=True)
-    traced = {**env, "MUTATION_TRACE": module, "MUTATION_LINES": str(lines)}
-    plugin = ["-p", "lines", "-q", "-p", "no:cacheprovider"]
-    trace_env = {**traced, "PYTHONPATH": f"{os.getcwd()}{os.pathsep}{HERE}"}
-    subprocess.run([sys.executable, "-m", "pytest", *plugin, *tests], env=trace_env, check=True)
-    server = subprocess.Popen(
-        [sys.executable, str(HERE / "server.py"), "serve", str(socket_path)], env=env
-    )
-    try:
-        _wait_for(socket_path, server)
-        client = [sys.executable, str(HERE / "server.py"), "run", str(socket_path), *PYTEST[3:]]
+    lines = record_lines(module, tests, work / "lines.json")
+    with warm_pytest(work / "pytest.sock") as client:
         runner = shlex.join(client)
-        mutmut_env = {
-            **env,
-            "PYTHONPATH": f"{os.getcwd()}{os.pathsep}{HERE}",
-            "MUTATION_LINES": str(lines),
-            "MUTATION_RUNNER": runner,
-        }
+        env = {**ENV, "PYTHONPATH": HOOKS, "MUTATION_LINES": str(lines), "MUTATION_RUNNER": runner}
         command = [
             str(Path(sys.executable).with_name("mutmut")), "run", "--paths-to-mutate", module,
             "--tests-dir", "tests", "--no-progress", "--simple-output",
             "--runner", runner + " " + " ".join(shlex.quote(t) for t in tests),
         ]  # fmt: skip
-        status = subprocess.run(command, env=mutmut_env).returncode
-        return status & 1  # mutmut 2's bit 1 is a fatal error; the others report mutants
+        status = subprocess.run(command, env=env).returncode
+    return status & 1  # mutmut 2's bit 1 is a fatal error; the others report mutants
+
+
+def record_lines(module: str, tests: list[str], path: Path) -> Path:
+    """Run the tests once with ``lines.py``: which of them run which lines of module."""
+    print(f"{module}: recording which tests run which of its lines", flush=True)
+    env = {**ENV, "PYTHONPATH": HOOKS, "MUTATION_TRACE": module, "MUTATION_LINES": str(path)}
+    plugin = ["-p", "lines", "-q", "-p", "no:cacheprovider"]
+    subprocess.run([sys.executable, "-m", "pytest", *plugin, *tests], env=env, check=True)
+    return path
+
+
+@contextlib.contextmanager
+def warm_pytest(socket_path: Path, timeout_s: float = 120):
+    """The warm pytest server (``server.py``) while the block runs; yields its client command."""
+    server = subprocess.Popen(
+        [sys.executable, str(HERE / "server.py"), "serve", str(socket_path)], env=ENV
+    )
+    try:
+        deadline = time.monotonic() + timeout_s
+        while not socket_path.exists():
+            if server.poll() is not None or time.monotonic() > deadline:
+                raise SystemExit(f"the warm pytest did not start (status {server.poll()})")
+            time.sleep(0.2)
+        yield [sys.executable, str(HERE / "server.py"), "run", str(socket_path), *PYTEST[3:]]
     finally:
         subprocess.run([sys.executable, str(HERE / "server.py"), "stop", str(socket_path)])
         server.wait()
-
-
-def _wait_for(socket_path: Path, server: subprocess.Popen, timeout_s: float = 120) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not socket_path.exists():
-        if server.poll() is not None or time.monotonic() > deadline:
-            raise SystemExit(f"the warm pytest did not start (status {server.poll()})")
-        time.sleep(0.2)
 
 
 if __name__ == "__main__":
