@@ -284,6 +284,7 @@ def test_kernel_grid_edges_and_a_frozen_hybrid_model():
     on a grid of one value; a hybrid model cannot be changed after its fit."""
     import dataclasses
 
+    from calib_lib.calibrate import models
     from calib_lib.calibrate.models import hybrid
 
     grids = {"gamma": np.array([1.0, 2.0]), "lam": np.array([1.0, 2.0, 4.0]), "p": np.array([3.0])}
@@ -295,3 +296,6 @@ def test_kernel_grid_edges_and_a_frozen_hybrid_model():
     model = hybrid.HybridModel.fit(samples, robot, gamma=8.0, lam=0.25, p=2.0)
     with pytest.raises(dataclasses.FrozenInstanceError):
         model.search = None
+    assert model.search is None and not model.geometric.compliance  # given, and the default
+    again = models.from_dict(model.to_dict())
+    assert again.search is None and again.hyperparameters == model.hyperparameters

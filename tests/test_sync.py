@@ -190,7 +190,11 @@ def test_streams_that_do_not_overlap(tmp_path):
     joints_t = data.joints.t
     early = joints_t < joints_t[0] + 40.0
     joints = io.JointStream(joints_t[early], data.joints.q[early], data.joints.path)
-    with pytest.raises(io.DatasetError, match="do not overlap in time"):
+    with pytest.raises(
+        io.DatasetError,
+        match=r"no clear correlation peak .*: the streams do not overlap in time, or come from"
+        r" different runs$",
+    ):
         sync.synchronize(joints, tracker, data.robot)
 
 
@@ -281,7 +285,10 @@ def test_a_stream_longer_than_a_day_is_refused(tmp_path):
     _, data, _ = _recorded(tmp_path, "quick", 1)
     t = np.arange(864006) * 0.1 + 0.05
     tracker = io.TrackerStream(t, np.zeros((len(t), 3)) + 0.5, data.tracker.path)
-    with pytest.raises(io.DatasetError, match=r"spans 8\.64e\+04 s, more than 86400 s"):
+    with pytest.raises(
+        io.DatasetError,
+        match=r"spans 8\.64e\+04 s, more than 86400 s \(a day\); split the recording$",
+    ):
         sync.synchronize(data.joints, tracker, data.robot)
 
 
