@@ -18,8 +18,6 @@ import tempfile
 from collections import Counter
 from pathlib import Path
 
-from mutmut import Context, RelativeMutationID, mutate
-
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from run import record_lines, warm_pytest  # noqa: E402
@@ -38,7 +36,8 @@ def survivors(cache: Path) -> list[tuple[str, str, int, int]]:
 def main(cache: str, module: str, tests: list[str]) -> None:
     work = Path(tempfile.mkdtemp(prefix="calib-recheck-"))
     os.environ["MUTATION_LINES"] = str(record_lines(module, tests, work / "lines.json"))
-    import mutmut_config
+    import mutmut_config  # reads MUTATION_LINES; mutmut imports it too
+    from mutmut import Context, RelativeMutationID, mutate
 
     outcome = Counter()
     with warm_pytest(work / "pytest.sock") as client:
