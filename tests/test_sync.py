@@ -407,3 +407,26 @@ def test_peak_ratio_of_a_single_peak_is_infinite():
     double = np.array([0.0, 0.9, 0.0, 0.0, 1.0, 0.5, 0.0])
     assert sync._peak_ratio(double, 4, exclusion=2) == pytest.approx(1.0 / 0.9)
     assert sync._peak_ratio(double, 4, exclusion=3) == np.inf
+
+
+def test_a_saved_synchronisation_loads_back_as_it_was(tmp_path):
+    """``save`` then ``load`` (the run folder's static/ dataset): the clock with its
+    evidence, every array, the counts and the settings come back; saving again replaces
+    it; a folder without its arrays is a one-line error naming it."""
+    _, data, _ = _recorded(tmp_path / "raw", "quick", 1)
+    settings = sync.SyncSettings(min_run=4)
+    result = sync.synchronize(data.joints, data.tracker, data.robot, settings)
+    folder = sync.save(result, data, tmp_path / "static")
+    assert sync.save(result, data, folder) == folder  # an earlier one is replaced
+    again = sync.load(folder)
+    assert again.counts == result.counts and again.settings == settings
+    for name in ("offset_s", "drift_ppm", "t_ref_s", "peak_ratio"):
+        assert getattr(again.clock, name) == getattr(result.clock, name), name
+    for name in ("lags_s", "correlation", "window_centres_s", "window_offsets_s"):
+        np.testing.assert_array_equal(getattr(again.clock, name), getattr(result.clock, name))
+    for name in ("time", "q", "xyz", "group", "tracker_speed", "static"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(result, name), err_msg=name)
+    assert again.channels.as_dict() == result.channels.as_dict()
+    (folder / sync.ARRAYS).unlink()
+    with pytest.raises(io.DatasetError, match=r"not a synchronised static dataset of calib sync"):
+        sync.load(folder)
