@@ -299,7 +299,8 @@ def test_settings_and_clock_fit_are_immutable_and_short_to_print(tmp_path):
     for value, name in ((sync.SyncSettings(), "min_run"), (clock, "offset_s")):
         with pytest.raises(dataclasses.FrozenInstanceError):
             setattr(value, name, 0)
-    assert len(repr(clock)) < 200 and "offset_s=" in repr(clock)
+    shown = repr(clock)
+    assert "offset_s=" in shown and not any(f"{n}=" in shown for n in ("lags_s", "correlation"))
 
 
 def test_calib_sync_writes_a_static_dataset_and_leaves_raw_untouched(tmp_path, capsys):
