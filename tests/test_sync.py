@@ -200,7 +200,7 @@ def test_streams_that_do_not_overlap(tmp_path):
 
 def test_too_few_static_points_says_how_many(tmp_path):
     _, data, _ = _recorded(tmp_path, "quick", 1)
-    with pytest.raises(io.DatasetError, match=r"found \d+ static points .* 5000 are needed"):
+    with pytest.raises(io.DatasetError, match=r"csv: found \d+ static points .* 5000 are needed$"):
         sync.synchronize(data.joints, data.tracker, data.robot, sync.SyncSettings(min_static=5000))
 
 
@@ -431,3 +431,21 @@ def test_a_saved_synchronisation_loads_back_as_it_was(tmp_path):
     (folder / sync.ARRAYS).unlink()
     with pytest.raises(io.DatasetError, match=r"not a synchronised static dataset of calib sync"):
         sync.load(folder)
+
+
+def test_streams_of_two_and_three_samples(tmp_path):
+    """Two samples in either stream are too few to synchronise (the error names that
+    stream's file); three pass that check and are too short for the correlation."""
+    _, data, _ = _recorded(tmp_path, "quick", 1)
+    j, t = data.joints, data.tracker
+    two_joints = io.JointStream(j.t[:2], j.q[:2], j.path)
+    with pytest.raises(io.DatasetError, match=r"joints\.csv: too few samples to synchronise$"):
+        sync.synchronize(two_joints, t, data.robot)
+    with pytest.raises(io.DatasetError, match=r"tracker\.csv: too few samples to synchronise$"):
+        sync.synchronize(j, t.subset(np.arange(2)), data.robot)
+    for joints, tracker in (
+        (io.JointStream(j.t[:3], j.q[:3], j.path), t),
+        (j, t.subset(np.arange(3))),
+    ):
+        with pytest.raises(io.DatasetError, match=r"streams too short to synchronise"):
+            sync.synchronize(joints, tracker, data.robot)
