@@ -11,6 +11,7 @@ the original back after it: run it in a copy of the project (a git worktree).
 """
 
 import os
+import signal
 import sqlite3
 import subprocess
 import sys
@@ -33,7 +34,15 @@ def survivors(cache: Path) -> list[tuple[str, str, int, int]]:
     return list(rows)
 
 
+def _replace(path: Path, text: str) -> None:
+    """Write text over path in one step (a stop in between leaves one whole file)."""
+    staged = path.with_name(path.name + ".recheck")
+    staged.write_text(text)
+    os.replace(staged, path)
+
+
 def main(cache: str, module: str, tests: list[str]) -> None:
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))  # put the original back on kill
     work = Path(tempfile.mkdtemp(prefix="calib-recheck-"))
     os.environ["MUTATION_LINES"] = str(record_lines(module, tests, work / "lines.json"))
     import mutmut_config  # reads MUTATION_LINES; mutmut imports it too
@@ -55,13 +64,13 @@ def main(cache: str, module: str, tests: list[str]) -> None:
             selected = mutmut_config.tests_for(filename, now + 1)
             command = [*client, *(tests if not selected else selected)]
             try:
-                Path(filename).write_text(mutated)
+                _replace(Path(filename), mutated)
                 status = "survived" if selected == ("",) else None
                 if status is None:
                     killed = subprocess.run(command, stdout=subprocess.DEVNULL).returncode
                     status = "killed" if killed else "survived"
             finally:
-                Path(filename).write_text(source)
+                _replace(Path(filename), source)
             outcome[status] += 1
             print(f"{status:9s} {filename}:{now + 1}  {text.strip()[:70]}", flush=True)
     print(", ".join(f"{k} {v}" for k, v in sorted(outcome.items())))
