@@ -299,3 +299,5 @@ def test_kernel_grid_edges_and_a_frozen_hybrid_model():
     assert model.search is None and not model.geometric.compliance  # given, and the default
     again = models.from_dict(model.to_dict())
     assert again.search is None and again.hyperparameters == model.hyperparameters
+    partial = hybrid.HybridModel.fit(samples, robot, gamma=8.0, p=2.0)  # lam missing: searched
+    assert partial.search is not None
