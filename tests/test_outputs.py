@@ -399,11 +399,22 @@ def test_ctrl_c_is_one_line_and_leaves_nothing(tmp_path, capsys, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
+def _as_from_a_terminal() -> None:
+    """Ctrl-C at its default in the child: a suite started in the background of a
+    non-interactive shell ignores SIGINT, and ignored signals are inherited."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start_run(world: Path, out: Path) -> subprocess.Popen:
     env = os.environ | {"PYTHONPATH": str(Path(__file__).parents[1])}
     command = [*CALIB, "run", str(world / "DATA/raw/x"), "--cv", "3", "--out", str(out)]
     return subprocess.Popen(
-        command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
+        command,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+        preexec_fn=_as_from_a_terminal,
     )
 
 
