@@ -41,6 +41,13 @@ def _replace(path: Path, text: str) -> None:
     os.replace(staged, path)
 
 
+def _outcome(status: int) -> str:
+    """killed or survived from the client's status, as mutmut reads it (``server.py``)."""
+    if status not in (0, 1):
+        raise SystemExit(f"the warm pytest failed (status {status}): no result for this mutant")
+    return "killed" if status == 1 else "survived"
+
+
 def main(cache: str, module: str, tests: list[str]) -> None:
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))  # put the original back on kill
     work = Path(tempfile.mkdtemp(prefix="calib-recheck-"))
@@ -67,8 +74,7 @@ def main(cache: str, module: str, tests: list[str]) -> None:
                 _replace(Path(filename), mutated)
                 status = "survived" if selected == ("",) else None
                 if status is None:
-                    killed = subprocess.run(command, stdout=subprocess.DEVNULL).returncode
-                    status = "killed" if killed else "survived"
+                    status = _outcome(subprocess.run(command, stdout=subprocess.DEVNULL).returncode)
             finally:
                 _replace(Path(filename), source)
             outcome[status] += 1

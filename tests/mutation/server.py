@@ -5,12 +5,14 @@ spent importing numpy, scipy, pandas, sympy and matplotlib. ``serve`` imports
 them once and forks a fresh child per request; the child imports ``calib_lib``
 from disk (so it sees the mutant mutmut has just written) and runs pytest.
 ``run`` is the command mutmut calls: it sends its pytest arguments to the
-server and exits with the child's status, so any failure of a test, of the
-import or of collection kills the mutant, as does a run past the timeout.
+server and exits with status 1 (mutmut's "killed") when a test fails, the
+import or collection fails, or the run passes the timeout; 0 when the tests
+pass; and 3 (never a kill) when the server cannot be reached or pytest reports
+a usage error or no test, which are faults of the tooling, not of the mutant.
 
-Usage: python tests/mutation_server.py serve SOCKET
-       python tests/mutation_server.py run SOCKET [pytest arguments]
-       python tests/mutation_server.py stop SOCKET
+Usage: python tests/mutation/server.py serve SOCKET
+       python tests/mutation/server.py run SOCKET [pytest arguments]
+       python tests/mutation/server.py stop SOCKET
 """
 
 import json
@@ -20,6 +22,8 @@ import socket
 import sys
 
 TIMEOUT_S = 900  # a mutant that makes the tests loop is killed (and counted caught)
+KILLED = (1, 2, 3)  # pytest: tests failed, interrupted (collection), internal error
+TOOLING_ERROR = 3  # this client's status when the run says nothing about the mutant
 PRELOAD = (
     "numpy",
     "scipy.linalg",
@@ -104,8 +108,17 @@ def main(argv: list[str]) -> int:
     if command == "stop":
         _send(path, {"stop": True})
         return 0
-    status = int(_send(path, {"stop": False, "cwd": os.getcwd(), "args": args}))
-    return 0 if status == 0 else 1  # mutmut 2 counts only status 1 as a kill
+    try:
+        status = int(_send(path, {"stop": False, "cwd": os.getcwd(), "args": args}))
+    except (OSError, ValueError) as error:  # no server, or it died during the run
+        print(f"mutation server {path}: {error}", file=sys.stderr)
+        return TOOLING_ERROR
+    if status == 0:
+        return 0
+    if status in KILLED or status < 0:  # < 0: ended by a signal, such as the timeout's alarm
+        return 1  # mutmut 2 counts only status 1 as a kill
+    print(f"pytest status {status} (usage error or no test): not a kill", file=sys.stderr)
+    return TOOLING_ERROR
 
 
 if __name__ == "__main__":

@@ -1,0 +1,51 @@
+"""make mutate's warm pytest (tests/mutation/server.py): only a failing test counts as a kill."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent / "mutation"))
+from run import warm_pytest  # noqa: E402
+
+SERVER = Path(__file__).parent / "mutation" / "server.py"
+TESTS = """
+def test_passes():
+    assert 1 + 1 == 2
+
+def test_fails():
+    assert 1 + 1 == 3
+"""
+
+
+def _status(client, cwd, *args):
+    return subprocess.run([*client, *args], cwd=cwd, capture_output=True, text=True)
+
+
+def test_client_without_a_server_is_a_tooling_error_not_a_kill(tmp_path):
+    run = _status([sys.executable, str(SERVER), "run", str(tmp_path / "none.sock")], tmp_path)
+    assert run.returncode == 3  # mutmut 2 counts only status 1 as killed
+    assert "none.sock" in run.stderr
+
+
+@pytest.fixture(scope="module")
+def client(tmp_path_factory):
+    with warm_pytest(tmp_path_factory.mktemp("server") / "s.sock") as command:
+        yield command
+
+
+@pytest.mark.parametrize(
+    ("args", "status"),
+    [
+        (["test_toy.py::test_passes"], 0),
+        (["test_toy.py::test_fails"], 1),
+        (["test_broken.py"], 1),  # an import error at collection kills too
+        (["test_toy.py::test_missing"], 3),  # no such test: the tooling, not the mutant
+        (["--no-such-option", "test_toy.py"], 3),  # a usage error
+    ],
+)
+def test_server_status_is_mutmuts_kill_only_for_a_failing_run(client, tmp_path, args, status):
+    (tmp_path / "test_toy.py").write_text(TESTS)
+    (tmp_path / "test_broken.py").write_text("import no_such_module_anywhere\n")
+    assert _status(client, tmp_path, *args).returncode == status
