@@ -1,7 +1,9 @@
 """make mutate's warm pytest (tests/mutation/server.py): only a failing test counts as a kill."""
 
+import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -20,7 +22,7 @@ def test_fails():
 
 
 def _status(client, cwd, *args):
-    return subprocess.run([*client, *args], cwd=cwd, capture_output=True, text=True)
+    return subprocess.run([*client, *args], cwd=cwd, capture_output=True, text=True, timeout=120)
 
 
 def test_client_without_a_server_is_a_tooling_error_not_a_kill(tmp_path):
@@ -49,3 +51,27 @@ def test_server_status_is_mutmuts_kill_only_for_a_failing_run(client, tmp_path, 
     (tmp_path / "test_toy.py").write_text(TESTS)
     (tmp_path / "test_broken.py").write_text("import no_such_module_anywhere\n")
     assert _status(client, tmp_path, *args).returncode == status
+
+
+def test_a_client_that_goes_away_has_its_pytest_killed_and_the_server_goes_on(client, tmp_path):
+    """mutmut kills a client past its own timeout: the server must not hang on that run's
+    pytest (here blocked on a FIFO nobody writes) nor die on the closed connection."""
+    fifo, pid_file = tmp_path / "never", tmp_path / "pid"
+    os.mkfifo(fifo)
+    (tmp_path / "test_hangs.py").write_text(
+        "import os, pathlib\n"
+        "def test_hangs():\n"
+        f"    pathlib.Path({str(pid_file)!r}).write_text(str(os.getpid()))\n"
+        f"    open({str(fifo)!r}).read()\n"
+    )
+    hung = subprocess.Popen([*client, "test_hangs.py"], cwd=tmp_path)
+    deadline = time.monotonic() + 60
+    while not (pid_file.exists() and pid_file.read_text()):  # the test has started
+        assert hung.poll() is None and time.monotonic() < deadline
+        time.sleep(0.05)
+    hung.kill()
+    hung.wait()
+    (tmp_path / "test_toy.py").write_text(TESTS)
+    assert _status(client, tmp_path, "test_toy.py::test_passes").returncode == 0
+    with pytest.raises(ProcessLookupError):
+        os.kill(int(pid_file.read_text()), 0)

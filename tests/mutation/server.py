@@ -9,14 +9,18 @@ server and exits with status 1 (mutmut's "killed") when a test fails, the
 import or collection fails, or the run passes the timeout; 0 when the tests
 pass; and 3 (never a kill) when the server cannot be reached or pytest reports
 a usage error or no test, which are faults of the tooling, not of the mutant.
+A client that goes away (mutmut's own timeout kills it) has its pytest killed
+too, and the server goes on serving.
 
 Usage: python tests/mutation/server.py serve SOCKET
        python tests/mutation/server.py run SOCKET [pytest arguments]
        python tests/mutation/server.py stop SOCKET
 """
 
+import contextlib
 import json
 import os
+import select
 import signal
 import socket
 import sys
@@ -24,6 +28,7 @@ import sys
 TIMEOUT_S = 900  # a mutant that makes the tests loop is killed (and counted caught)
 KILLED = (1, 2, 3)  # pytest: tests failed, interrupted (collection), internal error
 TOOLING_ERROR = 3  # this client's status when the run says nothing about the mutant
+NOT_RUN = 4  # the child's status if pytest never ran (read as pytest's usage error)
 PRELOAD = (
     "numpy",
     "scipy.linalg",
@@ -60,17 +65,27 @@ def serve(path: str) -> None:
                 request = json.loads(_receive(conn))
                 if request["stop"]:
                     return
-                conn.sendall(str(_run_in_child(server, request)).encode())
+                status = _wait(_start_child(server, conn, request), conn)
+                if status is not None:
+                    with contextlib.suppress(OSError):  # the client went away meanwhile
+                        conn.sendall(str(status).encode())
     finally:
         server.close()
         os.unlink(path)
 
 
-def _run_in_child(server: socket.socket, request: dict) -> int:
-    """pytest in a forked child, in the client's folder; its exit status."""
+def _start_child(server: socket.socket, conn: socket.socket, request: dict) -> int:
+    """Fork pytest in its own process group, in the client's folder; the child's pid."""
     pid = os.fork()
-    if pid == 0:
+    if pid:
+        with contextlib.suppress(OSError):  # the child may have done it already
+            os.setpgid(pid, pid)
+        return pid
+    status = NOT_RUN
+    try:
+        os.setpgid(0, 0)
         server.close()
+        conn.close()
         os.chdir(request["cwd"])
         sys.path.insert(0, request["cwd"])
         devnull = os.open(os.devnull, os.O_WRONLY)
@@ -79,9 +94,32 @@ def _run_in_child(server: socket.socket, request: dict) -> int:
         signal.alarm(TIMEOUT_S)
         import pytest
 
-        os._exit(int(pytest.main(request["args"])))
-    _, status = os.waitpid(pid, 0)
-    return os.waitstatus_to_exitcode(status)
+        status = int(pytest.main(request["args"]))
+    finally:
+        os._exit(status)  # never back into the server's loop
+
+
+def _wait(pid: int, conn: socket.socket) -> int | None:
+    """The child's exit status; None, with its process group killed, if the client
+    goes away first (mutmut's own timeout kills the client)."""
+    while True:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            return os.waitstatus_to_exitcode(status)
+        readable, _, _ = select.select([conn], [], [], 0.2)
+        if readable and _closed(conn):
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            return None
+
+
+def _closed(conn: socket.socket) -> bool:
+    """Whether the client closed a readable connection (it sends nothing after its request)."""
+    try:
+        return not conn.recv(1)
+    except ConnectionResetError:
+        return True
 
 
 def _receive(conn: socket.socket) -> str:
