@@ -329,14 +329,20 @@ def estimate_clock(
         centres, offsets = _window_offsets(
             tracker_t, tracker_speed, joint_t, positions, offset, window
         )
-        start = (offset, 0.0)
-        if len(centres) >= 3:
-            slope, intercept = np.polyfit(centres, offsets, 1)
-            start = (intercept, slope * 1e6)
+        start = _drift_start(centres, offsets, offset)
         offset, drift = _fit_offset(
             tracker_t, tracker_speed, joint_t, positions, *start, fit_drift=True
         )
     return ClockFit(float(offset), float(drift), t_ref, ratio, lags_s, r, centres + t_ref, offsets)
+
+
+def _drift_start(centres, offsets, offset):
+    """Start (offset s, drift ppm) of the final fit: the line through the windows' offsets
+    (times s from t_ref) when at least 3 windows were timed, else (offset, 0)."""
+    if len(centres) < 3:
+        return offset, 0.0
+    slope, intercept = np.polyfit(centres, offsets, 1)
+    return intercept, slope * 1e6
 
 
 def _window_offsets(tracker_t, tracker_speed, joint_t, positions, offset, window_s):
@@ -469,8 +475,10 @@ def synchronize(joints, tracker, robot, settings: SyncSettings = SyncSettings())
     if not matched.any():
         raise DatasetError(
             path,
-            "the tracker and joint streams do not overlap in time after "
-            f"the clock offset of {clock.offset_s:.3f} s",
+            f"after the clock offset of {clock.offset_s:.3f} s no tracker sample lies "
+            "within the joint stream: the streams do not overlap in time, or the joint "
+            f"samples around each tracker sample are more than {settings.max_joint_gap_s} s "
+            "apart",
         )
     speed = np.maximum(static_speed(tracker.t, tracker.xyz), _robot_speed(joints, robot, robot_t))
     speed[~matched] = np.nan

@@ -7,10 +7,13 @@ import json
 import nbformat
 import numpy as np
 import pytest
+import yaml
 from clock_truth import CLOCK_S, assert_clock
 
 from calib_lib import io, sync
 from calib_lib.io.truth import read_truth
+from calib_lib.robot import kinematics
+from calib_lib.robot.robots import load_robot
 from calib_lib.simulate import simulate, write_recording
 from calib_lib.workbook.cli import main
 
@@ -449,3 +452,176 @@ def test_streams_of_two_and_three_samples(tmp_path):
     ):
         with pytest.raises(io.DatasetError, match=r"streams too short to synchronise"):
             sync.synchronize(joints, tracker, data.robot)
+
+
+UR5 = load_robot("ur5")
+
+
+def _moves_between_still_ends(t, span_s):
+    """Joint angles (N, 6) rad of a smooth move over 0..span_s s, still in its first and
+    last second (a smootherstep of the time drives every joint)."""
+    u = np.clip((t - 1.0) / (span_s - 2.0), 0.0, 1.0)
+    phase = 2 * np.pi * 0.05 * (span_s - 2.0) * u**3 * (10 - 15 * u + 6 * u**2)
+    return np.column_stack(
+        [
+            0.5 * np.sin(phase),
+            -1.2 + 0.3 * np.sin(0.7 * phase + 1),
+            1.0 + 0.4 * np.sin(1.3 * phase),
+            0.2 * np.sin(1.1 * phase),
+            0.3 * np.cos(0.4 * phase),
+            0 * phase,
+        ]
+    )
+
+
+def _noise_free_clock(joint_t, robot_times, offset_s, span_s):
+    """estimate_clock on noise-free streams: the tracker sees the nominal FK at robot_times,
+    stamped robot_times + offset_s on its clock."""
+    q = _moves_between_still_ends(robot_times, span_s)
+    return sync.estimate_clock(
+        joint_t,
+        _moves_between_still_ends(joint_t, span_s),
+        robot_times + offset_s,
+        kinematics.fk(UR5, q),
+        UR5,
+    )
+
+
+def test_coarse_correlation_spans_both_grids_and_needs_100_common_samples():
+    """The coarse stage (module doc): both speeds on a 10 Hz grid from each stream's first
+    sample up to its last (301 points each here, the first NaN in both: the tracker's
+    central difference, the joint grid's start), correlated at every lag; a lag with fewer
+    than 100 common finite samples scores -1 (streams shorter than 500 grid samples). The
+    tracker's samples lie halfway between grid points, the joints end 2 ms past one, so
+    no grid point is decided by rounding. Expected values from that rule, counted here."""
+    span, offset = 30.0, 0.3
+    joint_t = np.append(np.arange(0.0, span, 0.004), span + 0.002)
+    robot_times = np.concatenate([[-0.05], np.arange(0.0, span + 0.05, 0.1), [span + 0.02]])
+    clock = _noise_free_clock(joint_t, robot_times, offset, span)
+    n_r = n_t = 301  # 0..30.0 s and -0.05..29.95 s (robot time)
+    lags = np.arange(-(n_r - 1), n_t)  # tracker grid index minus joint grid index
+    np.testing.assert_allclose(clock.lags_s, offset - 0.05 + 0.1 * lags, atol=1e-9)
+    joint_index = np.arange(1, n_r)  # finite joint-grid samples
+    common = [np.count_nonzero((joint_index + k >= 1) & (joint_index + k < n_t)) for k in lags]
+    np.testing.assert_array_equal(clock.correlation > -1, np.array(common) >= 100)
+    assert np.count_nonzero(clock.correlation > -1) == 401
+    peak = clock.lags_s[np.argmax(clock.correlation)]
+    assert abs(peak - offset) == pytest.approx(0.05)  # within half a grid step of the truth
+    assert abs(clock.offset_s - offset) < 1e-8 and abs(clock.drift_ppm) < 1e-6
+
+
+@pytest.mark.parametrize("span_s, window_s", [(200.0, 50.0), (400.0, 60.0)])
+def test_drift_windows_are_60_s_or_a_quarter_of_the_joint_stream(span_s, window_s):
+    """Drift windows (module doc): consecutive windows of min(60 s, a quarter of the joint
+    stream's span) from the first tracker sample inside the joint stream (robot time
+    0.05 s here); their centres are returned on the robot clock."""
+    joint_t = np.arange(int(round(span_s / 0.008)) + 1) * 0.008
+    robot_times = 0.05 + np.arange(int(round(span_s / 0.1))) * 0.1
+    clock = _noise_free_clock(joint_t, robot_times, 0.3, span_s)
+    count = int(np.ceil((robot_times[-1] - 0.05) / window_s))
+    expected = 0.05 + window_s * (np.arange(count) + 0.5)
+    np.testing.assert_allclose(clock.window_centres_s, expected, atol=1e-5)
+    np.testing.assert_allclose(clock.window_offsets_s, 0.3, atol=1e-6)
+
+
+def test_a_drift_window_needs_20_moving_samples_from_its_first_to_the_joint_streams_end():
+    """``_window_offsets``: a window is timed when at least 20 of its tracker samples move
+    faster than 10 mm/s, counting one at the window's start and one at the joint stream's
+    last sample; 19 are too few."""
+    joint_t = np.arange(476) * 0.004  # 0 .. 1.9 s
+    path = np.column_stack([0.1 * joint_t, np.zeros_like(joint_t), np.zeros_like(joint_t)])
+    tracker_t = joint_t[::25]  # 20 samples 0.0 .. 1.9 s, the first and last on the ends
+    speed = np.full(len(tracker_t), 0.1)
+    centres, _ = sync._window_offsets(tracker_t, speed, joint_t, path, 0.0, 10.0)
+    np.testing.assert_allclose(centres, [5.0])
+    for still in (0, -1):
+        slow = speed.copy()
+        slow[still] = 0.01
+        assert sync._window_offsets(tracker_t, slow, joint_t, path, 0.0, 10.0)[0].size == 0
+
+
+def test_the_final_fit_starts_from_the_line_through_three_windows_or_more():
+    """``_drift_start``: with 3 timed windows the line through their offsets (intercept s,
+    slope in ppm); with 2, the coarse offset and no drift."""
+    centres = np.array([10.0, 20.0, 30.0])
+    offsets = 0.5 + 40e-6 * centres
+    start = sync._drift_start(centres, offsets, 0.7)
+    np.testing.assert_allclose(start, [0.5, 40.0], rtol=1e-9)
+    assert sync._drift_start(centres[:2], offsets[:2], 0.7) == (0.7, 0.0)
+
+
+def test_a_stamp_exactly_at_the_lone_limit_is_not_lone():
+    """``lone_samples`` needs both gaps strictly beyond the limit (1 s at 128 Hz, whose
+    steps and the gaps here are exact in binary): a gap of exactly 1 s on either side
+    keeps the sample, 2 s on both makes it lone."""
+    steps = np.arange(500) / 128.0
+    for before, after, lone in ((2.0, 1.0, False), (1.0, 2.0, False), (2.0, 2.0, True)):
+        middle = steps[-1] + before
+        t = np.concatenate([steps, [middle], middle + after + steps])
+        assert sync.lone_samples(t)[500] == lone, (before, after)
+
+
+def test_resampling_includes_both_ends_of_the_joint_stream():
+    """``resample_joints``: robot times exactly at the first and the last joint sample are
+    matched, with those samples' angles; a microsecond outside is not."""
+    joint_t = np.arange(11) * 0.008
+    joint_q = np.outer(joint_t, np.arange(1.0, 7.0))
+    ends = np.array([joint_t[0], joint_t[-1], joint_t[0] - 1e-6, joint_t[-1] + 1e-6])
+    q, matched = sync.resample_joints(joint_t, joint_q, ends, max_gap_s=0.05)
+    np.testing.assert_array_equal(matched, [True, True, False, False])
+    np.testing.assert_allclose(q[:2], joint_q[[0, -1]], rtol=1e-12)
+
+
+def test_robot_speed_needs_its_whole_window_inside_the_joint_stream():
+    """``_robot_speed`` (local fit over +-half_width_s): finite when the window just fits
+    (its edges on the first and the last joint sample), NaN when it sticks out on either
+    side; times in binary steps, so the edges are exact."""
+    joint_t = np.arange(129) / 128.0
+    q = np.outer(joint_t, [0.1, 0.0, 0.0, 0.0, 0.0, 0.0]) + [0.0, -1.2, 1.0, 0.0, 0.3, 0.0]
+    joints = io.JointStream(joint_t, q, None)
+    half = 1 / 64
+    robot_t = np.array([half, 1.0 - half, half / 2, 1.0 - half / 2, 1.0])
+    speed = sync._robot_speed(joints, UR5, robot_t, half)
+    np.testing.assert_array_equal(np.isfinite(speed), [True, True, False, False, False])
+
+
+def test_tracker_samples_that_all_fall_between_joint_bursts(tmp_path):
+    """Joints recorded in bursts around each 10 Hz grid time and tracker samples halfway
+    between the bursts: the clock fits (3 s), but no tracker sample lies within the joint
+    stream, and the error says why."""
+    bursts = (np.arange(1, 600)[:, None] * 0.1 + [-0.004, 0.004, 0.012]).ravel()
+    joint_t = np.concatenate([[0.0, 0.008, 0.016], bursts])
+    robot_times = np.arange(0.5, 59.0, 0.1) + 0.05
+    joints = io.JointStream(joint_t, _moves_between_still_ends(joint_t, 60.0), tmp_path / "j")
+    xyz = kinematics.fk(UR5, _moves_between_still_ends(robot_times, 60.0))
+    tracker = io.TrackerStream(robot_times + 3.0, xyz, tmp_path / "tracker.csv")
+    with pytest.raises(
+        io.DatasetError,
+        match=r"tracker\.csv: after the clock offset of 3\.000 s no tracker sample lies within "
+        r"the joint stream: .* more than 0\.05 s apart$",
+    ):
+        sync.synchronize(joints, tracker, UR5)
+
+
+def test_a_static_dataset_names_the_recordings_robot_file_by_its_absolute_path(
+    tmp_path, monkeypatch
+):
+    """A recording whose dataset.yaml names a robot file beside it ("robot.yaml"), read
+    from a relative folder: the static dataset written elsewhere names that file by its
+    absolute path and loads the same robot; a built-in name stays a name."""
+    _, data, _ = _recorded(tmp_path / "raw", "quick", 1)
+    named = sync.synchronize(data.joints, data.tracker, data.robot)
+    assert io.load_dataset(sync.save(named, data, tmp_path / "named")).spec["robot"] == "ur5"
+    rows = zip(UR5.d, UR5.a, UR5.alpha, UR5.theta_offset, strict=True)
+    robot = {"dh": [{"d": d, "a": a, "alpha": al, "theta_offset": t} for d, a, al, t in rows]}
+    (data.folder / "robot.yaml").write_text(yaml.safe_dump(robot))
+    spec = yaml.safe_load((data.folder / "dataset.yaml").read_text())
+    (data.folder / "dataset.yaml").write_text(yaml.safe_dump(spec | {"robot": "robot.yaml"}))
+    recording = data.folder
+    monkeypatch.chdir(recording.parent)
+    data = io.load_dataset(recording.name)
+    result = sync.synchronize(data.joints, data.tracker, data.robot)
+    static = io.load_dataset(sync.save(result, data, tmp_path / "elsewhere" / "static"))
+    assert static.spec["robot"] == str((recording / "robot.yaml").resolve())
+    np.testing.assert_array_equal(static.robot.d, data.robot.d)
+    np.testing.assert_array_equal(static.robot.tool, data.robot.tool)
