@@ -420,3 +420,22 @@ def test_regression_model_folds_tables_and_file(tmp_path):
     (tmp_path / "other.json").write_text(json.dumps(spec))
     with pytest.raises(DatasetError, match=r"\(regressors: do not match its robot's derivation\)$"):
         models.load(tmp_path / "other.json")
+
+
+def test_the_default_mlssvr_fit_is_the_toolboxs_10_fold_search():
+    """models.fit("mlssvr") with its defaults: the shuffled 10-fold search (seed 0) over
+    the toolbox's grid, the same table and choice as ``grid_search`` called directly."""
+    from beyond_data import general_joints, measure, true_robot
+
+    from calib_lib.calibrate import models
+    from calib_lib.io import StaticSamples
+    from calib_lib.robot import kinematics
+
+    robot, true_model = true_robot(seed=12)
+    measured = measure(true_model, general_joints(np.random.default_rng(13), 40))
+    samples = StaticSamples(measured.q, measured.xyz, np.arange(40))
+    model = models.fit("mlssvr", samples, robot)
+    phi = kinematics.regressor_matrix(robot, measured.q)
+    reference = grid_search(phi, measured.xyz, "linear", cv=10, folds="shuffled", seed=0)
+    pd.testing.assert_frame_equal(model.search_table, reference.table)
+    assert (model.gamma, model.lam) == (reference.best["gamma"], reference.best["lam"])

@@ -301,3 +301,42 @@ def test_kernel_grid_edges_and_a_frozen_hybrid_model():
     assert again.search is None and again.hyperparameters == model.hyperparameters
     partial = hybrid.HybridModel.fit(samples, robot, gamma=8.0, p=2.0)  # lam missing: searched
     assert partial.search is not None
+
+
+@pytest.mark.parametrize(
+    "method, options",
+    [
+        ("nominal", {}),
+        ("geometric", {}),
+        ("mlssvr", {"search": "given", "gamma": 1.0, "lam": 1.0}),
+        ("hybrid", {"gamma": 8.0, "lam": 0.25, "p": 2.0}),
+    ],
+)
+def test_fitted_models_compare_and_hash_by_identity(method, options):
+    """A fitted model equals only itself and hashes (a dict key, a set member): comparing
+    two models field by field would compare their arrays, which has no one answer."""
+    import dataclasses
+
+    from calib_lib.calibrate import models
+
+    robot, samples = _samples(n=60)
+    model = models.fit(method, samples, robot, **options)
+    twin = dataclasses.replace(model)
+    assert model == model and model != twin and len({model, twin, model}) == 2
+
+
+def test_auto_needs_three_samples_per_inner_fold(monkeypatch):
+    """The auto method's guard: 3 samples per inner fold (15 for the default 5 folds, 12
+    for 4); one fewer is an error that says so. The choice itself is not run here."""
+    from calib_lib.calibrate.models.auto import AutoModel
+    from calib_lib.errors import DatasetError
+
+    monkeypatch.setattr(AutoModel, "_fit", classmethod(lambda cls, *args: "chosen"))
+    robot, samples = _samples(n=15)
+    assert selection.INNER_FOLDS == 5
+    assert AutoModel.fit(samples, robot) == "chosen"
+    assert AutoModel.fit(samples.subset(np.arange(12)), robot, inner_folds=4) == "chosen"
+    with pytest.raises(
+        DatasetError, match=r"the auto method needs at least 15 static samples, got 14$"
+    ):
+        AutoModel.fit(samples.subset(np.arange(14)), robot)
