@@ -23,6 +23,8 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from run import record_lines, warm_pytest  # noqa: E402
 
+from calib_lib.files import write_text  # noqa: E402
+
 
 def survivors(cache: Path) -> list[tuple[str, str, int, int]]:
     """(file, line text, line index, mutation index) of each surviving mutant."""
@@ -32,13 +34,6 @@ def survivors(cache: Path) -> list[tuple[str, str, int, int]]:
         " WHERE Mutant.status = 'bad_survived' ORDER BY Mutant.id"
     )
     return list(rows)
-
-
-def _replace(path: Path, text: str) -> None:
-    """Write text over path in one step (a stop in between leaves one whole file)."""
-    staged = path.with_name(path.name + ".recheck")
-    staged.write_text(text)
-    os.replace(staged, path)
 
 
 def _outcome(status: int) -> str:
@@ -71,12 +66,12 @@ def main(cache: str, module: str, tests: list[str]) -> None:
             selected = mutmut_config.tests_for(filename, now + 1)
             command = [*client, *(tests if not selected else selected)]
             try:
-                _replace(Path(filename), mutated)
+                write_text(filename, mutated)
                 status = "survived" if selected == ("",) else None
                 if status is None:
                     status = _outcome(subprocess.run(command, stdout=subprocess.DEVNULL).returncode)
             finally:
-                _replace(Path(filename), source)
+                write_text(filename, source)  # staged, then renamed: one step
             outcome[status] += 1
             print(f"{status:9s} {filename}:{now + 1}  {text.strip()[:70]}", flush=True)
     print(", ".join(f"{k} {v}" for k, v in sorted(outcome.items())))
