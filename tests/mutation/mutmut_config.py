@@ -5,11 +5,12 @@
 did not see on its own (the continuation of a statement) takes the tests of
 the innermost statement around it. A line inside a function that no test
 runs cannot change any test's outcome: its mutant is recorded as surviving
-without running the tests. A line run only at import (a module constant, a
-field of a dataclass) is tested by the tests that run the module's lines that
-use its name; a line with none of these keeps mutmut's default command, all
-the module's tests. A use of the name in another module is not seen: a mutant
-that survives is checked by hand (``survivors.md``).
+without running the tests. A line of a class body (a dataclass field or
+option acts through generated methods the tracer does not see) keeps mutmut's
+default command, all the module's tests. A module constant is tested by the
+tests that run the module's lines that use its name; a line with none of
+these keeps the default command too. A use of the name in another module is
+not seen: a mutant that survives is checked by hand (``survivors.md``).
 With ``MUTATION_SAMPLE`` = f < 1, a fixed random fraction f of the mutants is
 tested (chosen by a hash of file, line and mutation, uniform in [0, 1), so
 every run draws the same ones) and the others are skipped; ``a:b`` tests the
@@ -56,13 +57,15 @@ def tests_for(filename: str, line: int) -> tuple[str, ...]:
     """The tests of a mutant on ``line`` of ``filename``: ("",) when none can see it,
     () when all the module's tests should run."""
     by_line = _TESTS_BY_LINE.get(filename, {})
-    first, last, in_function = _statements(filename).get(line, (line, line, False))
+    first, last, scope = _statements(filename).get(line, (line, line, "module"))
     found = dict.fromkeys(t for n in range(first, last + 1) for t in by_line.get(str(n), ()))
     if found:
         return tuple(found)
-    if in_function:
+    if scope == "function":
         return ("",)
     source = _source(filename)
+    if scope == "class":
+        return ()
     assigned = _ASSIGNED.match(source[line - 1])
     if assigned is None:
         return ()
@@ -74,24 +77,28 @@ def tests_for(filename: str, line: int) -> tuple[str, ...]:
 
 
 @cache
-def _statements(filename: str) -> dict[int, tuple[int, int, bool]]:
-    """{line: (first, last) line of the innermost simple statement around it, and whether
-    it is inside a function}; compound statements count only their header (a def: its
-    signature)."""
-    found: dict[int, tuple[int, int, bool]] = {}
+def _statements(filename: str) -> dict[int, tuple[int, int, str]]:
+    """{line: (first, last) line of the innermost simple statement around it, and its
+    scope: "function", "class" (a class body outside its methods) or "module"};
+    compound statements count only their header (a def: its signature)."""
+    found: dict[int, tuple[int, int, str]] = {}
 
-    def visit(node, in_function: bool) -> None:
+    def visit(node, scope: str) -> None:
         for child in ast.iter_child_nodes(node):
-            inside = in_function or isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef)
+            inner = scope
+            if isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef):
+                inner = "function"
+            elif isinstance(child, ast.ClassDef) and scope != "function":
+                inner = "class"
             if isinstance(child, ast.stmt):
                 bodies = [v for v in vars(child).values() if isinstance(v, list)
                           and v and isinstance(v[0], ast.stmt)]  # fmt: skip
                 last = max(child.lineno, bodies[0][0].lineno - 1) if bodies else child.end_lineno
                 for line in range(child.lineno, last + 1):
-                    found[line] = (child.lineno, last, in_function)
-            visit(child, inside)
+                    found[line] = (child.lineno, last, scope)
+            visit(child, inner)
 
-    visit(ast.parse("\n".join(_source(filename))), False)
+    visit(ast.parse("\n".join(_source(filename))), "module")
     return found
 
 
