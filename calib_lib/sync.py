@@ -136,7 +136,7 @@ class SyncResult:
     settings: SyncSettings
     tracker_speed: np.ndarray = field(repr=False)
     static: np.ndarray = field(repr=False)
-    channels: Channels = field(default_factory=Channels, repr=False)
+    channels: Channels = field(repr=False)
 
     def samples(self, path=None):
         """The static samples as the one static-sample record (``io.StaticSamples``)."""
@@ -306,14 +306,15 @@ def estimate_clock(
     min_overlap = max(int(0.2 * min(len(grid_r), len(grid_t))), 100)
     lags, r = _masked_correlation(speed_r, speed_t, min_overlap)
     peak = int(np.argmax(r))
-    if r[peak] <= 0:
+    if not np.any(r > -1.0):  # -1: too few common samples at that lag
         raise DatasetError(
             path,
-            "the joint and tracker streams do not overlap in time at any "
-            "clock offset (or the robot does not move)",
+            f"no clock offset gives the joint and tracker streams {min_overlap} common "
+            f"samples at {1 / GRID_S:.0f} Hz with motion ({min_overlap * GRID_S:g} s): the "
+            "streams are too short, or the robot does not move",
         )
     ratio = _peak_ratio(r, peak, exclusion=int(2.0 / GRID_S))
-    lags_s = tracker_t[0] - joint_t[0] + lags * GRID_S
+    lags_s = tracker_t[0] + lags * GRID_S  # tracker minus joint grid time (joint_t[0] = 0)
     if r[peak] < settings.min_correlation or ratio < settings.min_peak_ratio:
         raise DatasetError(
             path,
@@ -383,7 +384,7 @@ def resample_joints(joint_t, joint_q, robot_t, max_gap_s: float):
     q = np.column_stack(
         [np.interp(robot_t, joint_t, unwrapped[:, k]) for k in range(joint_q.shape[1])]
     )
-    q -= 2 * np.pi * np.round((q - joint_q[lo]) / (2 * np.pi))
+    q = joint_q[lo] + np.angle(np.exp(1j * (q - joint_q[lo])))  # nearest, whole turns apart
     q[~valid] = np.nan
     return q, valid
 
@@ -392,10 +393,10 @@ def static_runs(t, speed, threshold, trim: int, min_run: int, max_step_s: float 
     """Static mask and run ids (-1 outside) of samples with speed below threshold."""
     below = np.nan_to_num(speed, nan=np.inf) < threshold
     group = np.full(len(t), -1)
-    breaks = np.concatenate([[True], np.diff(t) > max_step_s])
+    gap_before = np.diff(t) > max_step_s  # gap_before[i - 1]: between samples i - 1 and i
     run_id, start = 0, None
     for i in range(len(t) + 1):
-        inside = i < len(t) and below[i] and not (start is not None and breaks[i])
+        inside = i < len(t) and below[i] and not (start is not None and gap_before[i - 1])
         if inside and start is None:
             start = i
             continue

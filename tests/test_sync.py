@@ -3,12 +3,14 @@
 import dataclasses
 import hashlib
 import json
+import re
 
 import nbformat
 import numpy as np
 import pytest
 import yaml
 from clock_truth import CLOCK_S, assert_clock
+from scipy import special
 
 from calib_lib import io, sync
 from calib_lib.io.truth import read_truth
@@ -208,14 +210,26 @@ def test_too_few_static_points_says_how_many(tmp_path):
 
 
 def test_average_dwells_gives_one_sample_per_group(tmp_path):
-    _, data, _ = _recorded(tmp_path, "quick", 1)
+    """average_dwells: one sample per static run, each value the mean of the run's samples
+    (time, angles, positions and the recorded temperature); tracker speeds are those of
+    every matched sample, below 2 mm/s at the static ones."""
+    _, data, _ = _recorded(tmp_path, "quick", 1, thermal=2.0)
     full = sync.synchronize(data.joints, data.tracker, data.robot)
     mean = sync.synchronize(
         data.joints, data.tracker, data.robot, sync.SyncSettings(average_dwells=True)
     )
-    assert len(mean.time) == full.groups == mean.counts["static"]
-    first = full.group == 0
-    assert np.allclose(mean.xyz[0], full.xyz[first].mean(axis=0), atol=1e-15)
+    assert len(mean.time) == full.groups == mean.counts["static"] > 5
+    np.testing.assert_array_equal(mean.group, np.arange(full.groups))
+    for g in (0, full.groups - 1):
+        run = full.group == g
+        for name in ("time", "q", "xyz"):
+            expected = getattr(full, name)[run].mean(axis=0)
+            np.testing.assert_allclose(getattr(mean, name)[g], expected, rtol=1e-15, atol=1e-15)
+        temperature = full.channels.temperature[run].mean()
+        assert mean.channels.temperature[g] == pytest.approx(temperature, rel=1e-15)
+    speed = full.tracker_speed
+    assert np.count_nonzero(np.isfinite(speed)) == full.counts["matched"]
+    assert np.all(speed[full.static] < 2e-3) and np.nanmax(speed) > 0.03
 
 
 def _hashes(folder):
@@ -253,7 +267,8 @@ def test_no_static_point_is_no_error_by_default(tmp_path):
     """min_static is 0 by default: a threshold no sample meets gives an empty result."""
     _, data, _ = _recorded(tmp_path, "quick", 1)
     slow = sync.SyncSettings(speed_threshold_mm_s=1e-9)
-    assert sync.synchronize(data.joints, data.tracker, data.robot, slow).counts["static"] == 0
+    result = sync.synchronize(data.joints, data.tracker, data.robot, slow)
+    assert result.counts["static"] == 0 and result.groups == 0 == result.summary()["groups"]
 
 
 def test_lone_time_stamps_at_their_edges():
@@ -298,12 +313,16 @@ def test_a_stream_longer_than_a_day_is_refused(tmp_path):
 def test_settings_and_clock_fit_are_immutable_and_short_to_print(tmp_path):
     """Settings are a shared default argument: frozen. A clock fit prints without its arrays."""
     _, data, _ = _recorded(tmp_path, "quick", 1)
-    clock = sync.synchronize(data.joints, data.tracker, data.robot).clock
-    for value, name in ((sync.SyncSettings(), "min_run"), (clock, "offset_s")):
+    result = sync.synchronize(data.joints, data.tracker, data.robot)
+    clock = result.clock
+    for value, name in ((sync.SyncSettings(), "min_run"), (clock, "offset_s"), (result, "q")):
         with pytest.raises(dataclasses.FrozenInstanceError):
             setattr(value, name, 0)
     shown = repr(clock)
     assert "offset_s=" in shown and not any(f"{n}=" in shown for n in ("lags_s", "correlation"))
+    shown = repr(result)
+    assert "counts=" in shown
+    assert not any(re.search(rf"\b{n}=", shown) for n in ("tracker_speed", "static", "channels"))
 
 
 def test_calib_sync_writes_a_static_dataset_and_leaves_raw_untouched(tmp_path, capsys):
@@ -432,7 +451,12 @@ def test_a_saved_synchronisation_loads_back_as_it_was(tmp_path):
         np.testing.assert_array_equal(getattr(again, name), getattr(result, name), err_msg=name)
     assert again.channels.as_dict() == result.channels.as_dict()
     (folder / sync.ARRAYS).unlink()
-    with pytest.raises(io.DatasetError, match=r"not a synchronised static dataset of calib sync"):
+    message = r"static: not a synchronised static dataset of calib sync \(.*sync_arrays\.npz.*\)$"
+    with pytest.raises(io.DatasetError, match=message):
+        sync.load(folder)
+    arrays = sync._arrays(result) | {"time": np.array([{"pickled": "object"}], dtype=object)}
+    np.savez(folder / sync.ARRAYS, **arrays)  # a file that would unpickle objects
+    with pytest.raises(io.DatasetError, match=r"not a synchronised .*allow_pickle=False"):
         sync.load(folder)
 
 
@@ -442,8 +466,9 @@ def test_streams_of_two_and_three_samples(tmp_path):
     _, data, _ = _recorded(tmp_path, "quick", 1)
     j, t = data.joints, data.tracker
     two_joints = io.JointStream(j.t[:2], j.q[:2], j.path)
-    with pytest.raises(io.DatasetError, match=r"joints\.csv: too few samples to synchronise$"):
-        sync.synchronize(two_joints, t, data.robot)
+    for tracker in (t, t.subset(np.arange(3))):
+        with pytest.raises(io.DatasetError, match=r"joints\.csv: too few samples to synch"):
+            sync.synchronize(two_joints, tracker, data.robot)
     with pytest.raises(io.DatasetError, match=r"tracker\.csv: too few samples to synchronise$"):
         sync.synchronize(j, t.subset(np.arange(2)), data.robot)
     for joints, tracker in (
@@ -489,24 +514,31 @@ def _noise_free_clock(joint_t, robot_times, offset_s, span_s):
 
 def test_coarse_correlation_spans_both_grids_and_needs_100_common_samples():
     """The coarse stage (module doc): both speeds on a 10 Hz grid from each stream's first
-    sample up to its last (301 points each here, the first NaN in both: the tracker's
-    central difference, the joint grid's start), correlated at every lag; a lag with fewer
-    than 100 common finite samples scores -1 (streams shorter than 500 grid samples). The
-    tracker's samples lie halfway between grid points, the joints end 2 ms past one, so
-    no grid point is decided by rounding. Expected values from that rule, counted here."""
+    sample up to its last (301 joint and 302 tracker points here; NaN: the first of both,
+    the tracker's central difference and the joint grid's start, and the tracker's last,
+    next to its last sample), correlated at every lag; a lag with fewer than 100 common
+    finite samples scores -1 (streams shorter than 500 grid samples). The tracker's samples
+    lie halfway between grid points, the joints end 2 ms past one, so no grid point is
+    decided by rounding. The peak ratio is the peak over the best other local maximum
+    more than 2 s away. Expected values from those rules, counted here."""
     span, offset = 30.0, 0.3
     joint_t = np.append(np.arange(0.0, span, 0.004), span + 0.002)
-    robot_times = np.concatenate([[-0.05], np.arange(0.0, span + 0.05, 0.1), [span + 0.02]])
+    robot_times = np.concatenate([[-0.05], np.arange(0.0, span + 0.05, 0.1), [span + 0.08]])
     clock = _noise_free_clock(joint_t, robot_times, offset, span)
-    n_r = n_t = 301  # 0..30.0 s and -0.05..29.95 s (robot time)
+    n_r, n_t = 301, 302  # 0..30.0 s and -0.05..30.05 s (robot time)
     lags = np.arange(-(n_r - 1), n_t)  # tracker grid index minus joint grid index
     np.testing.assert_allclose(clock.lags_s, offset - 0.05 + 0.1 * lags, atol=1e-9)
     joint_index = np.arange(1, n_r)  # finite joint-grid samples
-    common = [np.count_nonzero((joint_index + k >= 1) & (joint_index + k < n_t)) for k in lags]
-    np.testing.assert_array_equal(clock.correlation > -1, np.array(common) >= 100)
-    assert np.count_nonzero(clock.correlation > -1) == 401
-    peak = clock.lags_s[np.argmax(clock.correlation)]
-    assert abs(peak - offset) == pytest.approx(0.05)  # within half a grid step of the truth
+    tracker_index = joint_index[:, None] + lags
+    common = np.count_nonzero((tracker_index >= 1) & (tracker_index < n_t - 1), axis=0)
+    r = clock.correlation
+    np.testing.assert_array_equal(r > -1, common >= 100)
+    assert np.count_nonzero(r > -1) == 401
+    peak = int(np.argmax(r))
+    assert abs(clock.lags_s[peak] - offset) == pytest.approx(0.05)  # half a grid step
+    maxima = np.flatnonzero((r[1:-1] > r[:-2]) & (r[1:-1] > r[2:])) + 1
+    others = maxima[np.abs(clock.lags_s[maxima] - clock.lags_s[peak]) > 2.0 + 1e-9]
+    assert clock.peak_ratio == pytest.approx(r[peak] / r[others].max(), rel=1e-12)
     assert abs(clock.offset_s - offset) < 1e-8 and abs(clock.drift_ppm) < 1e-6
 
 
@@ -625,3 +657,71 @@ def test_a_static_dataset_names_the_recordings_robot_file_by_its_absolute_path(
     assert static.spec["robot"] == str((recording / "robot.yaml").resolve())
     np.testing.assert_array_equal(static.robot.d, data.robot.d)
     np.testing.assert_array_equal(static.robot.tool, data.robot.tool)
+
+
+def test_the_peak_ratio_looks_past_2_s_around_the_peak():
+    """Joint 1 alone turns in 25 random velocity bumps and their echoes 2.5 s later at half
+    height: the tool speed's correlation has a side peak 2-3 s from the main one, and the
+    peak ratio (module doc: over the best other local maximum more than 2 s away) is the
+    main peak over that side peak; counted here from the returned correlation."""
+    rng = np.random.default_rng(7)
+    centres, heights = rng.uniform(3.0, 23.0, 25), rng.uniform(0.1, 0.4, 25)
+    centres, heights = np.append(centres, centres + 2.5), np.append(heights, 0.5 * heights)
+    width = 0.3  # s: each bump's velocity is Gaussian, its angle an erf step
+
+    def joints(t):
+        steps = 1 + special.erf((t[:, None] - centres) / (np.sqrt(2) * width))
+        q1 = (heights * width * np.sqrt(np.pi / 2) * steps).sum(axis=1)
+        return np.column_stack([q1] + [np.full_like(t, v) for v in (-1.2, 1.0, 0, 0.3, 0)])
+
+    joint_t = np.arange(0.0, 30.0, 0.004)
+    robot_times = np.arange(0.05, 30.0, 0.1)
+    tracker_xyz = kinematics.fk(UR5, joints(robot_times))
+    clock = sync.estimate_clock(joint_t, joints(joint_t), robot_times + 0.3, tracker_xyz, UR5)
+    r, lags = clock.correlation, clock.lags_s
+    peak = int(np.argmax(r))
+    maxima = np.flatnonzero((r[1:-1] > r[:-2]) & (r[1:-1] > r[2:])) + 1
+    others = maxima[np.abs(lags[maxima] - lags[peak]) > 2.0 + 1e-9]
+    side = others[np.argmax(r[others])]
+    assert 2.0 < abs(lags[side] - lags[peak]) < 3.0
+    assert clock.peak_ratio == pytest.approx(r[peak] / r[side], rel=1e-12)
+    assert abs(clock.offset_s - 0.3) < 1e-7
+
+
+def test_central_speed_needs_neighbours_within_a_quarter_second():
+    """``central_speed`` (the tracker's speed for the coarse correlation): the distance
+    between a sample's two neighbours over their time apart, when that is at most 0.25 s
+    (binary-exact times here); NaN beyond it and at both ends."""
+    t = np.array([0.0, 0.125, 0.25, 0.390625, 0.5])  # spans 0.25, 0.265625, 0.25
+    xyz = np.column_stack([2.0 * t, np.zeros(5), np.zeros(5)])
+    np.testing.assert_array_equal(sync.central_speed(t, xyz), [np.nan, 2.0, np.nan, 2.0, np.nan])
+
+
+def test_static_runs_break_at_gaps_longer_than_max_step():
+    """``static_runs``: a static run ends at a gap longer than max_step_s between two samples;
+    a gap of exactly max_step_s (binary-exact here) or, at the default 0.15 s, of 0.14 s,
+    does not end it; 0.16 s does."""
+    speed = np.zeros(8)
+    t = np.array([0.0, 0.0625, 0.125, 0.1875, 0.3125, 0.375, 0.4375, 0.5])  # gap 0.125 at 4
+    assert sync.static_runs(t, speed, 1e-3, 0, 3, max_step_s=0.125)[1].tolist() == [0] * 8
+    split = sync.static_runs(t, speed, 1e-3, 0, 3, max_step_s=0.0625)[1]
+    assert split.tolist() == [0] * 4 + [1] * 4
+    for gap, groups in ((0.14, [0] * 8), (0.16, [0] * 4 + [1] * 4)):
+        t = np.append(np.arange(4) * 0.1, 0.3 + gap + np.arange(4) * 0.1)
+        assert sync.static_runs(t, speed, 1e-3, 0, 3)[1].tolist() == groups, gap
+
+
+@pytest.mark.parametrize("points, message", [(19, "streams too short"), (20, "no clock offset")])
+def test_the_coarse_grids_need_20_points(points, message):
+    """Streams of 19 grid points (1.9 s at 10 Hz) are too short; 20 pass that check and
+    then have no lag with the 100 common samples the correlation needs."""
+    joint_t = np.arange(int(points * 25) + 1) * 0.004  # up to points * 0.1 s
+    robot_times = np.arange(points + 1) * 0.1 + 0.05
+    q = _moves_between_still_ends(joint_t, 30.0)  # its first 2 s
+    tracker_xyz = kinematics.fk(UR5, _moves_between_still_ends(robot_times, 30.0))
+    full = (
+        "no clock offset gives the joint and tracker streams 100 common samples at 10 Hz "
+        "with motion \\(10 s\\): the streams are too short, or the robot does not move$"
+    )
+    with pytest.raises(io.DatasetError, match=full if points == 20 else message):
+        sync.estimate_clock(joint_t, q, robot_times, tracker_xyz, UR5)
