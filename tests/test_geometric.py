@@ -11,6 +11,7 @@ from calib_lib.calibrate import models, planning
 from calib_lib.calibrate.models.geometric import GeometricModel
 from calib_lib.evaluate import metrics, noise_floor, validation
 from calib_lib.io import StaticSamples
+from calib_lib.robot import kinematics
 from calib_lib.robot.geometry import matrix_rotation_vector
 from calib_lib.simulate import program as sim_program
 from calib_lib.simulate import simulate
@@ -243,7 +244,7 @@ def test_calib_fit_and_predict_on_held_back_joints(real, tmp_path, capsys):
 
 
 def test_outlier_cut_at_its_edge():
-    """Blunders of 0.8 and 1.25 times the cut (outlier_k = 5 robust sigma, 3D): only the
+    """Blunders of 0.8 and 1.1 times the cut (outlier_k = 5 robust sigma, 3D): only the
     outer ones are flagged. The noise is +-10 um per axis, so the robust sigma is known:
     1.4826 x 10 um before the fit (a little less after it absorbs some of the noise)."""
     robot, true_model = true_robot(seed=8)
@@ -252,7 +253,7 @@ def test_outlier_cut_at_its_edge():
     xyz = true_model.predict(q) + 10e-6 * rng.choice([-1.0, 1.0], (200, 3))
     cut = 5 * 1.4826 * 10e-6
     inside, outside = np.array([10, 60, 110]), np.array([30, 90, 170])
-    for rows, factor in ((inside, 0.8), (outside, 1.25)):
+    for rows, factor in ((inside, 0.8), (outside, 1.1)):
         direction = rng.standard_normal((len(rows), 3))
         direction /= np.linalg.norm(direction, axis=1, keepdims=True)
         xyz[rows] = true_model.predict(q[rows]) + factor * cut * direction
@@ -291,6 +292,7 @@ def test_robust_model_file_keeps_its_outliers_and_fixed_parameters(tmp_path):
     assert model.outliers.tolist() == [59] and model.n_fitted == 59
     again = models.load(models.save(model, tmp_path / "robust.json"))
     assert again.outliers.tolist() == [59] and again.robust == "soft_l1"
+    assert again.reasons == model.reasons and len(model.reasons) == np.count_nonzero(~model.free)
     np.testing.assert_array_equal(np.isnan(again.std_errors), ~model.free)
     np.testing.assert_array_equal(again.std_errors[model.free], model.std_errors[model.free])
     assert np.isnan(again.sigma_rad)
@@ -314,5 +316,57 @@ def test_parameter_table_layout_and_the_robust_option_names_its_losses():
     ]  # fmt: skip
     fixed = table.loc[~table["identified"]]
     assert len(fixed) and all(fixed["note"] == [model.reasons[n] for n in fixed.index])
+    assert all(table.loc[table["identified"], "note"] == "")
+    bending = GeometricModel.fit(samples, robot, compliance=True).parameters()
+    chain = kinematics.param_vector(robot)  # 33 nominal values; compliance has none
+    np.testing.assert_array_equal(bending["nominal"].to_numpy()[:33], chain)
+    assert len(bending) > 33 and bending["nominal"].iloc[33:].isna().all()
     with pytest.raises(ValueError, match=r"^robust: expected True, False or one of soft_l1, huber"):
         GeometricModel.fit(samples, robot, robust="cauchy")
+
+
+def test_a_noise_free_fit_floors_the_robust_sigma_at_a_tenth_of_a_micrometre():
+    """Positions of the nominal robot itself (the model fits them to 1e-16 m): the robust
+    sigma is floored at 0.1 um, so the cut (5 sigma) is 0.5 um: blunders of 0.7 um are
+    flagged, of 0.3 um kept."""
+    robot, _ = true_robot(seed=8)
+    q = general_joints(np.random.default_rng(2), 100)
+    xyz = kinematics.fk(robot, q) + [1.0, 2.0, 0.5]
+    direction = np.random.default_rng(9).standard_normal((4, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    xyz[[10, 20]] += 0.3e-6 * direction[:2]
+    xyz[[30, 40]] += 0.7e-6 * direction[2:]
+    model = GeometricModel.fit(StaticSamples(q, xyz, np.arange(100)), robot, robust=True)
+    assert model.outliers.tolist() == [30, 40]
+
+
+def test_a_geometric_calibration_needs_three_samples():
+    """Two samples are an error that says how many are needed; three fit (9 parameters)."""
+    robot, true_model = true_robot(seed=8)
+    q = general_joints(np.random.default_rng(2), 3)
+    samples = StaticSamples(q, true_model.predict(q), np.arange(3))
+    assert GeometricModel.fit(samples, robot).free.sum() == 9
+    message = r"a geometric calibration needs at least 3 static samples, got 2$"
+    with pytest.raises(io.DatasetError, match=message):
+        GeometricModel.fit(samples.subset(np.arange(2)), robot)
+
+
+def test_model_file_without_optional_keys_and_with_damaged_errors():
+    """A file of a model fitted without the robust option may lack outliers and sigma_rad
+    (read as none and NaN); reasons must be texts; a negative standard error is refused."""
+    robot, true_model = true_robot(seed=12)
+    model = GeometricModel.fit(
+        measure(true_model, general_joints(np.random.default_rng(13), 60)), robot
+    )
+    spec = model.to_dict()
+    lean = {k: v for k, v in spec.items() if k not in ("outliers", "sigma_rad")}
+    again = models.from_dict(lean)
+    assert again.outliers.size == 0 and np.isnan(again.sigma_rad)
+    errors = list(spec["std_errors"])
+    errors[next(i for i, v in enumerate(errors) if v is not None)] = -1e-6
+    for damaged, message in (
+        (spec | {"reasons": {"d1": 3}}, r"^reasons: expected an object of texts$"),
+        (spec | {"std_errors": errors}, r"^std_errors: a standard error is negative$"),
+    ):
+        with pytest.raises(models.ModelFileError, match=message):
+            models.from_dict(damaged)

@@ -439,3 +439,26 @@ def test_the_default_mlssvr_fit_is_the_toolboxs_10_fold_search():
     reference = grid_search(phi, measured.xyz, "linear", cv=10, folds="shuffled", seed=0)
     pd.testing.assert_frame_equal(model.search_table, reference.table)
     assert (model.gamma, model.lam) == (reference.best["gamma"], reference.best["lam"])
+
+
+def test_the_mlssvr_search_names_its_choices_and_needs_two_folds():
+    """choose_hyperparameters: an unknown search is an error listing the three; cv=2 is
+    the fewest folds, cv=1 a one-line usage error."""
+    from beyond_data import general_joints, measure, true_robot
+
+    from calib_lib.calibrate.models.regression import choose_hyperparameters
+    from calib_lib.errors import UsageError
+    from calib_lib.robot import kinematics
+
+    robot, true_model = true_robot(seed=12)
+    measured = measure(true_model, general_joints(np.random.default_rng(13), 20))
+    phi = kinematics.regressor_matrix(robot, measured.q)
+    args = (phi, measured.xyz, np.arange(20))
+    message = r"^search: expected one of shuffled, grouped, given, got 'bogus'$"
+    with pytest.raises(ValueError, match=message):
+        choose_hyperparameters(*args, "bogus", 10, 0)
+    gamma, lam, table = choose_hyperparameters(*args, "shuffled", 2, 0)
+    best = table.loc[table["mse"].idxmin()]
+    assert (gamma, lam) == (2.0 ** best["log2_gamma"], 2.0 ** best["log2_lam"])
+    with pytest.raises(UsageError, match=r"^cv=1: the search needs at least 2 folds$"):
+        choose_hyperparameters(*args, "shuffled", 1, 0)

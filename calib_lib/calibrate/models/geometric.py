@@ -369,9 +369,12 @@ class GeometricModel:
         if fields.value(spec, "names") != names:
             raise fields.ModelFileError("names: do not match the geometric model's parameters")
         errors = fields.value(spec, "std_errors")
+        fixed = [v is None for v in errors] if isinstance(errors, list) else False
         if isinstance(errors, list):
-            errors = [-1.0 if v is None else v for v in errors]  # None: a fixed parameter
+            errors = [0.0 if v is None else v for v in errors]  # None: a fixed parameter
         std_errors = fields.array({"std_errors": errors}, "std_errors", (len(names),))
+        if np.any(std_errors < 0):
+            raise fields.ModelFileError("std_errors: a standard error is negative")
         reasons = spec.get("reasons", {})
         if not isinstance(reasons, dict) or not all(isinstance(v, str) for v in reasons.values()):
             raise fields.ModelFileError("reasons: expected an object of texts")
@@ -387,7 +390,7 @@ class GeometricModel:
             compliance,
             fields.array(spec, "values", (len(names),), fields.MAX_POSITION_M),
             fields.flags(spec, "free", len(names)),
-            np.where(std_errors < 0, np.nan, std_errors),
+            np.where(fixed, np.nan, std_errors),
             dict(reasons),
             fields.number(spec, "sigma_m", 0.0, fields.MAX_POSITION_M),
             n_fitted,
