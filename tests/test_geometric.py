@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from beyond_data import general_joints, measure, true_robot
+from beyond_data import general_joints, measure, random_rotation, true_robot
 
 from calib_lib import config, io
 from calib_lib.calibrate import models, planning
@@ -370,3 +370,22 @@ def test_model_file_without_optional_keys_and_with_damaged_errors():
     ):
         with pytest.raises(models.ModelFileError, match=message):
             models.from_dict(damaged)
+
+
+def test_the_nominal_model_registers_the_nominal_robot_exactly():
+    """Positions of the nominal robot in a known tracker frame (p = R fk(q) + t): the
+    nominal model finds R and t and predicts them to 1e-12 m from 3 samples; 2 are an
+    error that says how many are needed."""
+    robot, _ = true_robot(seed=8)
+    rng = np.random.default_rng(21)
+    rotation, translation = random_rotation(rng), np.array([1.5, -2.0, 0.7])
+    q = general_joints(rng, 3)
+    xyz = kinematics.fk(robot, q) @ rotation.T + translation
+    model = models.fit("nominal", StaticSamples(q, xyz, np.arange(3)), robot)
+    np.testing.assert_allclose(model.rotation, rotation, atol=1e-12)
+    np.testing.assert_allclose(model.translation, translation, atol=1e-12)
+    other = general_joints(rng, 5)
+    expected = kinematics.fk(robot, other) @ rotation.T + translation
+    np.testing.assert_allclose(model.predict(other), expected, atol=1e-12)
+    with pytest.raises(io.DatasetError, match=r"a rigid registration needs at least 3 static"):
+        models.fit("nominal", StaticSamples(q[:2], xyz[:2], np.arange(2)), robot)

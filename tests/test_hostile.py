@@ -164,6 +164,15 @@ def _set(key, value):
     return change
 
 
+def test_model_values_within_the_limits_are_read(tmp_path):
+    """The other side of the tampered table's edges: a translation of 99.5 m and a
+    rotation 8e-10 from orthonormal (tolerance 1e-9) are read as written."""
+    spec = json.loads(_model_file(tmp_path).read_text())
+    spec |= {"translation_m": [0, 99.5, 0], "rotation": [[1, 0, 0], [0, 1, 0], [0, 0, 1 + 4e-10]]}
+    model = models.from_dict(spec)
+    assert model.translation[1] == 99.5 and model.rotation[2, 2] == 1 + 4e-10
+
+
 @pytest.mark.parametrize(
     "method, change, message",
     [
@@ -180,12 +189,35 @@ def _set(key, value):
         ),
         ("nominal", _set("translation_m", [0, "1", 0]), r"translation_m: expected numbers"),
         ("nominal", _set("translation_m", [0, 1e300, 0]), r"translation_m: 1e\+300 lies beyond"),
-        ("nominal", _set("rotation", [[[[1]]]]), r"rotation: expected numbers of shape \(3, 3\)"),
+        (
+            "nominal",
+            _set("translation_m", [0, 100.5, 0]),
+            r"translation_m: 100\.5 lies beyond \+-100\)$",
+        ),
+        (
+            "nominal",
+            _set("rotation", [[1, 0, 0], [0, 1, 0], [0, 0, 1 + 7.5e-10]]),
+            r"rotation: not a proper rotation \(\|R'R - I\| = 1\.5e-09, det 1\)\)$",
+        ),
+        (
+            "nominal",
+            _set("rotation", [[2.5, 0, 0], [0, 1, 0], [0, 0, 1]]),
+            r"rotation: 2\.5 lies beyond \+-2\)$",
+        ),
+        (
+            "nominal",
+            _set("rotation", [[[[1]]]]),
+            r"rotation: expected numbers of shape \(3, 3\), got \[\[\[\[1\]\]\]\]\)$",
+        ),
         ("nominal", lambda s: s["robot"].update(d=[0.1] * 5), r"robot: d must list 6 numbers"),
         ("nominal", lambda s: s["robot"].update(a=[0, -425, 0, 0, 0, 0]), r"robot: a 2: -425 m"),
-        ("nominal", _set("method", "magic"), r"method: 'magic' is not one of"),
+        (
+            "nominal",
+            _set("method", "magic"),
+            r"method: 'magic' is not one of 'nominal', 'mlssvr', 'geometric', 'hybrid', 'auto'\)$",
+        ),
         ("mlssvr", lambda s: s.update(coef_m=s["coef_m"][:-1]), r"coef_m: expected numbers"),
-        ("mlssvr", _set("gamma", -1.0), r"gamma: -1 is not within"),
+        ("mlssvr", _set("gamma", -1.0), r"gamma: -1 is not within \[.*\]\)$"),
         ("mlssvr", _set("search", None), r"search: None is not one of"),
     ],
 )
@@ -198,7 +230,7 @@ def test_a_tampered_model_names_its_file(method, change, message, tmp_path, caps
     err = capsys.readouterr().err.splitlines()
     assert code == 2 and len(err) == 1, err
     assert err[0].startswith(f"error: {tampered}: not a model file of calib fit ("), err[0]
-    assert re.search(message, err[0]), err[0]
+    assert re.search(r"of calib fit \(" + message, err[0]), err[0]  # the message right after "("
     assert not out.exists()
 
 

@@ -91,6 +91,8 @@ def test_terms_round_trip_and_reject_damaged_specs():
 
 
 def test_auto_model_recovers_the_truth_and_round_trips(tmp_path):
+    import dataclasses
+
     from calib_lib.calibrate import models
     from calib_lib.calibrate.models.auto import AutoModel
 
@@ -98,6 +100,8 @@ def test_auto_model_recovers_the_truth_and_round_trips(tmp_path):
     robot, samples = _samples(errors, n=300)
     model = AutoModel.fit(samples, robot, kernel=False)
     assert set(model.terms.harmonics) == {(1, 13), (3, 5)}
+    with pytest.raises(dataclasses.FrozenInstanceError):  # a fitted model is not changed
+        model.terms = None
     table = model.geometric.parameters()
     for joint, order, amplitude, phase in errors:
         # a sin(k q + phase) = a cos(phase) sin(k q) + a sin(phase) cos(k q)
