@@ -261,6 +261,7 @@ def test_the_kernel_residual_of_given_hyperparameters_and_its_heldout_folds():
     """fit_terms keeps the kernel it is given; kernel_heldout predicts a smooth residual
     held out (to 20 % of its size; 13 % measured) on the folds of kernel_search, whose table it
     reproduces (the best point's CV mean squared error, within 1 %)."""
+    from calib_lib.calibrate import models
     from calib_lib.calibrate.models import hybrid
     from calib_lib.calibrate.models.auto import AutoModel, fit_terms
 
@@ -277,10 +278,17 @@ def test_the_kernel_residual_of_given_hyperparameters_and_its_heldout_folds():
     assert mse == pytest.approx(search.table["mse"].min(), rel=0.01)
     robot, samples = _samples(n=60)
     given = {"gamma": 2.0**3, "lam": 2.0**-2, "p": 2.0**1}
-    model = fit_terms(samples, robot, selection.Terms(kernel=True), kernel=given)
+    model = fit_terms(samples, robot, selection.Terms(kernel=True), 0, kernel=given)
     assert model.search is None and model.hyperparameters == given
     auto = AutoModel(selection.Selection(selection.Terms(), []), model.geometric)
     assert auto.robot is model.geometric.robot and auto.geometric is model.geometric
+    hybrid_auto = AutoModel(selection.Selection(selection.Terms(kernel=True), []), model)
+    assert hybrid_auto.geometric is model.geometric  # the geometric part of its hybrid
+    spec = hybrid_auto.to_dict()
+    del spec["steps"]  # a file written before the choice's evidence was kept
+    again = models.from_dict(spec)
+    assert isinstance(again.model, hybrid.HybridModel) and again.selection.steps == []
+    np.testing.assert_allclose(again.predict(samples.q), model.predict(samples.q), atol=1e-12)
 
 
 def test_kernel_grid_edges_and_a_frozen_hybrid_model():

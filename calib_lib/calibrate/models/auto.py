@@ -130,9 +130,7 @@ class AutoModel:
         return cls(selection.Selection(terms, steps), model)
 
 
-def fit_terms(
-    samples: StaticSamples, robot: Robot, terms: selection.Terms, seed: int = 0, kernel=None
-):
+def fit_terms(samples: StaticSamples, robot: Robot, terms: selection.Terms, seed: int, kernel=None):
     """The GeometricModel (or HybridModel with the kernel) of ``terms`` fitted to samples.
 
     kernel: the kernel residual's gamma, lam and p (None: searched here).
