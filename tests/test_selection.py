@@ -111,6 +111,7 @@ def test_auto_model_recovers_the_truth_and_round_trips(tmp_path):
     path = models.save(model, tmp_path / "auto.json")
     loaded = models.load(path)
     assert loaded.terms == model.terms
+    assert loaded.selection.steps == model.selection.steps and len(model.selection.steps) > 3
     np.testing.assert_allclose(loaded.predict(samples.q), model.predict(samples.q), atol=1e-12)
 
 
