@@ -369,9 +369,10 @@ class GeometricModel:
         if fields.value(spec, "names") != names:
             raise fields.ModelFileError("names: do not match the geometric model's parameters")
         errors = fields.value(spec, "std_errors")
-        fixed = [v is None for v in errors] if isinstance(errors, list) else False
-        if isinstance(errors, list):
-            errors = [0.0 if v is None else v for v in errors]  # None: a fixed parameter
+        fixed = False
+        if isinstance(errors, list):  # None: a fixed parameter
+            fixed = [v is None for v in errors]
+            errors = [0.0 if v is None else v for v in errors]
         std_errors = fields.array({"std_errors": errors}, "std_errors", (len(names),))
         if np.any(std_errors < 0):
             raise fields.ModelFileError("std_errors: a standard error is negative")
