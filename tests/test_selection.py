@@ -1,6 +1,7 @@
 """Term selection by grouped CV: it finds the effects a truth has, and only those."""
 
 import numpy as np
+import pandas as pd
 import pytest
 from beyond_data import general_joints, true_robot
 
@@ -353,3 +354,32 @@ def test_auto_needs_three_samples_per_inner_fold(monkeypatch):
         DatasetError, match=r"the auto method needs at least 15 static samples, got 14$"
     ):
         AutoModel.fit(samples.subset(np.arange(14)), robot)
+
+
+def test_the_hybrids_search_is_the_kernel_search_of_its_geometric_residuals():
+    """HybridModel.fit without hyperparameters: its search is ``kernel_search`` on the
+    residuals (m) of its geometric part, called here directly (the same table, in mm^2,
+    and choice), and its kernel an rbf MLS-SVR of them in mm; two groups are the fewest
+    the search folds, one is an error; a file whose residuals are not in mm is refused."""
+    from calib_lib.calibrate import models
+    from calib_lib.calibrate.models import hybrid
+    from calib_lib.errors import DatasetError
+    from calib_lib.mlssvr import MLSSVR
+
+    robot, samples = _samples(n=60)
+    model = hybrid.HybridModel.fit(samples, robot)
+    residual_m = samples.xyz - model.geometric.predict(samples.q)
+    direct = hybrid.kernel_search(samples.q, residual_m, samples.group)
+    pd.testing.assert_frame_equal(model.search.table, direct.table)
+    assert model.hyperparameters == {k: direct.best[k] for k in ("gamma", "lam", "p")}
+    svr = MLSSVR(kernel="rbf", **model.hyperparameters).fit(samples.q, residual_m * 1e3)
+    expected = model.geometric.predict(samples.q) + svr.predict(samples.q) / 1e3  # mm to m
+    np.testing.assert_allclose(model.predict(samples.q), expected, rtol=0, atol=1e-12)
+    two = hybrid.kernel_search(samples.q, residual_m, np.arange(60) % 2)
+    assert set(two.best) >= {"gamma", "lam", "p"}
+    with pytest.raises(DatasetError, match=r"needs samples of at least 2 groups, got 1$"):
+        hybrid.kernel_search(samples.q, residual_m, np.zeros(60))
+    spec = model.to_dict()
+    spec["svr"]["residual_unit"] = "m"
+    with pytest.raises(models.ModelFileError, match=r"^residual_unit: 'm' is not one of 'mm'$"):
+        models.from_dict(spec)

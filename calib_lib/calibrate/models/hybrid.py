@@ -190,12 +190,12 @@ class HybridModel:
     def _fit(cls, geometric, samples, cv, seed, gamma, lam, p) -> HybridModel:
         inliers = samples.subset(np.setdiff1d(np.arange(len(samples)), geometric.outliers))
         q = inliers.q
-        residual = (inliers.xyz - predict_samples(geometric, inliers)) * SCALE
+        residual_m = inliers.xyz - predict_samples(geometric, inliers)
         search = None
         if gamma is None or lam is None or p is None:
-            search = kernel_search(q, residual / SCALE, inliers.group, seed, cv)
+            search = kernel_search(q, residual_m, inliers.group, seed, cv)
             gamma, lam, p = search.best["gamma"], search.best["lam"], search.best["p"]
-        svr = MLSSVR(gamma=gamma, lam=lam, kernel="rbf", p=p).fit(q, residual)
+        svr = MLSSVR(gamma=gamma, lam=lam, kernel="rbf", p=p).fit(q, residual_m * SCALE)
         return cls(geometric, svr, search)
 
     def predict(self, q, temperature=None, time=None) -> np.ndarray:
@@ -229,6 +229,7 @@ class HybridModel:
         """The model of ``to_dict``; ModelFileError for a value it cannot be."""
         geometric = GeometricModel.from_dict(fields.value(spec, "geometric"))
         s = fields.value(spec, "svr")
+        fields.choice(s, "residual_unit", ("mm",))
         x_fit = fields.array(s, "X_fit", (None, geometric.robot.n_joints), 100.0)
         svr = MLSSVR.from_dual(
             x_fit,
