@@ -311,7 +311,8 @@ def test_a_stream_longer_than_a_day_is_refused(tmp_path):
 
 
 def test_settings_and_clock_fit_are_immutable_and_short_to_print(tmp_path):
-    """Settings are a shared default argument: frozen. A clock fit prints without its arrays."""
+    """Settings are a shared default argument: frozen; so are clock fits and results, which
+    print without their arrays."""
     _, data, _ = _recorded(tmp_path, "quick", 1)
     result = sync.synchronize(data.joints, data.tracker, data.robot)
     clock = result.clock
