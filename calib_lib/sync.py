@@ -11,6 +11,14 @@ speed of the tracker's points. A normalised cross-correlation over all lags
 (partial overlap allowed) gives the coarse offset; a robust least-squares fit
 of the speeds per window refines it below one sample, and a line through the
 window offsets gives the drift; a last fit over all samples polishes both.
+The coarse stage samples both speeds on a 10 Hz grid (``GRID_S``) from each
+stream's first sample up to its last; a lag with fewer than 100 common
+samples (or a fifth of the shorter grid, if more) scores -1, and the peak
+must beat the best other local maximum more than 2 s away by
+``min_peak_ratio``. The drift windows are min(``window_s``, a quarter of the
+joint stream) long, from the first tracker sample inside the joint stream; a
+window is timed when at least 20 of its tracker samples move faster than
+10 mm/s, and the line through the window offsets needs 3 windows.
 
 Joint angles are then resampled at the tracker's timestamps (unwrapped,
 linear, never extrapolated, never across a gap in the joint stream longer
