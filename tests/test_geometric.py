@@ -281,17 +281,18 @@ def test_robust_fit_needs_a_third_of_the_free_parameters_plus_three_samples():
 
 
 def test_robust_model_file_keeps_its_outliers_and_fixed_parameters(tmp_path):
-    """A blunder in the last sample is flagged, saved and read back (outliers index the
-    n_fitted + len(outliers) fitting samples); fixed parameters read back with NaN
-    standard errors, free ones with theirs, a position-only model has no orientation."""
+    """Blunders in the first and the last sample are flagged, saved and read back
+    (outliers index the n_fitted + len(outliers) fitting samples); fixed parameters read
+    back with NaN standard errors, free ones with theirs; a position-only model has no
+    orientation."""
     robot, true_model = true_robot(seed=8)
     q = general_joints(np.random.default_rng(2), 60)
     xyz = true_model.predict(q) + 10e-6 * np.random.default_rng(3).standard_normal((60, 3))
-    xyz[59] += [0.01, 0.0, 0.0]
+    xyz[[0, 59]] += [0.01, 0.0, 0.0]  # the first and the last index
     model = GeometricModel.fit(StaticSamples(q, xyz, np.arange(60)), robot, robust=True)
-    assert model.outliers.tolist() == [59] and model.n_fitted == 59
+    assert model.outliers.tolist() == [0, 59] and model.n_fitted == 58
     again = models.load(models.save(model, tmp_path / "robust.json"))
-    assert again.outliers.tolist() == [59] and again.robust == "soft_l1"
+    assert again.outliers.tolist() == [0, 59] and again.robust == "soft_l1"
     assert again.reasons == model.reasons and len(model.reasons) == np.count_nonzero(~model.free)
     np.testing.assert_array_equal(np.isnan(again.std_errors), ~model.free)
     np.testing.assert_array_equal(again.std_errors[model.free], model.std_errors[model.free])
@@ -364,7 +365,10 @@ def test_model_file_without_optional_keys_and_with_damaged_errors():
     assert again.outliers.size == 0 and np.isnan(again.sigma_rad)
     errors = list(spec["std_errors"])
     errors[next(i for i, v in enumerate(errors) if v is not None)] = -1e-6
+    values = list(spec["values"])
+    values[0] = float("nan")
     for damaged, message in (
+        (spec | {"values": values}, r"^values: holds a value that is not finite$"),
         (spec | {"reasons": {"d1": 3}}, r"^reasons: expected an object of texts$"),
         (spec | {"std_errors": errors}, r"^std_errors: a standard error is negative$"),
     ):

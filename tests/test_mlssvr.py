@@ -446,8 +446,10 @@ def test_the_mlssvr_search_names_its_choices_and_needs_two_folds():
     the fewest folds, cv=1 a one-line usage error."""
     from beyond_data import general_joints, measure, true_robot
 
+    from calib_lib.calibrate import models
     from calib_lib.calibrate.models.regression import choose_hyperparameters
     from calib_lib.errors import UsageError
+    from calib_lib.io import StaticSamples
     from calib_lib.robot import kinematics
 
     robot, true_model = true_robot(seed=12)
@@ -457,6 +459,15 @@ def test_the_mlssvr_search_names_its_choices_and_needs_two_folds():
     message = r"^search: expected one of shuffled, grouped, given, got 'bogus'$"
     with pytest.raises(ValueError, match=message):
         choose_hyperparameters(*args, "bogus", 10, 0)
+    given = models.fit(
+        "mlssvr",
+        StaticSamples(measured.q, measured.xyz, np.arange(20)),
+        robot,
+        search="given",
+        gamma=1.0,
+        lam=1.0,
+    )
+    assert given.search_table is None and (given.gamma, given.lam) == (1.0, 1.0)
     gamma, lam, table = choose_hyperparameters(*args, "shuffled", 2, 0)
     best = table.loc[table["mse"].idxmin()]
     assert (gamma, lam) == (2.0 ** best["log2_gamma"], 2.0 ** best["log2_lam"])

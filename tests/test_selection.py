@@ -290,6 +290,9 @@ def test_the_kernel_residual_of_given_hyperparameters_and_its_heldout_folds():
     del spec["steps"]  # a file written before the choice's evidence was kept
     again = models.from_dict(spec)
     assert isinstance(again.model, hybrid.HybridModel) and again.selection.steps == []
+    for steps in ([1], 5):
+        with pytest.raises(models.ModelFileError, match=r"^steps: expected a list of objects$"):
+            models.from_dict(spec | {"steps": steps})
     np.testing.assert_allclose(again.predict(samples.q), model.predict(samples.q), atol=1e-12)
 
 
@@ -328,15 +331,21 @@ def test_kernel_grid_edges_and_a_frozen_hybrid_model():
 )
 def test_fitted_models_compare_and_hash_by_identity(method, options):
     """A fitted model equals only itself and hashes (a dict key, a set member): comparing
-    two models field by field would compare their arrays, which has no one answer."""
+    two models field by field would compare their arrays, which has no one answer. It
+    cannot be changed after its fit. An unknown method is an error naming the five."""
     import dataclasses
 
     from calib_lib.calibrate import models
 
     robot, samples = _samples(n=60)
+    message = r"^method: expected one of nominal, mlssvr, geometric, hybrid, auto, got 'x'$"
+    with pytest.raises(ValueError, match=message):
+        models.fit("x", samples, robot)
     model = models.fit(method, samples, robot, **options)
     twin = dataclasses.replace(model)
     assert model == model and model != twin and len({model, twin, model}) == 2
+    with pytest.raises(dataclasses.FrozenInstanceError):  # a fitted model is not changed
+        model.robot = None
 
 
 def test_auto_needs_three_samples_per_inner_fold(monkeypatch):
@@ -371,6 +380,11 @@ def test_the_hybrids_search_is_the_kernel_search_of_its_geometric_residuals():
     residual_m = samples.xyz - model.geometric.predict(samples.q)
     direct = hybrid.kernel_search(samples.q, residual_m, samples.group)
     pd.testing.assert_frame_equal(model.search.table, direct.table)
+    grid = {  # hybrid.py's reduced grid: 2^(-9:4:11), 2^(-10:4:10), 2^(-1:2:5)
+        (g, lam, p) for g in range(-9, 12, 4) for lam in range(-10, 11, 4) for p in (-1, 1, 3, 5)
+    }
+    searched = set(direct.table[["log2_gamma", "log2_lam", "log2_p"]].itertuples(index=False))
+    assert grid <= searched and len(grid) == 144
     assert model.hyperparameters == {k: direct.best[k] for k in ("gamma", "lam", "p")}
     svr = MLSSVR(kernel="rbf", **model.hyperparameters).fit(samples.q, residual_m * 1e3)
     expected = model.geometric.predict(samples.q) + svr.predict(samples.q) / 1e3  # mm to m

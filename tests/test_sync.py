@@ -534,6 +534,7 @@ def test_coarse_correlation_spans_both_grids_and_needs_100_common_samples():
     common = np.count_nonzero((tracker_index >= 1) & (tracker_index < n_t - 1), axis=0)
     r = clock.correlation
     np.testing.assert_array_equal(r > -1, common >= 100)
+    assert np.all(r[common < 100] == -1.0)  # the marker itself, as plotted
     assert np.count_nonzero(r > -1) == 401
     peak = int(np.argmax(r))
     assert abs(clock.lags_s[peak] - offset) == pytest.approx(0.05)  # half a grid step
@@ -603,6 +604,11 @@ def test_resampling_includes_both_ends_of_the_joint_stream():
     q, matched = sync.resample_joints(joint_t, joint_q, ends, max_gap_s=0.05)
     np.testing.assert_array_equal(matched, [True, True, False, False])
     np.testing.assert_allclose(q[:2], joint_q[[0, -1]], rtol=1e-12)
+    far = np.concatenate([[-1.0], joint_t, [joint_t[-1] + 1.0]])  # 1 s gaps at both ends
+    ends = far[[0, -1]]
+    q, matched = sync.resample_joints(far, np.outer(far, np.ones(6)), ends, max_gap_s=0.05)
+    assert matched.all()  # a joint sample itself needs no bridge across its gap
+    np.testing.assert_array_equal(q[:, 0], ends)
 
 
 def test_robot_speed_needs_its_whole_window_inside_the_joint_stream():

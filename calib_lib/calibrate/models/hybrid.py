@@ -53,7 +53,7 @@ class KernelSearch:
 
     best: dict
     table: pd.DataFrame
-    extended: str = ""
+    extended: str
 
 
 def kernel_search(q, residual_m, groups, seed: int = 0, cv: int = 3) -> KernelSearch:
