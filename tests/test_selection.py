@@ -369,7 +369,8 @@ def test_the_hybrids_search_is_the_kernel_search_of_its_geometric_residuals():
     """HybridModel.fit without hyperparameters: its search is ``kernel_search`` on the
     residuals (m) of its geometric part, called here directly (the same table, in mm^2,
     and choice), and its kernel an rbf MLS-SVR of them in mm; two groups are the fewest
-    the search folds, one is an error; a file whose residuals are not in mm is refused."""
+    the search folds, one is an error; a file whose kernel is not rbf on residuals in mm
+    is refused."""
     from calib_lib.calibrate import models
     from calib_lib.calibrate.models import hybrid
     from calib_lib.errors import DatasetError
@@ -394,6 +395,9 @@ def test_the_hybrids_search_is_the_kernel_search_of_its_geometric_residuals():
     with pytest.raises(DatasetError, match=r"needs samples of at least 2 groups, got 1$"):
         hybrid.kernel_search(samples.q, residual_m, np.zeros(60))
     spec = model.to_dict()
-    spec["svr"]["residual_unit"] = "m"
-    with pytest.raises(models.ModelFileError, match=r"^residual_unit: 'm' is not one of 'mm'$"):
-        models.from_dict(spec)
+    for key, value, allowed in (("residual_unit", "m", "'mm'"), ("kernel", "linear", "'rbf'")):
+        svr = spec["svr"] | {key: value}
+        with pytest.raises(
+            models.ModelFileError, match=rf"^{key}: '{value}' is not one of {allowed}$"
+        ):
+            models.from_dict(spec | {"svr": svr})

@@ -299,8 +299,12 @@ def test_position_jumps_at_their_edge():
 
 
 def test_a_stream_longer_than_a_day_is_refused(tmp_path):
-    """A tracker stream of 86400.5 s at 10 Hz is refused (the limit is one day, 86400 s)."""
+    """A tracker stream of 86400.5 s at 10 Hz is refused (the limit is one day, 86400 s);
+    one of exactly 86400 s (1 Hz, whole seconds) is not."""
     _, data, _ = _recorded(tmp_path, "quick", 1)
+    day = np.arange(86401.0)
+    whole = io.TrackerStream(day, np.zeros((len(day), 3)) + 0.5, data.tracker.path)
+    assert sync.without_outliers(data.joints, whole, data.robot)[2].all()
     t = np.arange(864006) * 0.1 + 0.05
     tracker = io.TrackerStream(t, np.zeros((len(t), 3)) + 0.5, data.tracker.path)
     with pytest.raises(

@@ -72,7 +72,7 @@ def kernel_search(q, residual_m, groups, seed: int = 0, cv: int = 3) -> KernelSe
         )
     grids = {"gamma": GAMMAS, "lam": LAMS, "p": PS}
     tables, notes = [], []
-    for extension in range(MAX_EXTENSIONS + 1):
+    while True:
         search = grid_search(
             q,
             residual_m * SCALE,
@@ -88,7 +88,7 @@ def kernel_search(q, residual_m, groups, seed: int = 0, cv: int = 3) -> KernelSe
         )
         tables.append(search.table)
         edges = _edges(grids, search.best)
-        if not edges or extension == MAX_EXTENSIONS:
+        if not edges or len(tables) > MAX_EXTENSIONS:  # the first search and the rounds
             break
         for name, side in edges:
             grids[name] = _extended(grids[name], side)
@@ -229,6 +229,7 @@ class HybridModel:
         """The model of ``to_dict``; ModelFileError for a value it cannot be."""
         geometric = GeometricModel.from_dict(fields.value(spec, "geometric"))
         s = fields.value(spec, "svr")
+        fields.choice(s, "kernel", ("rbf",))
         fields.choice(s, "residual_unit", ("mm",))
         x_fit = fields.array(s, "X_fit", (None, geometric.robot.n_joints), 100.0)
         svr = MLSSVR.from_dual(
