@@ -63,9 +63,9 @@ def tests_for(filename: str, line: int) -> tuple[str, ...]:
         return tuple(found)
     if scope == "function":
         return ("",)
-    source = _source(filename)
     if scope == "class":
         return ()
+    source = _source(filename)
     assigned = _ASSIGNED.match(source[line - 1])
     if assigned is None:
         return ()
