@@ -19,6 +19,8 @@ from calib_lib.robot.robots import load_robot
 from calib_lib.simulate import simulate, write_recording
 from calib_lib.workbook.cli import main
 
+UR5 = load_robot("ur5")  # the nominal robot of the noise-free streams below
+
 
 def _recorded(
     tmp_path, scenario="paper", seed=0, joints_format="csv", tracker_format="csv", **overrides
@@ -482,9 +484,6 @@ def test_streams_of_two_and_three_samples(tmp_path):
     ):
         with pytest.raises(io.DatasetError, match=r"streams too short to synchronise"):
             sync.synchronize(joints, tracker, data.robot)
-
-
-UR5 = load_robot("ur5")
 
 
 def _moves_between_still_ends(t, span_s):
