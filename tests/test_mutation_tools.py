@@ -43,6 +43,8 @@ def client(tmp_path_factory):
         (["test_toy.py::test_passes"], 0),
         (["test_toy.py::test_fails"], 1),
         (["test_broken.py"], 1),  # an import error at collection kills too
+        (["test_broken.py::test_a"], 1),  # also with the test named (pytest's status 4)
+        (["test_syntax.py::test_a", "test_toy.py::test_passes"], 1),
         (["test_toy.py::test_missing"], 3),  # no such test: the tooling, not the mutant
         (["--no-such-option", "test_toy.py"], 3),  # a usage error
     ],
@@ -50,6 +52,7 @@ def client(tmp_path_factory):
 def test_server_status_is_mutmuts_kill_only_for_a_failing_run(client, tmp_path, args, status):
     (tmp_path / "test_toy.py").write_text(TESTS)
     (tmp_path / "test_broken.py").write_text("import no_such_module_anywhere\n")
+    (tmp_path / "test_syntax.py").write_text("def test_a():\n    return (1, /2)\n")
     assert _status(client, tmp_path, *args).returncode == status
 
 

@@ -6,9 +6,12 @@ them once and forks a fresh child per request; the child imports ``calib_lib``
 from disk (so it sees the mutant mutmut has just written) and runs pytest.
 ``run`` is the command mutmut calls: it sends its pytest arguments to the
 server and exits with status 1 (mutmut's "killed") when a test fails, the
-import or collection fails, or the run passes the timeout; 0 when the tests
-pass; and 3 (never a kill) when the server cannot be reached or pytest reports
-a usage error or no test, which are faults of the tooling, not of the mutant.
+import or collection fails (also of a module whose tests are named one by
+one, for which pytest itself reports a usage error), or the run passes the
+timeout; 0 when the tests pass; and 3 (never a kill) when the server cannot
+be reached or pytest reports a usage error or no test, which are faults of
+the tooling, not of the mutant. mutmut records 3 as a survivor, so such a
+fault can only lower the score; ``recheck.py`` stops on it.
 A client that goes away (mutmut's own timeout kills it) has its pytest killed
 too, and the server goes on serving.
 
@@ -94,9 +97,21 @@ def _start_child(server: socket.socket, conn: socket.socket, request: dict) -> i
         signal.alarm(TIMEOUT_S)
         import pytest
 
-        status = int(pytest.main(request["args"]))
+        collection = _CollectionErrors()
+        status = int(pytest.main(request["args"], plugins=[collection]))
+        if collection.failed:  # pytest says 4 (usage) when a named test's module fails
+            status = 2  # to import: the mutant broke it, so it is read as an interruption
     finally:
         os._exit(status)  # never back into the server's loop
+
+
+class _CollectionErrors:
+    """A pytest plugin: whether any module or package failed to collect."""
+
+    failed = False
+
+    def pytest_collectreport(self, report) -> None:
+        self.failed = self.failed or report.failed
 
 
 def _wait(pid: int, conn: socket.socket) -> int | None:
