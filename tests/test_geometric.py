@@ -353,16 +353,18 @@ def test_a_geometric_calibration_needs_three_samples():
 
 
 def test_model_file_without_optional_keys_and_with_damaged_errors():
-    """A file of a model fitted without the robust option may lack outliers and sigma_rad
-    (read as none and NaN); reasons must be texts; a negative standard error is refused."""
+    """A file of a model fitted without the robust option may lack outliers, sigma_rad,
+    robust and probe_rotation0 (read as none, NaN, no robust loss and no probe); reasons
+    must be texts; a negative standard error is refused."""
     robot, true_model = true_robot(seed=12)
     model = GeometricModel.fit(
         measure(true_model, general_joints(np.random.default_rng(13), 60)), robot
     )
     spec = model.to_dict()
-    lean = {k: v for k, v in spec.items() if k not in ("outliers", "sigma_rad")}
-    again = models.from_dict(lean)
+    optional = ("outliers", "sigma_rad", "robust", "probe_rotation0")
+    again = models.from_dict({k: v for k, v in spec.items() if k not in optional})
     assert again.outliers.size == 0 and np.isnan(again.sigma_rad)
+    assert again.robust == "" and again.probe_rotation0 is None
     errors = list(spec["std_errors"])
     errors[next(i for i, v in enumerate(errors) if v is not None)] = -1e-6
     values = list(spec["values"])

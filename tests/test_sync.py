@@ -394,13 +394,16 @@ def test_values_on_the_correlation_grid_stop_at_gaps_and_ends():
 
 def test_robot_speed_is_never_extrapolated_past_the_joint_stream():
     """``_robot_speed_at`` (central differences of tracker samples 0.1 s apart): finite when
-    both neighbours lie within the joint stream, the later one 4 ms before its end; NaN
-    when a neighbour lies past the end."""
+    both neighbours lie within the joint stream, one 4 ms inside its start or its end; NaN
+    when a neighbour lies before the start or past the end."""
     joint_t = np.arange(0.0, 1.0001, 0.008)
     positions = np.column_stack([0.1 * joint_t, np.zeros_like(joint_t), np.zeros_like(joint_t)])
     tracker_t = joint_t[-1] + np.array([-0.204, -0.104, -0.004, 0.096])
     speed = sync._robot_speed_at(tracker_t, 0.0, 0.0, 0.0, joint_t, positions)
     np.testing.assert_allclose(speed, [np.nan, 0.1, np.nan, np.nan])
+    tracker_t = joint_t[0] + np.array([-0.096, 0.004, 0.104, 0.204])
+    speed = sync._robot_speed_at(tracker_t, 0.0, 0.0, 0.0, joint_t, positions)
+    np.testing.assert_allclose(speed, [np.nan, np.nan, 0.1, np.nan])
 
 
 def test_fine_clock_fit_is_exact_on_noise_free_speeds():
@@ -450,6 +453,19 @@ def test_a_saved_synchronisation_loads_back_as_it_was(tmp_path):
     assert sync.save(result, data, folder) == folder  # an earlier one is replaced
     again = sync.load(folder)
     assert again.counts == result.counts and again.settings == settings
+    written = json.loads((folder / "sync.json").read_text())["settings"]
+    assert written == {  # the documented defaults (SyncSettings), min_run as given
+        "speed_threshold_mm_s": 2.0,
+        "trim_samples": 0,
+        "min_run": 4,
+        "max_joint_gap_s": 0.05,
+        "estimate_drift": True,
+        "window_s": 60.0,
+        "min_correlation": 0.8,
+        "min_peak_ratio": 1.05,
+        "min_static": 0,
+        "average_dwells": False,
+    }
     for name in ("offset_s", "drift_ppm", "t_ref_s", "peak_ratio"):
         assert getattr(again.clock, name) == getattr(result.clock, name), name
     for name in ("lags_s", "correlation", "window_centres_s", "window_offsets_s"):

@@ -152,10 +152,15 @@ def test_base_drift_is_recovered():
 def test_terms_need_their_channels():
     robot, true_model = true_robot(seed=7)
     samples = measure(true_model, general_joints(np.random.default_rng(2), 40))
-    with pytest.raises(DatasetError, match="temperature_c"):
+    needs = r"the temperature term needs the samples' temperature \(a temperature_c column\)$"
+    with pytest.raises(DatasetError, match=needs):
         GeometricModel.fit(samples, robot, temperature=True)
-    with pytest.raises(DatasetError, match="time"):
+    with pytest.raises(
+        DatasetError, match=r"the drift term needs the samples' time \(a time column\)$"
+    ):
         GeometricModel.fit(samples, robot, drift=True)
+    with pytest.raises(ValueError, match=r"^thermal_growth: the model has no temperature term$"):
+        GeometricModel.fit(samples, robot).thermal_growth()
     for bad in (((7, 1),), ((1, 0),), ((1, 2), (1, 2)), ((1.5, 2),), "13"):
         with pytest.raises(UsageError, match="harmonics"):
             GeometricModel.fit(samples, robot, harmonics=bad)
