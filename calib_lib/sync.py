@@ -213,7 +213,8 @@ def local_speed(t_query, t, xyz, half_width_s: float, points: int = 7) -> np.nda
 
 
 def _robot_speed_at(tracker_t, clock_offset, drift_ppm, t_ref, joint_t, positions):
-    """Robot tool speed (m/s) at tracker samples, with the tracker's own differencing.
+    """Robot tool speed at tracker samples, with the tracker's own differencing: in m per
+    second of the tracker's clock, which runs 1 + drift_ppm 1e-6 times the robot's.
 
     All times (s) on one origin; clock_offset (s) and drift_ppm as in the module doc.
     NaN where a neighbour's robot time lies outside the joint stream (never extrapolated).
@@ -221,7 +222,7 @@ def _robot_speed_at(tracker_t, clock_offset, drift_ppm, t_ref, joint_t, position
     robot_t = t_ref + (tracker_t - clock_offset - t_ref) / (1.0 + drift_ppm * 1e-6)
     at = _interp_positions(robot_t, joint_t, positions)
     at[(robot_t < joint_t[0]) | (robot_t > joint_t[-1])] = np.nan
-    return central_speed(robot_t, at, np.inf) * (1.0 + drift_ppm * 1e-6)
+    return central_speed(tracker_t, at, np.inf)
 
 
 # --- clock offset and drift -------------------------------------------------

@@ -406,6 +406,18 @@ def test_robot_speed_is_never_extrapolated_past_the_joint_stream():
     np.testing.assert_allclose(speed, [np.nan, np.nan, 0.1, np.nan])
 
 
+def test_robot_speed_is_in_the_tracker_clocks_seconds():
+    """A tool moving at 0.2 m/s of robot time, seen by a tracker whose clock gains 1000 ppm
+    (tracker = robot + offset + drift (robot - t_ref), the module doc): 0.2 / 1.001 m per
+    tracker second, as the tracker's own differencing of its samples measures it."""
+    joint_t = np.arange(0.0, 10.0, 0.008)
+    positions = np.column_stack([0.2 * joint_t, np.zeros_like(joint_t), np.zeros_like(joint_t)])
+    offset, drift, t_ref = 0.25, 1000.0, 0.0
+    tracker_t = offset + np.arange(1.0, 9.0, 0.1) * (1.0 + drift * 1e-6)
+    speed = sync._robot_speed_at(tracker_t, offset, drift, t_ref, joint_t, positions)
+    np.testing.assert_allclose(speed[1:-1], 0.2 / 1.001, rtol=1e-9)
+
+
 def test_fine_clock_fit_is_exact_on_noise_free_speeds():
     """``_fit_offset`` recovers offset and drift from tracker speeds made by its own model
     with the truth (50 ppm over 100 s): to 1 us and 0.01 ppm, from a start 2 ms off."""
