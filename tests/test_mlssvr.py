@@ -441,9 +441,10 @@ def test_the_default_mlssvr_fit_is_the_toolboxs_10_fold_search():
     assert (model.gamma, model.lam) == (reference.best["gamma"], reference.best["lam"])
 
 
-def test_the_mlssvr_search_names_its_choices_and_needs_two_folds():
+def test_the_mlssvr_search_names_its_choices_and_needs_two_folds(tmp_path):
     """choose_hyperparameters: an unknown search is an error listing the three; cv=2 is
-    the fewest folds, cv=1 a one-line usage error."""
+    the fewest folds, cv=1 a one-line usage error. The given search needs both gamma and
+    lam; values below 1 are kept in its model file."""
     from beyond_data import general_joints, measure, true_robot
 
     from calib_lib.calibrate import models
@@ -459,15 +460,14 @@ def test_the_mlssvr_search_names_its_choices_and_needs_two_folds():
     message = r"^search: expected one of shuffled, grouped, given, got 'bogus'$"
     with pytest.raises(ValueError, match=message):
         choose_hyperparameters(*args, "bogus", 10, 0)
-    given = models.fit(
-        "mlssvr",
-        StaticSamples(measured.q, measured.xyz, np.arange(20)),
-        robot,
-        search="given",
-        gamma=1.0,
-        lam=1.0,
-    )
-    assert given.search_table is None and (given.gamma, given.lam) == (1.0, 1.0)
+    samples = StaticSamples(measured.q, measured.xyz, np.arange(20))
+    given = models.fit("mlssvr", samples, robot, search="given", gamma=0.25, lam=0.5)
+    assert given.search_table is None and (given.gamma, given.lam) == (0.25, 0.5)
+    again = models.load(models.save(given, tmp_path / "given.json"))
+    assert (again.search, again.gamma, again.lam) == ("given", 0.25, 0.5)
+    for one in ({"gamma": 0.25}, {"lam": 0.5}):
+        with pytest.raises(ValueError, match=r"^search 'given': pass gamma and lam$"):
+            models.fit("mlssvr", samples, robot, search="given", **one)
     gamma, lam, table = choose_hyperparameters(*args, "shuffled", 2, 0)
     best = table.loc[table["mse"].idxmin()]
     assert (gamma, lam) == (2.0 ** best["log2_gamma"], 2.0 ** best["log2_lam"])
