@@ -311,7 +311,9 @@ def estimate_clock(
     )
     speed_r[~np.isfinite(_on_grid(joint_t, joint_t, grid_r, settings.max_joint_gap_s))] = np.nan
     tracker_speed = central_speed(tracker_t, tracker_xyz)
-    speed_t = _on_grid(tracker_t, tracker_speed, grid_t, 2.5 * GRID_S)
+    # no gap limit of its own: across a tracker gap of more than 0.25 s both samples
+    # around it have no central speed, so the grid points between them are NaN already
+    speed_t = _on_grid(tracker_t, tracker_speed, grid_t, np.inf)
     min_overlap = max(int(0.2 * min(len(grid_r), len(grid_t))), 100)
     lags, r = _masked_correlation(speed_r, speed_t, min_overlap)
     peak = int(np.argmax(r))

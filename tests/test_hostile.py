@@ -422,3 +422,28 @@ def test_whole_numbers_of_a_model_file_at_their_bounds():
     for wrong in ([-1, 3], [3, 6], [2.5]):
         with pytest.raises(fields.ModelFileError, match=r"^k: expected whole numbers in \[0, 5\]$"):
             fields.integers({"k": wrong}, "k", (None,), 0, 5)
+
+
+def test_numbers_flags_and_shapes_of_a_model_file_at_their_edges():
+    """``fields``: a limit and a range's ends are accepted themselves, and the messages
+    name the key, the expected shape (N for any length) and what was found."""
+    from calib_lib.calibrate.models import fields
+
+    assert fields.array({"v": [-100.0, 100.0]}, "v", (2,), 100.0).tolist() == [-100.0, 100.0]
+    assert fields.number({"x": 0.0}, "x", 0.0, 1.0) == 0.0
+    assert fields.number({"x": 1.0}, "x", 0.0, 1.0) == 1.0
+    for wrong, message in (
+        (
+            [[1.0, 2.0], [3.0]],
+            r"^v: expected numbers of shape \(N, 2\), got \[\[1\.0, 2\.0\], \[3\.0\]\]$",
+        ),
+        ([1.0, 2.0], r"^v: expected numbers of shape \(N, 2\), got \[1\.0, 2\.0\]$"),
+    ):
+        with pytest.raises(fields.ModelFileError, match=message):
+            fields.array({"v": wrong}, "v", (None, 2))
+    assert fields.flags({"f": [True, False, True]}, "f", 3).tolist() == [True, False, True]
+    for wrong in ([True, False], [True, False, 1], "yes"):
+        with pytest.raises(fields.ModelFileError, match=r"^f: expected 3 true/false values$"):
+            fields.flags({"f": wrong}, "f", 3)
+    with pytest.raises(fields.ModelFileError, match=r"^f: expected true or false, got 'yes'$"):
+        fields.flag({"f": "yes"}, "f")

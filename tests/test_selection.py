@@ -205,7 +205,9 @@ def test_auto_adds_nothing_when_the_simulated_truth_has_no_such_terms():
 
     rec, samples = _simulated(2)
     model = AutoModel.fit(samples, rec.robot)
-    assert model.terms == selection.Terms()
+    assert model.terms == selection.Terms() and model.conditions == ()
+    kernel = [step for step in model.selection.steps if step["stage"] == "kernel"]
+    assert len(kernel) == 1 and not kernel[0]["accepted"]  # tried by default, refused
 
 
 def test_kernel_search_extends_gamma_and_lambda_past_their_edges_but_not_the_width():
@@ -229,6 +231,7 @@ def test_kernel_search_extends_gamma_and_lambda_past_their_edges_but_not_the_wid
 
 
 def test_auto_model_file_whose_terms_disagree_with_its_model_is_refused(tmp_path):
+    import dataclasses
     import json
 
     from calib_lib.calibrate import models
@@ -236,7 +239,10 @@ def test_auto_model_file_whose_terms_disagree_with_its_model_is_refused(tmp_path
     from calib_lib.errors import DatasetError
 
     robot, samples = _samples([(1, 13, 60e-6, 0.3)], n=150)
-    path = models.save(AutoModel.fit(samples, robot, kernel=False), tmp_path / "auto.json")
+    model = AutoModel.fit(samples, robot, kernel=False)
+    twin = dataclasses.replace(model)  # compares and hashes by identity, as every model
+    assert model == model and model != twin and len({model, twin, model}) == 2
+    path = models.save(model, tmp_path / "auto.json")
     spec = json.loads(path.read_text())
     assert spec["terms"]["harmonics"] == [[1, 13]]
     spec["terms"]["harmonics"] = [[1, 14]]

@@ -697,11 +697,10 @@ def test_a_static_dataset_names_the_recordings_robot_file_by_its_absolute_path(
     np.testing.assert_array_equal(static.robot.tool, data.robot.tool)
 
 
-def test_the_peak_ratio_looks_past_2_s_around_the_peak():
-    """Joint 1 alone turns in 25 random velocity bumps and their echoes 2.5 s later at half
-    height: the tool speed's correlation has a side peak 2-3 s from the main one, and the
-    peak ratio (module doc: over the best other local maximum more than 2 s away) is the
-    main peak over that side peak; counted here from the returned correlation."""
+def _echoed_bumps():
+    """(joint_t, q, tracker_t, tracker_xyz) of 30 s in which joint 1 alone turns in 25
+    random velocity bumps and their echoes 2.5 s later at half height; noise-free, the
+    tracker's clock 0.3 s ahead."""
     rng = np.random.default_rng(7)
     centres, heights = rng.uniform(3.0, 23.0, 25), rng.uniform(0.1, 0.4, 25)
     centres, heights = np.append(centres, centres + 2.5), np.append(heights, 0.5 * heights)
@@ -714,8 +713,14 @@ def test_the_peak_ratio_looks_past_2_s_around_the_peak():
 
     joint_t = np.arange(0.0, 30.0, 0.004)
     robot_times = np.arange(0.05, 30.0, 0.1)
-    tracker_xyz = kinematics.fk(UR5, joints(robot_times))
-    clock = sync.estimate_clock(joint_t, joints(joint_t), robot_times + 0.3, tracker_xyz, UR5)
+    return joint_t, joints(joint_t), robot_times + 0.3, kinematics.fk(UR5, joints(robot_times))
+
+
+def test_the_peak_ratio_looks_past_2_s_around_the_peak():
+    """Echoed bumps: the tool speed's correlation has a side peak 2-3 s from the main one,
+    and the peak ratio (module doc: over the best other local maximum more than 2 s away)
+    is the main peak over that side peak; counted here from the returned correlation."""
+    clock = sync.estimate_clock(*_echoed_bumps(), UR5)
     r, lags = clock.correlation, clock.lags_s
     peak = int(np.argmax(r))
     maxima = np.flatnonzero((r[1:-1] > r[:-2]) & (r[1:-1] > r[2:])) + 1
@@ -724,6 +729,28 @@ def test_the_peak_ratio_looks_past_2_s_around_the_peak():
     assert 2.0 < abs(lags[side] - lags[peak]) < 3.0
     assert clock.peak_ratio == pytest.approx(r[peak] / r[side], rel=1e-12)
     assert abs(clock.offset_s - 0.3) < 1e-7
+
+
+def test_the_peak_thresholds_accept_their_own_values():
+    """min_correlation and min_peak_ratio are the least accepted: a recording whose peak
+    correlation or ratio equals the setting is synchronised, the next float above it is
+    refused with the message that gives both values and both settings."""
+    streams = _echoed_bumps()
+    clock = sync.estimate_clock(*streams, UR5)
+    r, ratio = float(clock.correlation.max()), clock.peak_ratio
+    assert 0.8 < r < 1.0 and 1.05 < ratio < 10.0
+    for name, value in (("min_correlation", r), ("min_peak_ratio", ratio)):
+        at = sync.estimate_clock(*streams, UR5, sync.SyncSettings(**{name: value}))
+        assert at.offset_s == clock.offset_s, name
+        above = sync.SyncSettings(**{name: float(np.nextafter(value, 2.0 * value))})
+        with pytest.raises(io.DatasetError) as refused:
+            sync.estimate_clock(*streams, UR5, above)
+        assert str(refused.value) == (  # <input>: the streams came from no file
+            f"<input>: no clear correlation peak between the robot and tracker speeds (peak "
+            f"correlation {r:.2f}, needs {above.min_correlation}; peak ratio {ratio:.2f}, "
+            f"needs {above.min_peak_ratio}): the streams do not overlap in time, or come "
+            "from different runs"
+        )
 
 
 def test_central_speed_needs_neighbours_within_a_quarter_second():
@@ -749,17 +776,20 @@ def test_static_runs_break_at_gaps_longer_than_max_step():
         assert sync.static_runs(t, speed, 1e-3, 0, 3)[1].tolist() == groups, gap
 
 
-@pytest.mark.parametrize("points, message", [(19, "streams too short"), (20, "no clock offset")])
+TOO_SHORT = r"^<input>: streams too short to synchronise \(19 and 19 samples at 10 Hz\)$"
+NO_OVERLAP = (
+    r"^<input>: no clock offset gives the joint and tracker streams 100 common samples at 10 Hz "
+    r"with motion \(10 s\): the streams are too short, or the robot does not move$"
+)
+
+
+@pytest.mark.parametrize("points, message", [(19, TOO_SHORT), (20, NO_OVERLAP)])
 def test_the_coarse_grids_need_20_points(points, message):
-    """Streams of 19 grid points (1.9 s at 10 Hz) are too short; 20 pass that check and
-    then have no lag with the 100 common samples the correlation needs."""
+    """Streams of 19 grid points (1.9 s at 10 Hz, both) are too short; 20 pass that check
+    and then have no lag with the 100 common samples the correlation needs."""
     joint_t = np.arange(int(points * 25) + 1) * 0.004  # up to points * 0.1 s
     robot_times = np.arange(points + 1) * 0.1 + 0.05
     q = _moves_between_still_ends(joint_t, 30.0)  # its first 2 s
     tracker_xyz = kinematics.fk(UR5, _moves_between_still_ends(robot_times, 30.0))
-    full = (
-        "no clock offset gives the joint and tracker streams 100 common samples at 10 Hz "
-        "with motion \\(10 s\\): the streams are too short, or the robot does not move$"
-    )
-    with pytest.raises(io.DatasetError, match=full if points == 20 else message):
+    with pytest.raises(io.DatasetError, match=message):
         sync.estimate_clock(joint_t, q, robot_times, tracker_xyz, UR5)
