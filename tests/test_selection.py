@@ -371,15 +371,15 @@ def test_auto_needs_three_samples_per_inner_fold(monkeypatch):
         AutoModel.fit(samples.subset(np.arange(14)), robot)
 
 
-def test_the_hybrids_search_is_the_kernel_search_of_its_geometric_residuals():
+def test_the_hybrids_search_is_the_kernel_search_of_its_geometric_residuals(capsys):
     """HybridModel.fit without hyperparameters: its search is ``kernel_search`` on the
     residuals (m) of its geometric part, called here directly (the same table, in mm^2,
     and choice), and its kernel an rbf MLS-SVR of them in mm; two groups are the fewest
-    the search folds, one is an error; a file whose kernel is not rbf on residuals in mm
-    is refused."""
+    the search folds, one is an error, and so are 2 folds the fewest asked for; the search
+    prints nothing; a file whose kernel is not rbf on residuals in mm is refused."""
     from calib_lib.calibrate import models
     from calib_lib.calibrate.models import hybrid
-    from calib_lib.errors import DatasetError
+    from calib_lib.errors import DatasetError, UsageError
     from calib_lib.mlssvr import MLSSVR
 
     robot, samples = _samples(n=60)
@@ -398,6 +398,11 @@ def test_the_hybrids_search_is_the_kernel_search_of_its_geometric_residuals():
     np.testing.assert_allclose(model.predict(samples.q), expected, rtol=0, atol=1e-12)
     two = hybrid.kernel_search(samples.q, residual_m, np.arange(60) % 2)
     assert set(two.best) >= {"gamma", "lam", "p"}
+    capsys.readouterr()
+    two_folds = hybrid.kernel_search(samples.q, residual_m, samples.group, cv=2)
+    assert capsys.readouterr() == ("", "") and not two_folds.table.equals(direct.table)
+    with pytest.raises(UsageError, match=r"^cv=1: the hybrid model's search needs at least 2 f"):
+        hybrid.kernel_search(samples.q, residual_m, samples.group, cv=1)
     with pytest.raises(DatasetError, match=r"needs samples of at least 2 groups, got 1$"):
         hybrid.kernel_search(samples.q, residual_m, np.zeros(60))
     spec = model.to_dict()

@@ -605,6 +605,20 @@ def test_a_drift_window_needs_20_moving_samples_from_its_first_to_the_joint_stre
         assert sync._window_offsets(tracker_t, slow, joint_t, path, 0.0, 10.0)[0].size == 0
 
 
+def test_drift_windows_end_before_their_upper_edge():
+    """``_window_offsets`` (1 s windows from the first sample, times binary-exact): a
+    tracker sample on a window's upper edge is the next window's first, not also the
+    last of its own: 19 moving samples below the edge and one on it leave the first
+    window untimed."""
+    joint_t = np.arange(769) / 256.0  # 0 .. 3 s
+    path = np.column_stack([0.1 * joint_t, np.zeros_like(joint_t), np.zeros_like(joint_t)])
+    tracker_t = np.arange(97) / 32.0  # 32 samples per window
+    speed = np.full(len(tracker_t), 0.1)
+    speed[19:32] = 0.0  # 19 moving in [0, 1), the sample at 1.0 moving
+    centres, _ = sync._window_offsets(tracker_t, speed, joint_t, path, 0.0, 1.0)
+    np.testing.assert_array_equal(centres, [1.5, 2.5])
+
+
 def test_the_final_fit_starts_from_the_line_through_three_windows_or_more():
     """``_drift_start``: with 3 timed windows the line through their offsets (intercept s,
     slope in ppm); with 2, the coarse offset and no drift."""
@@ -640,6 +654,9 @@ def test_resampling_includes_both_ends_of_the_joint_stream():
     q, matched = sync.resample_joints(far, np.outer(far, np.ones(6)), ends, max_gap_s=0.05)
     assert matched.all()  # a joint sample itself needs no bridge across its gap
     np.testing.assert_array_equal(q[:, 0], ends)
+    inside_gaps = np.array([-0.5, far[-1] - 0.5])  # within the first and the last interval
+    q, matched = sync.resample_joints(far, np.outer(far, np.ones(6)), inside_gaps, 0.05)
+    assert not matched.any() and np.isnan(q).all()
 
 
 def test_robot_speed_needs_its_whole_window_inside_the_joint_stream():
