@@ -244,7 +244,8 @@ def _hashes(folder):
 
 def test_joint_gap_at_its_edge(tmp_path):
     """Joint samples missing for 0.1 s around a tracker sample's robot time leave it without
-    angles (max_joint_gap_s 0.05 s by default); missing for 0.04 s, they are bridged."""
+    angles (max_joint_gap_s 0.05 s by default); missing for 0.04 s, they are bridged. A gap
+    of exactly max_gap_s (binary-exact here) is bridged, one a float longer is not."""
     _, data, _ = _recorded(tmp_path, "quick", 2)
     base = sync.synchronize(data.joints, data.tracker, data.robot)
     target = base.clock.robot_time(data.tracker.t[len(data.tracker.t) // 2])
@@ -254,6 +255,11 @@ def test_joint_gap_at_its_edge(tmp_path):
         joints = io.JointStream(data.joints.t[keep], data.joints.q[keep], data.joints.path)
         dropped[half_gap] = sync.synchronize(joints, data.tracker, data.robot).counts["dropped"]
     assert dropped == {0.02: base.counts["dropped"], 0.05: base.counts["dropped"] + 1}
+    joint_t = np.array([0.0, 0.0625, 0.125])  # a gap of exactly max_gap_s is bridged
+    joint_q = np.outer(joint_t, np.ones(6))
+    for max_gap, matched in ((0.0625, True), (np.nextafter(0.0625, 0.0), False)):
+        q, valid = sync.resample_joints(joint_t, joint_q, np.array([0.03125]), max_gap)
+        assert valid[0] == matched and (q[0, 0] == 0.03125 if matched else np.isnan(q[0, 0]))
 
 
 def test_dwells_of_three_samples_are_kept(tmp_path):
