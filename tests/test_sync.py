@@ -142,7 +142,8 @@ def test_gap_in_the_joint_stream_is_not_bridged(tmp_path):
 
 def test_static_threshold_at_its_edge():
     """A tool creeping at 1.99 mm/s is static, at 2.01 mm/s it is not (2 mm/s threshold);
-    noise-free 10 Hz positions, so the one-sided speeds are exact."""
+    noise-free 10 Hz positions, so the one-sided speeds are exact. Static is strictly
+    below the threshold: a speed of exactly 2 mm/s is not."""
     t = np.arange(30) * 0.1
     speeds = np.repeat([1.99e-3, 0.5, 2.01e-3], 10)  # creep, a move, creep (m/s)
     x = np.concatenate([[0.0], np.cumsum(speeds[:-1] * 0.1)])
@@ -156,6 +157,8 @@ def test_static_threshold_at_its_edge():
     assert set(group[:11]) == {0} and set(group[11:]) == {-1}
     higher = sync.static_runs(t, speed, 2.02e-3, 0, 3)[0]
     assert np.flatnonzero(higher).tolist() == list(range(11)) + list(range(20, 30))
+    for speed, static in ((2e-3, False), (np.nextafter(2e-3, 0.0), True)):  # below, strictly
+        assert sync.static_runs(t[:5], np.full(5, speed), 2e-3, 0, 3)[0].tolist() == [static] * 5
 
 
 def test_static_runs_shorter_than_min_run_are_dropped():
