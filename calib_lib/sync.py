@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass, field, replace
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -365,7 +366,7 @@ def _window_offsets(tracker_t, tracker_speed, joint_t, positions, offset, window
         return np.array([]), np.array([])
     edges = np.arange(robot_t[inside][0], robot_t[inside][-1] + window_s, window_s)
     centres, offsets = [], []
-    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+    for lo, hi in pairwise(edges):
         sel = inside & (robot_t >= lo) & (robot_t < hi)
         if np.count_nonzero(sel & (tracker_speed > 0.01)) < 20:
             continue  # too little motion in this window to time it
