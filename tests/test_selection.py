@@ -376,7 +376,8 @@ def test_the_hybrids_search_is_the_kernel_search_of_its_geometric_residuals(caps
     residuals (m) of its geometric part, called here directly (the same table, in mm^2,
     and choice), and its kernel an rbf MLS-SVR of them in mm; two groups are the fewest
     the search folds, one is an error, and so are 2 folds the fewest asked for; the search
-    prints nothing; a file whose kernel is not rbf on residuals in mm is refused."""
+    prints nothing; a file whose kernel is not rbf on residuals in mm, or whose samples'
+    angles lie beyond 100 rad, is refused; 10 samples are the fewest it fits."""
     from calib_lib.calibrate import models
     from calib_lib.calibrate.models import hybrid
     from calib_lib.errors import DatasetError, UsageError
@@ -412,3 +413,15 @@ def test_the_hybrids_search_is_the_kernel_search_of_its_geometric_residuals(caps
             models.ModelFileError, match=rf"^{key}: '{value}' is not one of {allowed}$"
         ):
             models.from_dict(spec | {"svr": svr})
+    x_fit = np.array(spec["svr"]["X_fit"])
+    x_fit[0, 0] = 100.0  # joint angles of the kernel's samples within +-100 rad
+    again = models.from_dict(spec | {"svr": spec["svr"] | {"X_fit": x_fit.tolist()}})
+    assert again.svr.X_fit_[0, 0] == 100.0
+    x_fit[0, 0] = 100.5
+    with pytest.raises(models.ModelFileError, match=r"^X_fit: 100\.5 lies beyond \+-100$"):
+        models.from_dict(spec | {"svr": spec["svr"] | {"X_fit": x_fit.tolist()}})
+    given = {"gamma": 8.0, "lam": 0.25, "p": 2.0}
+    assert hybrid.HybridModel.fit(samples.subset(np.arange(10)), robot, **given).svr
+    message = r"the hybrid model needs at least 10 static samples, got 9$"
+    with pytest.raises(DatasetError, match=message):
+        hybrid.HybridModel.fit(samples.subset(np.arange(9)), robot, **given)
