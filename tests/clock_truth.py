@@ -29,5 +29,5 @@ def assert_clock(result, rec, truth, within=CLOCK_S):
     robot_t = clock.robot_time(rec.tracker_t)
     assert np.abs(robot_t - rec.tracker_robot_t).max() < within
     assert np.abs(clock.tracker_time(rec.tracker_robot_t) - rec.tracker_t).max() < within
-    if span > 300:  # ten minutes pin the drift to about a ppm (0.87 ppm measured at worst)
+    if span > 300:  # ten minutes pin the drift to about a ppm (0.85 ppm measured at worst)
         assert abs(clock.drift_ppm - truth["drift_ppm"]) < 1.0
