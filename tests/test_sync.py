@@ -403,8 +403,9 @@ def test_values_on_the_correlation_grid_stop_at_gaps_and_ends():
 
 def test_robot_speed_is_never_extrapolated_past_the_joint_stream():
     """``_robot_speed_at`` (central differences of tracker samples 0.1 s apart): finite when
-    both neighbours lie within the joint stream, one 4 ms inside its start or its end; NaN
-    when a neighbour lies before the start or past the end."""
+    both neighbours lie within the joint stream, one 4 ms inside its start or its end, or
+    on its first or last sample; NaN when a neighbour lies before the start or past the
+    end."""
     joint_t = np.arange(0.0, 1.0001, 0.008)
     positions = np.column_stack([0.1 * joint_t, np.zeros_like(joint_t), np.zeros_like(joint_t)])
     tracker_t = joint_t[-1] + np.array([-0.204, -0.104, -0.004, 0.096])
@@ -413,6 +414,11 @@ def test_robot_speed_is_never_extrapolated_past_the_joint_stream():
     tracker_t = joint_t[0] + np.array([-0.096, 0.004, 0.104, 0.204])
     speed = sync._robot_speed_at(tracker_t, 0.0, 0.0, 0.0, joint_t, positions)
     np.testing.assert_allclose(speed, [np.nan, np.nan, 0.1, np.nan])
+    joint_t = np.arange(129) / 128.0  # binary-exact: neighbours on the stream's ends
+    positions = np.column_stack([0.1 * joint_t, np.zeros_like(joint_t), np.zeros_like(joint_t)])
+    for tracker_t in (np.array([0.0, 0.125, 0.25]), np.array([0.75, 0.875, 1.0])):
+        speed = sync._robot_speed_at(tracker_t, 0.0, 0.0, 0.0, joint_t, positions)
+        np.testing.assert_allclose(speed, [np.nan, 0.1, np.nan], rtol=1e-12)
 
 
 def test_robot_speed_is_in_the_tracker_clocks_seconds():
@@ -786,6 +792,19 @@ def test_central_speed_needs_neighbours_within_a_quarter_second():
     t = np.array([0.0, 0.125, 0.25, 0.390625, 0.5])  # spans 0.25, 0.265625, 0.25
     xyz = np.column_stack([2.0 * t, np.zeros(5), np.zeros(5)])
     np.testing.assert_array_equal(sync.central_speed(t, xyz), [np.nan, 2.0, np.nan, 2.0, np.nan])
+    np.testing.assert_array_equal(sync.central_speed(t[:3], xyz[:3]), [np.nan, 2.0, np.nan])
+    np.testing.assert_array_equal(sync.central_speed(t[:2], xyz[:2]), [np.nan, np.nan])
+
+
+def test_static_speed_is_the_smaller_one_sided_speed_within_0_15_s():
+    """``static_speed``: each sample's smaller one-sided speed; a step longer than 0.15 s
+    (the default) gives no one-sided speed across it. A tool at 1 mm/s stops across a
+    gap: across 0.14 s the sample before the gap sees the stop, across 0.16 s it does not."""
+    for gap, before_gap in ((0.14, 0.0), (0.16, 1e-3)):
+        t = np.array([0.0, 0.1, 0.2, 0.2 + gap, 0.3 + gap])
+        x = np.array([0.0, 1e-4, 2e-4, 2e-4, 2e-4])  # m
+        speed = sync.static_speed(t, np.column_stack([x, np.zeros(5), np.zeros(5)]))
+        np.testing.assert_allclose(speed, [1e-3, 1e-3, before_gap, 0.0, 0.0], atol=1e-15)
 
 
 def test_static_runs_break_at_gaps_longer_than_max_step():
