@@ -441,15 +441,16 @@ def test_the_default_mlssvr_fit_is_the_toolboxs_10_fold_search():
     assert (model.gamma, model.lam) == (reference.best["gamma"], reference.best["lam"])
 
 
-def test_the_mlssvr_search_names_its_choices_and_needs_two_folds(tmp_path):
+def test_the_mlssvr_search_names_its_choices_and_needs_two_folds(tmp_path, capsys):
     """choose_hyperparameters: an unknown search is an error listing the three; cv=2 is
     the fewest folds, cv=1 a one-line usage error. The given search needs both gamma and
-    lam; values below 1 are kept in its model file."""
+    lam; values below 1 are kept in its model file. One sample allows no fold, two no fit;
+    the search prints nothing."""
     from beyond_data import general_joints, measure, true_robot
 
     from calib_lib.calibrate import models
     from calib_lib.calibrate.models.regression import choose_hyperparameters
-    from calib_lib.errors import UsageError
+    from calib_lib.errors import DatasetError, UsageError
     from calib_lib.io import StaticSamples
     from calib_lib.robot import kinematics
 
@@ -468,7 +469,16 @@ def test_the_mlssvr_search_names_its_choices_and_needs_two_folds(tmp_path):
     for one in ({"gamma": 0.25}, {"lam": 0.5}):
         with pytest.raises(ValueError, match=r"^search 'given': pass gamma and lam$"):
             models.fit("mlssvr", samples, robot, search="given", **one)
+    capsys.readouterr()
     gamma, lam, table = choose_hyperparameters(*args, "shuffled", 2, 0)
+    assert capsys.readouterr() == ("", "")
+    message = r"search 'shuffled': needs at least 2 folds, the samples allow 1$"
+    with pytest.raises(DatasetError, match=message):
+        choose_hyperparameters(phi[:1], measured.xyz[:1], [0], "shuffled", 10, 0)
+    with pytest.raises(
+        DatasetError, match=r"the MLS-SVR fit needs at least 3 static samples, got 2$"
+    ):
+        models.fit("mlssvr", samples.subset(np.arange(2)), robot)
     best = table.loc[table["mse"].idxmin()]
     assert (gamma, lam) == (2.0 ** best["log2_gamma"], 2.0 ** best["log2_lam"])
     with pytest.raises(UsageError, match=r"^cv=1: the search needs at least 2 folds$"):

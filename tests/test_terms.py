@@ -159,8 +159,10 @@ def test_terms_need_their_channels():
         DatasetError, match=r"the drift term needs the samples' time \(a time column\)$"
     ):
         GeometricModel.fit(samples, robot, drift=True)
+    plain = GeometricModel.fit(samples, robot)
     with pytest.raises(ValueError, match=r"^thermal_growth: the model has no temperature term$"):
-        GeometricModel.fit(samples, robot).thermal_growth()
+        plain.thermal_growth()
+    assert plain.reference_temperature == 0.0 and plain.reference_time == 0.0  # none: 0
     for bad in (((7, 1),), ((1, 0),), ((1, 2), (1, 2)), ((1.5, 2),), "13"):
         with pytest.raises(UsageError, match="harmonics"):
             GeometricModel.fit(samples, robot, harmonics=bad)
