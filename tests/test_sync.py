@@ -729,13 +729,14 @@ def test_a_static_dataset_names_the_recordings_robot_file_by_its_absolute_path(
     np.testing.assert_array_equal(static.robot.tool, data.robot.tool)
 
 
-def _echoed_bumps():
+def _echoed_bumps(echoes=((2.5, 0.5),)):
     """(joint_t, q, tracker_t, tracker_xyz) of 30 s in which joint 1 alone turns in 25
-    random velocity bumps and their echoes 2.5 s later at half height; noise-free, the
+    random velocity bumps and their echoes (delay s, relative height); noise-free, the
     tracker's clock 0.3 s ahead."""
     rng = np.random.default_rng(7)
-    centres, heights = rng.uniform(3.0, 23.0, 25), rng.uniform(0.1, 0.4, 25)
-    centres, heights = np.append(centres, centres + 2.5), np.append(heights, 0.5 * heights)
+    first, size = rng.uniform(3.0, 23.0, 25), rng.uniform(0.1, 0.4, 25)
+    centres = np.concatenate([first, *(first + delay for delay, _ in echoes)])
+    heights = np.concatenate([size, *(factor * size for _, factor in echoes)])
     width = 0.3  # s: each bump's velocity is Gaussian, its angle an erf step
 
     def joints(t):
@@ -748,17 +749,24 @@ def _echoed_bumps():
     return joint_t, joints(joint_t), robot_times + 0.3, kinematics.fk(UR5, joints(robot_times))
 
 
-def test_the_peak_ratio_looks_past_2_s_around_the_peak():
-    """Echoed bumps: the tool speed's correlation has a side peak 2-3 s from the main one,
-    and the peak ratio (module doc: over the best other local maximum more than 2 s away)
-    is the main peak over that side peak; counted here from the returned correlation."""
-    clock = sync.estimate_clock(*_echoed_bumps(), UR5)
+@pytest.mark.parametrize("echoes", [((2.5, 0.5),), ((1.5, 0.9), (3.0, 0.4))])
+def test_the_peak_ratio_looks_past_2_s_around_the_peak(echoes):
+    """Bumps echoed 2.5 s later at half height, or 1.5 s later at 0.9 and 3 s later at
+    0.4 of their height: the tool speed's correlation has a side peak 2-3 s from the main
+    one, or a local maximum within 2 s higher than every one beyond; the peak ratio
+    (module doc: over the best other local maximum more than 2 s away) is the main peak
+    over that side peak; counted here from the returned correlation."""
+    clock = sync.estimate_clock(*_echoed_bumps(echoes), UR5)
     r, lags = clock.correlation, clock.lags_s
     peak = int(np.argmax(r))
     maxima = np.flatnonzero((r[1:-1] > r[:-2]) & (r[1:-1] > r[2:])) + 1
+    near = maxima[(maxima != peak) & (np.abs(lags[maxima] - lags[peak]) <= 2.0)]
     others = maxima[np.abs(lags[maxima] - lags[peak]) > 2.0 + 1e-9]
     side = others[np.argmax(r[others])]
-    assert 2.0 < abs(lags[side] - lags[peak]) < 3.0
+    if len(echoes) == 1:
+        assert 2.0 < abs(lags[side] - lags[peak]) < 3.0
+    else:
+        assert r[near].max() > r[side]
     assert clock.peak_ratio == pytest.approx(r[peak] / r[side], rel=1e-12)
     assert abs(clock.offset_s - 0.3) < 1e-7
 
