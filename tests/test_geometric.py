@@ -380,8 +380,8 @@ def test_model_file_without_optional_keys_and_with_damaged_errors():
 
 def test_the_nominal_model_registers_the_nominal_robot_exactly():
     """Positions of the nominal robot in a known tracker frame (p = R fk(q) + t): the
-    nominal model finds R and t and predicts them to 1e-12 m from 3 samples; 2 are an
-    error that says how many are needed."""
+    nominal model finds R and t and predicts them to 1e-12 m from 3 samples, and so does
+    the model read back from its file; 2 are an error that says how many are needed."""
     robot, _ = true_robot(seed=8)
     rng = np.random.default_rng(21)
     rotation, translation = random_rotation(rng), np.array([1.5, -2.0, 0.7])
@@ -393,5 +393,7 @@ def test_the_nominal_model_registers_the_nominal_robot_exactly():
     other = general_joints(rng, 5)
     expected = kinematics.fk(robot, other) @ rotation.T + translation
     np.testing.assert_allclose(model.predict(other), expected, atol=1e-12)
+    again = models.from_dict(json.loads(json.dumps(model.to_dict())))  # its file, read back
+    np.testing.assert_array_equal(again.predict(other), model.predict(other))
     with pytest.raises(io.DatasetError, match=r"a rigid registration needs at least 3 static"):
         models.fit("nominal", StaticSamples(q[:2], xyz[:2], np.arange(2)), robot)

@@ -447,3 +447,5 @@ def test_numbers_flags_and_shapes_of_a_model_file_at_their_edges():
             fields.flags({"f": wrong}, "f", 3)
     with pytest.raises(fields.ModelFileError, match=r"^f: expected true or false, got 'yes'$"):
         fields.flag({"f": "yes"}, "f")
+    with pytest.raises(fields.ModelFileError, match=r"^missing key 'f'$"):
+        fields.flag({"g": True}, "f")
