@@ -390,8 +390,8 @@ def resample_joints(joint_t, joint_q, robot_t, max_gap_s: float):
     unwrapped = np.unwrap(joint_q, axis=0)
     index = np.searchsorted(joint_t, robot_t, side="right")
     valid = (robot_t >= joint_t[0]) & (robot_t <= joint_t[-1])
-    lo = np.clip(index - 1, 0, len(joint_t) - 1)
-    hi = np.clip(index, 0, len(joint_t) - 1)
+    lo = np.maximum(index - 1, 0)  # index <= len(joint_t): lo is a sample's index
+    hi = np.minimum(index, len(joint_t) - 1)
     valid &= (joint_t[hi] - joint_t[lo] <= max_gap_s) | (robot_t == joint_t[lo])
     q = np.column_stack(
         [np.interp(robot_t, joint_t, unwrapped[:, k]) for k in range(joint_q.shape[1])]

@@ -378,6 +378,8 @@ def test_the_hybrids_search_is_the_kernel_search_of_its_geometric_residuals(caps
     the search folds, one is an error, and so are 2 folds the fewest asked for; the search
     prints nothing; a file whose kernel is not rbf on residuals in mm, or whose samples'
     angles lie beyond 100 rad, is refused; 10 samples are the fewest it fits."""
+    import dataclasses
+
     from calib_lib.calibrate import models
     from calib_lib.calibrate.models import hybrid
     from calib_lib.errors import DatasetError, UsageError
@@ -397,6 +399,10 @@ def test_the_hybrids_search_is_the_kernel_search_of_its_geometric_residuals(caps
     svr = MLSSVR(kernel="rbf", **model.hyperparameters).fit(samples.q, residual_m * 1e3)
     expected = model.geometric.predict(samples.q) + svr.predict(samples.q) / 1e3  # mm to m
     np.testing.assert_allclose(model.predict(samples.q), expected, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(model.svr.alpha_, svr.alpha_, rtol=1e-9)  # in mm, as filed
+    np.testing.assert_allclose(model.svr.b_, svr.b_, rtol=1e-9)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        direct.extended = "changed"
     two = hybrid.kernel_search(samples.q, residual_m, np.arange(60) % 2)
     assert set(two.best) >= {"gamma", "lam", "p"}
     capsys.readouterr()

@@ -38,7 +38,8 @@ from calib_lib.robot.robots import Robot
 GAMMAS = 2.0 ** np.arange(-9, 12, 4)
 LAMS = 2.0 ** np.arange(-10, 11, 4)
 PS = 2.0 ** np.arange(-1, 6, 2)
-SCALE = 1e3  # residuals are fitted in mm, so that gamma has the toolbox's scale
+SCALE = 1e3  # residuals are fitted in mm: the search's MSE in mm^2, alpha and b in mm
+# (the fit is linear in the residuals, so the hyperparameters chosen do not depend on it)
 EXTENDED = ("gamma", "lam")  # the axes a search may extend
 MAX_EXTENSIONS = 2  # rounds of steps past a grid edge, per search (flat CV surfaces wander)
 
