@@ -426,6 +426,13 @@ def test_the_hybrids_search_is_the_kernel_search_of_its_geometric_residuals(caps
     x_fit[0, 0] = 100.5
     with pytest.raises(models.ModelFileError, match=r"^X_fit: 100\.5 lies beyond \+-100$"):
         models.from_dict(spec | {"svr": spec["svr"] | {"X_fit": x_fit.tolist()}})
+    small = {"gamma": 0.5, "lam": 0.25, "p": 0.125, "b": [1.0, -2.0, 1e5]}  # b in mm: 100 m
+    again = models.from_dict(spec | {"svr": spec["svr"] | small})
+    assert (again.svr.gamma, again.svr.lam, again.svr.p) == (0.5, 0.25, 0.125)
+    assert again.svr.b_.tolist() == [1.0, -2.0, 1e5]
+    with pytest.raises(models.ModelFileError, match=r"^b: 100001 lies beyond \+-100000$"):
+        models.from_dict(spec | {"svr": spec["svr"] | {"b": [0.0, 0.0, 100001.0]}})
+    assert model.geometric.robust == ""  # the default: no robust loss
     given = {"gamma": 8.0, "lam": 0.25, "p": 2.0}
     assert hybrid.HybridModel.fit(samples.subset(np.arange(10)), robot, **given).svr
     message = r"the hybrid model needs at least 10 static samples, got 9$"
