@@ -309,6 +309,35 @@ def test_position_jumps_at_their_edge():
     assert not sync.position_jumps(far[2:6]).any()
 
 
+def test_position_jumps_are_measured_from_the_median_of_the_five_around():
+    """``position_jumps`` against the module doc's rule computed here: the median of the
+    five samples around each (mirrored at the ends), a jump when more than 0.5 m from it
+    (exactly 0.5 m is not); points at 0 or 1 m, so that many windows decide."""
+    x = np.random.default_rng(3).integers(0, 2, 40).astype(float)
+    padded = np.pad(x, 2, mode="reflect")  # numpy's reflect is scipy's mirror
+    median = np.array([np.median(padded[i : i + 5]) for i in range(40)])
+    xyz = np.column_stack([x, np.zeros(40), np.zeros(40)])
+    expected = np.abs(x - median) > 0.5
+    assert 5 < expected.sum() < 35
+    np.testing.assert_array_equal(sync.position_jumps(xyz), expected)
+    edge = np.zeros((5, 3))
+    edge[2, 0] = 0.5
+    assert not sync.position_jumps(edge).any()
+
+
+def test_tracker_points_at_the_origin_are_dropped_even_in_a_row(tmp_path):
+    """Three tracker samples at exactly (0, 0, 0) in a row (a lost lock): dropped as
+    outliers, although the median of the five around the middle one is the origin too;
+    a point with only one coordinate 0 (the tracker frame moved to put it there) is kept."""
+    _, data, _ = _recorded(tmp_path, "quick", 1)
+    xyz = data.tracker.xyz - [data.tracker.xyz[200, 0], 0.0, 0.0]
+    assert xyz[200, 0] == 0.0
+    xyz[100:103] = 0.0
+    tracker = io.TrackerStream(data.tracker.t, xyz, data.tracker.path)
+    _, _, kept = sync.without_outliers(data.joints, tracker, data.robot)
+    assert kept.sum() == len(kept) - 3 and not kept[100:103].any()
+
+
 def test_a_stream_longer_than_a_day_is_refused(tmp_path):
     """A tracker stream of 86400.5 s at 10 Hz is refused (the limit is one day, 86400 s);
     one of exactly 86400 s (1 Hz, whole seconds) is not."""
