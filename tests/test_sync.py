@@ -500,9 +500,10 @@ def test_peak_ratio_of_a_single_peak_is_infinite():
 
 def test_a_saved_synchronisation_loads_back_as_it_was(tmp_path):
     """``save`` then ``load`` (the run folder's static/ dataset): the clock with its
-    evidence, every array, the counts and the settings come back; saving again replaces
-    it; a folder without its arrays is a one-line error naming it."""
-    _, data, _ = _recorded(tmp_path / "raw", "quick", 1)
+    evidence, every array (a temperature channel too), the counts and the settings come
+    back; saving again replaces it; a folder without its arrays is a one-line error
+    naming it."""
+    _, data, _ = _recorded(tmp_path / "raw", "quick", 1, thermal=2.0)  # a temperature channel
     settings = sync.SyncSettings(min_run=4)
     result = sync.synchronize(data.joints, data.tracker, data.robot, settings)
     folder = sync.save(result, data, tmp_path / "static")
@@ -528,7 +529,10 @@ def test_a_saved_synchronisation_loads_back_as_it_was(tmp_path):
         np.testing.assert_array_equal(getattr(again.clock, name), getattr(result.clock, name))
     for name in ("time", "q", "xyz", "group", "tracker_speed", "static"):
         np.testing.assert_array_equal(getattr(again, name), getattr(result, name), err_msg=name)
-    assert again.channels.as_dict() == result.channels.as_dict()
+    channels = result.channels.as_dict()
+    assert channels["temperature"] is not None
+    for name, values in channels.items():
+        np.testing.assert_array_equal(again.channels.as_dict()[name], values, err_msg=name)
     (folder / sync.ARRAYS).unlink()
     message = r"static: not a synchronised static dataset of calib sync \(.*sync_arrays\.npz.*\)$"
     with pytest.raises(io.DatasetError, match=message):
