@@ -274,7 +274,8 @@ def test_default_run_equals_the_committed_expected_results(tmp_path, capfd):
     metrics.json and table3.csv as committed before the workbook layer was rebuilt
     (provenance aside; ``beyond.compensation`` since issue 17's compensation; the
     scenario's realism, the auto method and the hybrid's extended search since issue
-    15), to 1e-9 relative."""
+    15; the sync's drift factor since issue 18: drift -0.0132 ppm for -0.0137, every
+    other figure within 3e-6 relative, table3.csv unchanged), to 1e-9 relative."""
     from calib_lib.workbook.cli import main
 
     folder = write_recording(simulate("paper", seed=0), tmp_path / "raw")
