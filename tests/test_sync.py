@@ -34,6 +34,11 @@ def _recorded(
     return rec, io.load_dataset(folder), truth
 
 
+def _along_x(speed_m_s, t):
+    """Positions (N, 3) m of a tool moving along x at speed_m_s from 0 at t = 0 (s)."""
+    return np.column_stack([speed_m_s * t, np.zeros_like(t), np.zeros_like(t)])
+
+
 def _true_rule_count(rec):
     """Static count by the documented rule (below 2 mm/s, runs of 3 samples or more, no
     trimming) on the simulator's true tool speed."""
@@ -436,7 +441,7 @@ def test_robot_speed_is_never_extrapolated_past_the_joint_stream():
     on its first or last sample; NaN when a neighbour lies before the start or past the
     end."""
     joint_t = np.arange(0.0, 1.0001, 0.008)
-    positions = np.column_stack([0.1 * joint_t, np.zeros_like(joint_t), np.zeros_like(joint_t)])
+    positions = _along_x(0.1, joint_t)
     tracker_t = joint_t[-1] + np.array([-0.204, -0.104, -0.004, 0.096])
     speed = sync._robot_speed_at(tracker_t, 0.0, 0.0, 0.0, joint_t, positions)
     np.testing.assert_allclose(speed, [np.nan, 0.1, np.nan, np.nan])
@@ -444,7 +449,7 @@ def test_robot_speed_is_never_extrapolated_past_the_joint_stream():
     speed = sync._robot_speed_at(tracker_t, 0.0, 0.0, 0.0, joint_t, positions)
     np.testing.assert_allclose(speed, [np.nan, np.nan, 0.1, np.nan])
     joint_t = np.arange(129) / 128.0  # binary-exact: neighbours on the stream's ends
-    positions = np.column_stack([0.1 * joint_t, np.zeros_like(joint_t), np.zeros_like(joint_t)])
+    positions = _along_x(0.1, joint_t)
     for tracker_t in (np.array([0.0, 0.125, 0.25]), np.array([0.75, 0.875, 1.0])):
         speed = sync._robot_speed_at(tracker_t, 0.0, 0.0, 0.0, joint_t, positions)
         np.testing.assert_allclose(speed, [np.nan, 0.1, np.nan], rtol=1e-12)
@@ -455,7 +460,7 @@ def test_robot_speed_is_in_the_tracker_clocks_seconds():
     (tracker = robot + offset + drift (robot - t_ref), the module doc): 0.2 / 1.001 m per
     tracker second, as the tracker's own differencing of its samples measures it."""
     joint_t = np.arange(0.0, 10.0, 0.008)
-    positions = np.column_stack([0.2 * joint_t, np.zeros_like(joint_t), np.zeros_like(joint_t)])
+    positions = _along_x(0.2, joint_t)
     offset, drift, t_ref = 0.25, 1000.0, 0.0
     tracker_t = offset + np.arange(1.0, 9.0, 0.1) * (1.0 + drift * 1e-6)
     speed = sync._robot_speed_at(tracker_t, offset, drift, t_ref, joint_t, positions)
@@ -642,7 +647,7 @@ def test_a_drift_window_needs_20_moving_samples_from_its_first_to_the_joint_stre
     faster than 10 mm/s, counting one at the window's start and one at the joint stream's
     last sample; 19 are too few."""
     joint_t = np.arange(476) * 0.004  # 0 .. 1.9 s
-    path = np.column_stack([0.1 * joint_t, np.zeros_like(joint_t), np.zeros_like(joint_t)])
+    path = _along_x(0.1, joint_t)
     tracker_t = joint_t[::25]  # 20 samples 0.0 .. 1.9 s, the first and last on the ends
     speed = np.full(len(tracker_t), 0.1)
     centres, _ = sync._window_offsets(tracker_t, speed, joint_t, path, 0.0, 10.0)
@@ -659,7 +664,7 @@ def test_drift_windows_end_before_their_upper_edge():
     last of its own: 19 moving samples below the edge and one on it leave the first
     window untimed."""
     joint_t = np.arange(769) / 256.0  # 0 .. 3 s
-    path = np.column_stack([0.1 * joint_t, np.zeros_like(joint_t), np.zeros_like(joint_t)])
+    path = _along_x(0.1, joint_t)
     tracker_t = np.arange(97) / 32.0  # 32 samples per window
     speed = np.full(len(tracker_t), 0.1)
     speed[19:32] = 0.0  # 19 moving in [0, 1), the sample at 1.0 moving
