@@ -1,4 +1,5 @@
-"""Every export of a geometric model reproduces its FK to 1e-9 m, by independent FK code."""
+"""Every export of a geometric model reproduces its FK to 1e-9 m, by independent FK code
+(calibration.conf: plus 4e-12 of its longest common normal, hundreds of metres here)."""
 
 import json
 import math
@@ -14,6 +15,9 @@ from calib_lib.robot import kinematics
 from calib_lib.robot.robots import load_robot
 
 TOLERANCE = 1e-9  # m
+# calibration.conf of nearly parallel axes: common normals hundreds of metres long, whose
+# rounding (about 1e-12 of their length, depending on the processor's libm) reaches the tool
+FAR_NORMAL_TOLERANCE = 4e-12  # m per m of the longest delta_d
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +63,8 @@ def test_ur_deltas_reproduce_the_fk_through_calibration_conf(fitted):
     )
     frame = deltas["tracker_from_base"]
     positions = positions @ np.array(frame["R"]).T + frame["t_m"]
-    assert np.abs(positions - model.predict(q)).max() < TOLERANCE
+    tolerance = TOLERANCE + FAR_NORMAL_TOLERANCE * np.abs(deltas["delta_d"]).max()
+    assert np.abs(positions - model.predict(q)).max() < tolerance
     # nearly parallel joints 2-3-4: the common normals run far away, as in UR's own files
     assert abs(deltas["delta_d"][1]) > 1.0 and abs(deltas["delta_d"][2]) > 1.0
     assert abs(deltas["delta_d"][0]) < 1e-3 and abs(deltas["delta_a"][0]) < 1e-3
