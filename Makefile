@@ -9,7 +9,7 @@ GLOB ?=
 WORKERS ?=
 
 .DEFAULT_GOAL := help
-.PHONY: help venv report report-real test lint format bench lab lock clean batch mutate
+.PHONY: help venv report report-real test lint format bench lab lock clean batch mutate docs
 
 help: ## List every target with one line each
 	@awk 'BEGIN {FS = ":.*## "} /^[a-zA-Z_-]+:.*## / {printf "  %-12s %s\n", $$1, $$2}' $(MAKEFILE_LIST)
@@ -70,6 +70,9 @@ format: $(STAMP) ## Apply ruff's formatting and safe fixes
 
 bench: $(STAMP) ## Run the benchmarks; results in reports/bench/
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
+
+docs: $(STAMP) ## Build the documentation site (docs/, mkdocs.yml) offline into reports/site/
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
 
 lab: $(STAMP) ## Start JupyterLab on the project's environment (--allow-root when run as root)
 	$(BIN)/jupyter lab --notebook-dir=notebooks $(if $(filter 0,$(shell id -u)),--allow-root)

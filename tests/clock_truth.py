@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-#: the README claims the offset within 0.15 ms on the paper scenario seed 0; elsewhere
+#: docs/pipeline.md claims the offset within 0.15 ms on the paper scenario seed 0; elsewhere
 #: the clock must map every tracker sample to its robot time within 0.35 ms (with the
 #: paper scenario's AT960 typical noise, 16.5 um at 3 m: 0.31 ms measured at worst)
 CLOCK_S = 0.35e-3

@@ -222,7 +222,7 @@ def test_metrics_file_sections_merge_and_order(tmp_path):
     assert set(metrics_file.SECTIONS) >= {"dataset", "sync", "provenance"}
 
 
-#: the sections README.md and the module's docstring list, in that order
+#: the sections docs/pipeline.md and the module's docstring list, in that order
 DOCUMENTED = (
     "dataset data robot citation sync table3 table3_protocol holdout holdout_protocol "
     "hyperparameters beyond provenance"

@@ -1,7 +1,6 @@
 """The whole pipeline through papermill on small simulated data, and calib fit / predict."""
 
 import json
-import re
 from pathlib import Path
 
 import numpy as np
@@ -23,8 +22,7 @@ from calib_lib.workbook.settings import RunSettings
 
 AXES_KEYS = {"x", "y", "z", "mean"}
 STAT_KEYS = {"mae_um", "mean3d_um", "rms_um", "p95_um", "max_um", "n"}
-README = Path(__file__).resolve().parent.parent / "README.md"
-EXPECTED = Path(__file__).resolve().parent / "data" / "expected"
+BENCH = Path(__file__).resolve().parent.parent / "benchmarks" / "results"
 
 
 def _horn_registration(src, dst):
@@ -217,31 +215,11 @@ def test_real_dataset_numbers_equal_an_independent_computation(real_run):
     m = check_run_against_independent_numbers(real_run, data.poses, data.robot)
     assert m["data"] == "measured" and m["holdout_protocol"] == "group-kfold"
     assert m["holdout"]["nominal"]["n"] == len(data.poses) == 1000
-    # the README's numbers, at its precision: held-out mean 3D error 0.83 mm uncalibrated,
-    # 0.106 mm with MLS-SVR
-    assert round(m["holdout"]["nominal"]["mean3d_um"] / 1e3, 2) == 0.83
-    assert round(m["holdout"]["mlssvr"]["mean3d_um"] / 1e3, 3) == 0.106
-
-
-def test_readme_numbers_of_the_default_run():
-    """The README's default-run figures at its precision, against the committed expected
-    metrics.json (which tests/test_workbook.py ties to a fresh default run to 1e-9)."""
-    text = " ".join(README.read_text().split())
-    m = json.loads((EXPECTED / "default-metrics.json").read_text())
-    mae = re.search(r"Table 3 MAE \(mean of x, y, z\): ([\d.]+) / ([\d.]+) um", text)
-    unc, cal = m["table3"]["uncalibrated"]["mae_um"], m["table3"]["calibrated"]["mae_um"]
-    assert mae.groups() == (f"{unc['mean']:.1f}", f"{cal['mean']:.1f}")
-    held = re.search(r"MAE ([\d.]+) / ([\d.]+) um, mean 3D error ([\d.]+) / ([\d.]+) um", text)
-    nominal, mlssvr = m["holdout"]["nominal"], m["holdout"]["mlssvr"]
-    assert held.groups() == (
-        f"{nominal['mae_um']['mean']:.1f}",
-        f"{mlssvr['mae_um']['mean']:.1f}",
-        f"{nominal['mean3d_um']:.0f}",
-        f"{mlssvr['mean3d_um']:.0f}",
-    )
-    sync_line = re.search(r"seed 0: offset within ([\d.]+) ms, (\d+) static samples in (\d+)", text)
-    assert sync_line.groups()[1:] == (str(m["sync"]["static_count"]), "38")
-    assert float(sync_line.group(1)) == 0.15  # tests/test_sync.py checks it against the truth
+    # the docs' held-out table of the real UR5 (benchmarks/results/accuracy.json, written by
+    # benchmarks/bench_accuracy.py on the same folds) is this run's, at its 0.1 um
+    bench = json.loads((BENCH / "accuracy.json").read_text())["real-ur5-jacobi2025"]
+    for label, stats in m["holdout"].items():
+        assert stats["mean3d_um"] == pytest.approx(bench[label]["mean3d_um"], abs=0.05), label
 
 
 def test_table3_and_report_say_which_data(quick_run):

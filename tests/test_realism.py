@@ -2,7 +2,7 @@
 
 The paper protocol (MLS-SVR fitted and scored on the same static samples) on the
 ``paper`` scenario: the uncalibrated column is what the scenario is sized on,
-the calibrated one a prediction that README and ``scenarios`` say falls short
+the calibrated one a prediction that docs/data.md and ``scenarios`` say falls short
 (14-16 um against 20.9 um, seeds 0-2). The geometric model's held-out MAE over
 the noise floor's is checked against the leave-one-out bound of a linear fit
 with p parameters and n independent observations: sqrt(1 / (1 - p / n)).
@@ -38,7 +38,7 @@ def test_paper_protocol_predicts_the_calibrated_column_at_two_thirds():
     calibrated = metrics.axis_stats(mlssvr.predict(samples.q), samples.xyz)["mae_um"]
     assert uncalibrated["mean"] == pytest.approx(table["uncalibrated"]["mae_um"]["mean"], rel=0.05)
     ratio = calibrated["mean"] / table["calibrated"]["mae_um"]["mean"]
-    assert 0.6 < ratio < 0.8, ratio  # the README's 14.1 um of 20.9 um: 0.68
+    assert 0.6 < ratio < 0.8, ratio  # the default run: 14.1 um of 20.9 um, 0.68
     # the gap is not the per-visit errors: the true model's floor is far above 20.9 um
     floor = metrics.axis_stats(noise_floor.from_recording(rec).predict(samples.q), samples.xyz)
     assert floor["mae_um"]["mean"] > table["calibrated"]["mae_um"]["mean"]

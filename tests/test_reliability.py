@@ -23,7 +23,7 @@ from calib_lib.workbook.settings import RunSettings
 
 BAD = Path(__file__).parent / "data" / "bad"
 CASES = sorted(p.name for p in BAD.iterdir() if p.is_dir() and not p.name.startswith("_"))
-CORPUS_SIZE = 50  # README, "Reliability and provenance"
+CORPUS_SIZE = 50  # docs/reliability.md
 
 
 def _tree_hashes(root: Path) -> dict[str, str]:

@@ -89,9 +89,9 @@ def test_static_angles_under_drift_are_the_true_angles(tmp_path):
 def test_paper_scenario_defaults(tmp_path):
     rec, data, truth = _recorded(tmp_path)
     result = sync.synchronize(data.joints, data.tracker, data.robot)
-    assert abs(result.clock.offset_s - truth["offset_s"]) < 0.15e-3  # the README's claim
+    assert abs(result.clock.offset_s - truth["offset_s"]) < 0.15e-3  # docs/pipeline.md's claim
     assert_clock(result, rec, truth)
-    assert result.counts["static"] == 203  # the README's number
+    assert result.counts["static"] == 203  # as in tests/data/expected/
     assert abs(result.counts["static"] - _true_rule_count(rec)) <= 0.1 * _true_rule_count(rec)
     assert result.groups == 38  # one group per waypoint dwell
     assert result.counts["matched"] == 6000 and result.counts["dropped"] == 0
@@ -404,7 +404,7 @@ def test_calib_sync_writes_a_static_dataset_and_leaves_raw_untouched(tmp_path, c
     assert header == [f"q{i}" for i in range(1, 7)] + ["x", "y", "z", "group", "time"]
     np.testing.assert_allclose(static.poses.time, np.sort(static.poses.time))
     assert np.all(np.diff(static.poses.time) > 0)
-    assert (out / ".calib-output").read_text() == "static-dataset\n"  # README's marker kinds
+    assert (out / ".calib-output").read_text() == "static-dataset\n"  # docs/reliability.md
 
 
 def test_calib_sync_error_is_one_line(tmp_path, capsys):

@@ -1,15 +1,20 @@
-"""The README's Python example runs as printed, and its numbers are right by independent code.
+"""The documentation: its example runs as committed, its numbers are right by independent
+code, it lists every command and module, and the site builds offline without a warning.
 
-Also: the top level of ``calib_lib`` (lazy entries) and the notebooks' typed
-parameters, which the README's "Running the notebooks by hand" relies on.
+No test here reads prose: figures come from committed files (docs/examples/, the results
+files that docs/hooks.py turns into tables), and the lists are checked by name. Also: the
+top level of ``calib_lib`` (lazy entries) and the notebooks' typed parameters, which the
+pipeline page's "Running the notebooks by hand" relies on.
 """
 
 import contextlib
 import io
 import json
+import os
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -22,9 +27,11 @@ import calib_lib
 from calib_lib import config
 from calib_lib.calibrate import exports, models
 from calib_lib.robot.robots import load_robot
-from calib_lib.workbook.cli import main
+from calib_lib.workbook.cli import build_parser, main
 
-README = config.PROJECT_ROOT / "README.md"
+ROOT = config.PROJECT_ROOT
+README = ROOT / "README.md"
+EXAMPLES = ROOT / "docs" / "examples"
 JACOBI_CSV = config.REAL_UR5_DIR / "3D_UR5_uncalibrated_grid_cleaned.csv"
 ENTRIES = (
     "load_robot",
@@ -39,36 +46,29 @@ ENTRIES = (
 )
 
 
-def readme_section(title: str) -> str:
+def readme_part(name: str) -> str:
+    """The README between its snippet markers ``[start:name]`` and ``[end:name]`` (the
+    parts that docs/commands.md includes)."""
     text = README.read_text(encoding="utf-8")
-    start = text.index(f"\n## {title}\n")
-    end = text.find("\n## ", start + 1)
-    return text[start : end if end > 0 else None]
-
-
-def fenced_blocks(section: str) -> list[tuple[str, str]]:
-    """(language, body) of each fenced block of a README section."""
-    return re.findall(r"^```(\w*)\n(.*?)^```$", section, flags=re.S | re.M)
+    return text[text.index(f"[start:{name}]") : text.index(f"[end:{name}]")]
 
 
 @pytest.fixture(scope="module")
 def example():
-    """The README's example, run from the project folder: (namespace, stdout, printed block)."""
-    blocks = fenced_blocks(readme_section("Quick start in Python"))
-    code = next(body for language, body in blocks if language == "python")
-    printed = next(body for language, body in blocks if language == "")
-    namespace = {"__name__": "readme_example"}
+    """docs/examples/quickstart.py, run from the project folder: (namespace, stdout, printed)."""
+    path = EXAMPLES / "quickstart.py"
+    namespace = {"__name__": "docs_example"}
     stdout = io.StringIO()
-    with contextlib.chdir(config.PROJECT_ROOT), contextlib.redirect_stdout(stdout):
-        exec(compile(code, "README.md", "exec"), namespace)
-    return namespace, stdout.getvalue(), printed
+    with contextlib.chdir(ROOT), contextlib.redirect_stdout(stdout):
+        exec(compile(path.read_text(encoding="utf-8"), str(path), "exec"), namespace)
+    return namespace, stdout.getvalue(), (EXAMPLES / "quickstart.txt").read_text(encoding="utf-8")
 
 
 def number(pattern: str, text: str) -> float:
     return float(re.search(pattern, text).group(1))
 
 
-def test_readme_prints_what_it_says(example):
+def test_example_prints_what_is_committed(example):
     _, stdout, printed = example
     assert stdout == printed
 
@@ -200,16 +200,15 @@ def test_every_notebook_parameter_has_a_type_and_help():
             assert entry["help"], (path.name, name)
 
 
-def test_readme_calls_every_notebook_by_hand_in_order():
-    """The papermill calls of "Running the notebooks by hand": every notebook, in order,
-    with the parameters it declares."""
-    section = readme_section("Running the notebooks by hand")
-    calls = re.findall(r"papermill notebooks/(\w+)\.ipynb[^\n]*(?:\\\n[^\n]*)*", section)
+def test_by_hand_calls_every_notebook_in_order():
+    """docs/examples/by_hand.sh (included in the pipeline page): a papermill call of every
+    notebook, in order, with parameters it declares."""
+    script = (EXAMPLES / "by_hand.sh").read_text(encoding="utf-8")
+    calls = re.findall(r"^papermill notebooks/(\w+)\.ipynb .*$", script, flags=re.M)
     names = sorted(p.stem for p in config.NOTEBOOKS_DIR.glob("*.ipynb"))
     assert calls == names
-    for name in names:
-        call = re.search(rf"papermill notebooks/{name}\.ipynb[^\n]*(?:\\\n[^\n]*)*", section)
-        given = set(re.findall(r"-p (\w+)", call.group(0)))
+    for name, call in zip(names, re.findall(r"^papermill .*$", script, flags=re.M), strict=True):
+        given = set(re.findall(r"-p (\w+)", call))
         declared = set(papermill.inspect_notebook(str(config.NOTEBOOKS_DIR / f"{name}.ipynb")))
         assert given and given <= declared, name
         assert {"dataset", "output_dir"} <= given or name == "00_derive_kinematics", name
@@ -240,3 +239,142 @@ def test_calibration_conf_with_large_d_deltas_has_the_model_fk(tmp_path, capsys)
     )
     positions = positions @ np.array(frame["R"]).T + frame["t_m"]
     assert np.abs(positions - model.predict(q)).max() < 1e-9  # m
+
+
+def command_names(parser, prefix="calib") -> set[str]:
+    """``calib COMMAND`` for every subcommand of the parser, ``calib iso9283 STEP`` for steps."""
+    names = set()
+    for action in parser._actions:
+        if action.__class__.__name__ == "_SubParsersAction":
+            for name, sub in action.choices.items():
+                steps = command_names(sub, f"{prefix} {name}")
+                names |= steps or {f"{prefix} {name}"}
+    return names
+
+
+def make_targets() -> set[str]:
+    """The Makefile's targets with a ``## `` help text (what ``make help`` lists)."""
+    text = (ROOT / "Makefile").read_text(encoding="utf-8")
+    return set(re.findall(r"^([a-zA-Z_-]+):.*## ", text, flags=re.M))
+
+
+def table_entries(part: str) -> set[str]:
+    """The first column's command of each table row: ``calib fit``, ``make report``."""
+    firsts = re.findall(r"^\| `([^`]+)` \|", part, flags=re.M)
+    return {
+        " ".join(w for w in first.split() if re.fullmatch(r"[a-z0-9-]+", w)) for first in firsts
+    }
+
+
+def test_command_table_lists_every_command_and_make_target():
+    entries = table_entries(readme_part("commands"))
+    commands = command_names(build_parser())
+    assert {"calib compensate", "calib iso9283 plan", "calib iso9283 evaluate"} <= commands
+    assert commands <= entries, commands - entries
+    targets = {f"make {t}" for t in make_targets()}
+    assert {"make docs", "make test", "make help"} <= targets
+    assert targets <= entries, targets - entries
+
+
+#: folders the layout describes as a whole, not module by module
+WHOLE = {"io", "simulate", "plots", "calibrate/models", "workbook/steps", "workbook/batch"}
+WHOLE |= {"workbook/cli"}  # when the CLI is a package: its modules are the `calib` command
+
+
+def test_layout_lists_every_module():
+    """Every module of calib_lib by name in the layout, or its folder (a WHOLE one) by name."""
+    layout = readme_part("layout")
+    words = set(re.findall(r"[a-z0-9_]+", layout))
+    package = ROOT / "calib_lib"
+    missing = []
+    for path in sorted(package.rglob("*.py")):
+        folder = path.parent.relative_to(package).as_posix()
+        if path.name == "__init__.py":
+            name = path.parent.name
+        elif any(folder == w or folder.startswith(w + "/") for w in WHOLE):
+            name = next(w for w in WHOLE if folder == w or folder.startswith(w + "/"))
+            name = name.rsplit("/", 1)[-1]
+        else:
+            name = path.stem
+        if name not in words:
+            missing.append(path.relative_to(package).as_posix())
+    assert not missing
+
+
+def mkdocs_build(site: Path) -> subprocess.CompletedProcess:
+    mkdocs = Path(sys.executable).parent / "mkdocs"
+    env = {**os.environ, "NO_MKDOCS_2_WARNING": "1", "PYTHONPATH": str(ROOT)}
+    argv = [str(mkdocs), "build", "--strict", "--site-dir", str(site)]
+    return subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, env=env, timeout=120)
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory):
+    """The docs site, built as make docs builds it (strict), into a temporary folder."""
+    site = tmp_path_factory.mktemp("site")
+    done = mkdocs_build(site)
+    return site, done
+
+
+def test_docs_build_strictly_without_warnings(site):
+    folder, done = site
+    log = done.stdout + done.stderr
+    assert done.returncode == 0, log
+    assert not re.findall(r"^.*\b(WARNING|ERROR)\b.*$", log, flags=re.M)
+    pages = {p.stem for p in (ROOT / "docs").glob("*.md")}
+    assert pages <= {p.stem for p in folder.glob("*.html")}  # every page built
+
+
+def test_docs_fetch_nothing_from_the_network(site):
+    """No script, style sheet or font from another host: the site reads offline."""
+    folder, _ = site
+    for page in folder.rglob("*.html"):
+        html = page.read_text(encoding="utf-8")
+        assert not re.findall(r"<(?:script|link|img)[^>]+(?:src|href)=\"(?:https?:)?//", html), page
+        assert "fonts.googleapis" not in html and "fonts.gstatic" not in html, page
+    assert (folder / "search" / "search_index.json").is_file()  # search, built locally
+
+
+def rendered_tables(page: Path, header: str) -> list[list[list[str]]]:
+    """The body rows (cells as text) of each HTML table of a page whose header row starts
+    with ``header``, in page order."""
+    html = page.read_text(encoding="utf-8")
+    tables = []
+    for table in re.findall(r"<table>(.*?)</table>", html, flags=re.S):
+        cells = [re.findall(r"<t[hd][^>]*>(.*?)</t[hd]>", row) for row in table.split("<tr>")[1:]]
+        if cells and cells[0][0] == header:
+            tables.append(cells[1:])
+    return tables
+
+
+def shown(rows: list[list[str]], label: str) -> list[float]:
+    return [float(x) for x in next(row for row in rows if row[0] == label)[1:]]
+
+
+def test_results_tables_are_the_committed_result_files(site):
+    """The results and benchmarks pages show the committed files' numbers, to 0.1 um."""
+    folder, _ = site
+    expected = ROOT / "tests" / "data" / "expected"
+    m = json.loads((expected / "default-metrics.json").read_text())
+    holdout, compensation, real = rendered_tables(folder / "results.html", "model")
+    for label in ("nominal", "mlssvr", "geometric", "hybrid", "auto"):
+        stats = m["holdout"][label]
+        wanted = [stats["mae_um"]["mean"], *(stats[k] for k in ("mean3d_um", "rms_um"))]
+        wanted += [stats["p95_um"], stats["max_um"], stats["n"]]
+        np.testing.assert_allclose(shown(holdout, label), wanted, atol=0.05 + 1e-9)
+    floor = m["beyond"]["noise_floor_holdout"]["mean3d_um"]
+    assert shown(holdout, "noise floor (the true model)")[1] == pytest.approx(floor, abs=0.05)
+    reached = m["beyond"]["compensation"]["geometric"]["mean3d_um"]
+    assert shown(compensation, "geometric")[1] == pytest.approx(reached, abs=0.05)
+    sync, table3 = rendered_tables(folder / "results.html", "")
+    assert sync[-1] == ["static samples", str(m["sync"]["static_count"])]
+    csv = pd.read_csv(expected / "default-table3.csv", dtype=str)
+    assert table3 == csv.to_numpy().tolist()  # as written in the file
+    bench = json.loads((ROOT / "benchmarks" / "results" / "accuracy.json").read_text())
+    for label, stats in bench["real-ur5-jacobi2025"].items():
+        if label != "seconds":
+            wanted = [stats[k] for k in ("mean3d_um", "p95_um", "max_um")]
+            np.testing.assert_allclose(shown(real, label), wanted, atol=0.05 + 1e-9)
+    (ratios,) = rendered_tables(folder / "benchmarks.html", "model")
+    paper = bench["simulated-paper"]["geometric"]["floor_ratio_mae"]
+    assert shown(ratios, "geometric")[0] == pytest.approx(paper, abs=5e-4 + 1e-12)
