@@ -22,6 +22,8 @@ dependencies:
   - threadpoolctl=3.8
   - pytest=9.2
   - ruff=0.17
+  - mkdocs=1.6  # make docs
+  - mkdocs-material=9.8
   - pip
   - pip:
       - rosbags==0.11.9

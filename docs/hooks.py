@@ -41,9 +41,7 @@ STAT_HEADER = ["model", "MAE", "mean 3D", "RMS 3D", "p95 3D", "max 3D", "n"]
 
 def table3() -> str:
     with open(EXPECTED / "default-table3.csv", newline="", encoding="utf-8") as f:
-        rows = [
-            [r["index"], r["axis"], *(float(r[k]) for k in list(r)[2:])] for r in csv.DictReader(f)
-        ]
+        rows = [list(r.values()) for r in csv.DictReader(f)]  # as written: 2 decimals
     header = ["", "axis", "calibrated", "uncalibrated", "paper calibrated", "paper uncalibrated"]
     return table(header, rows)
 

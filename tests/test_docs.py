@@ -261,9 +261,12 @@ def make_targets() -> set[str]:
 def table_entries(part: str) -> set[str]:
     """The first column's command of each table row: ``calib fit``, ``make report``."""
     firsts = re.findall(r"^\| `([^`]+)` \|", part, flags=re.M)
-    return {
-        " ".join(w for w in first.split() if re.fullmatch(r"[a-z0-9-]+", w)) for first in firsts
-    }
+    entries = set()
+    for first in firsts:
+        words = first.split()
+        n = next((k for k, w in enumerate(words) if not re.fullmatch(r"[a-z][a-z0-9-]*", w)), None)
+        entries.add(" ".join(words[:n]))
+    return entries
 
 
 def test_command_table_lists_every_command_and_make_target():
@@ -282,9 +285,10 @@ WHOLE |= {"workbook/cli"}  # when the CLI is a package: its modules are the `cal
 
 
 def test_layout_lists_every_module():
-    """Every module of calib_lib by name in the layout, or its folder (a WHOLE one) by name."""
+    """Every module of calib_lib by name in the layout (``name.py`` at the top level), or its
+    folder (a WHOLE one) by name."""
     layout = readme_part("layout")
-    words = set(re.findall(r"[a-z0-9_]+", layout))
+    words = set(re.findall(r"[a-z0-9_]+(?:\.py)?", layout))
     package = ROOT / "calib_lib"
     missing = []
     for path in sorted(package.rglob("*.py")):
@@ -295,10 +299,10 @@ def test_layout_lists_every_module():
             name = next(w for w in WHOLE if folder == w or folder.startswith(w + "/"))
             name = name.rsplit("/", 1)[-1]
         else:
-            name = path.stem
+            name = path.name if folder == "." else path.stem
         if name not in words:
             missing.append(path.relative_to(package).as_posix())
-    assert not missing
+    assert not missing, missing
 
 
 def mkdocs_build(site: Path) -> subprocess.CompletedProcess:
@@ -356,7 +360,7 @@ def test_results_tables_are_the_committed_result_files(site):
     folder, _ = site
     expected = ROOT / "tests" / "data" / "expected"
     m = json.loads((expected / "default-metrics.json").read_text())
-    holdout, compensation, real = rendered_tables(folder / "results.html", "model")
+    holdout, compensation, real = rendered_tables(folder / "results.html", "model")[:3]
     for label in ("nominal", "mlssvr", "geometric", "hybrid", "auto"):
         stats = m["holdout"][label]
         wanted = [stats["mae_um"]["mean"], *(stats[k] for k in ("mean3d_um", "rms_um"))]
