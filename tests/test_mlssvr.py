@@ -182,9 +182,10 @@ def test_grid_equals_reference_loop(kernel, folds):
     X, Y = random_problem(kernel, n=27, d=3, m=3, seed=7)
     groups = np.arange(27) // 3  # nine waypoints of three samples
     grid = {"gammas": [0.5, 8.0], "lams": [0.25, 4.0], "ps": [0.1, 1.0]}
-    result = grid_search(X, Y, kernel, **grid, p2=0.3, cv=4, folds=folds, groups=groups, seed=5)
+    seed = 5 if folds == "shuffled" else None  # the other folds take no seed
+    result = grid_search(X, Y, kernel, **grid, p2=0.3, cv=4, folds=folds, groups=groups, seed=seed)
     ps = grid["ps"] if kernel != "linear" else [1.0]
-    test_folds = make_folds(27, 4, folds, groups, seed=5)
+    test_folds = make_folds(27, 4, folds, groups, seed=seed)
     expected = loop_reference(X, Y, kernel, grid["gammas"], grid["lams"], ps, test_folds)
     np.testing.assert_allclose(result.table["mse"], expected, rtol=1e-9)
     assert result.best["mse"] == pytest.approx(expected.min(), rel=1e-9)
@@ -247,6 +248,8 @@ X_OK, Y_OK = random_problem("rbf", n=12)
         (lambda: grid_search(X_OK, Y_OK, folds="grouped"), "groups"),
         (lambda: grid_search(X_OK, Y_OK, folds="grouped", groups=np.arange(12) % 2), "groups"),
         (lambda: grid_search(X_OK, Y_OK, folds="random"), "folds"),
+        (lambda: grid_search(X_OK, Y_OK, seed=0), "seed"),
+        (lambda: make_folds(12, 3, "grouped", np.arange(12) % 4, seed=1), "seed"),
         (lambda: toolbox_metrics(Y_OK, Y_OK[:-1]), "Y_pred"),
         (lambda: MLSSVR(gamma=-1.0).fit(X_OK, Y_OK), "gamma"),
         (lambda: MLSSVR(kernel="linear", lam=0).fit(X_OK, Y_OK), "lam"),
@@ -300,12 +303,14 @@ def test_from_dual_checks_the_state(args, name):
 def test_no_private_scikit_learn_helpers():
     """Only public sklearn API, which pyproject's lower bound (1.6: validate_data) provides."""
     import ast
+    from pathlib import Path
 
-    import calib_lib.mlssvr as module
+    import calib_lib.mlssvr as package
 
-    tree = ast.parse(open(module.__file__).read())
+    trees = [ast.parse(path.read_text()) for path in Path(package.__file__).parent.glob("*.py")]
     names = [
         (node.module, alias.name)
+        for tree in trees
         for node in ast.walk(tree)
         if isinstance(node, ast.ImportFrom) and node.module.startswith("sklearn")
         for alias in node.names

@@ -84,7 +84,6 @@ def kernel_search(q, residual_m, groups, seed: int = 0, cv: int = 3) -> KernelSe
             cv=folds,
             folds="grouped",
             groups=groups,
-            seed=seed,
             progress=False,
         )
         tables.append(search.table)

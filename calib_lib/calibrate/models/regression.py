@@ -48,7 +48,7 @@ def choose_hyperparameters(phi, xyz, groups, search: str, cv: int, seed: int, pa
         cv=folds,
         folds=search,
         groups=groups if search == "grouped" else None,
-        seed=seed,
+        seed=seed if search == "shuffled" else None,
         progress=False,
     )
     return result.best["gamma"], result.best["lam"], result.table
