@@ -55,7 +55,7 @@ mutate: $(STAMP) ## Mutation testing (mutmut) of the core modules (MUTATION_SAMP
 	$(MUTATE) calib_lib/evaluate/validation.py tests/test_metrics.py
 	$(MUTATE) calib_lib/workbook/metrics_file.py tests/test_metrics.py
 	$(MUTATE) calib_lib/calibrate/identifiability.py tests/test_identifiability.py
-	$(MUTATE) calib_lib/sync.py $(SYNC_TESTS)
+	$(MUTATE) calib_lib/sync $(SYNC_TESTS)
 	$(MUTATE) calib_lib/calibrate/models $(MODEL_TESTS)
 	$(BIN)/python tests/mutation/score.py
 	$(BIN)/mutmut results

@@ -13,6 +13,7 @@ from clock_truth import CLOCK_S, assert_clock
 from scipy import special
 
 from calib_lib import io, sync
+from calib_lib.errors import UsageError
 from calib_lib.io.truth import read_truth
 from calib_lib.robot import kinematics
 from calib_lib.robot.robots import load_robot
@@ -884,3 +885,40 @@ def test_the_coarse_grids_need_20_points(points, message):
     tracker_xyz = kinematics.fk(UR5, _moves_between_still_ends(robot_times, 30.0))
     with pytest.raises(io.DatasetError, match=message):
         sync.estimate_clock(joint_t, q, robot_times, tracker_xyz, UR5)
+
+
+@pytest.mark.parametrize(
+    ("name", "value"),
+    [
+        ("speed_threshold_mm_s", -1.0),
+        ("speed_threshold_mm_s", 0.0),
+        ("speed_threshold_mm_s", 1e3),
+        ("speed_threshold_mm_s", float("nan")),
+        ("speed_threshold_mm_s", "5"),
+        ("trim_samples", -1),
+        ("trim_samples", 1.5),
+        ("min_run", 0),
+        ("max_joint_gap_s", 0.0),
+        ("max_joint_gap_s", float("inf")),
+        ("estimate_drift", 1),
+        ("window_s", -60.0),
+        ("min_correlation", -1.0),
+        ("min_correlation", 1.01),
+        ("min_peak_ratio", 0.99),
+        ("min_peak_ratio", float("inf")),
+        ("min_static", -1),
+        ("min_static", True),
+        ("average_dwells", "yes"),
+    ],
+)
+def test_settings_out_of_range_are_refused_by_name(name, value):
+    """Like RunSettings: every field finite and in its range, else a UsageError naming it."""
+    with pytest.raises(UsageError, match=rf"^{name}: .*got {re.escape(repr(value))}$"):
+        sync.SyncSettings(**{name: value})
+
+
+def test_settings_accept_their_bounds():
+    """The closed ends of the ranges are accepted: a correlation of 1, a peak ratio of 1, no
+    trimming, runs of one sample, no static minimum."""
+    edge = dict(min_correlation=1.0, min_peak_ratio=1.0, trim_samples=0, min_run=1, min_static=0)
+    assert sync.SyncSettings(**edge, speed_threshold_mm_s=999.9).min_correlation == 1.0
