@@ -32,6 +32,26 @@ LAYERS = (
     {"plots"},
     {"workbook"},
 )
+# inside workbook/, low to high, by the name below calib_lib.workbook: the run's parts
+# (settings, files, pages, kernels), the notebooks' steps, a single run, the batch runner
+# over many runs, the command line over all
+WORKBOOK_LAYERS = (
+    {
+        "settings",
+        "folder",
+        "provenance",
+        "metrics_file",
+        "describe",
+        "html_safety",
+        "mathml",
+        "kernels",
+        "summary_page",
+    },
+    {"steps"},
+    {"pipeline"},
+    {"batch"},
+    {"cli"},
+)
 
 
 def _module_name(path: Path) -> str:
@@ -87,6 +107,38 @@ def test_no_module_imports_from_a_higher_layer():
     assert _upward(graph) == []
     graph["calib_lib.robot.kinematics"].add("calib_lib.workbook.pipeline")  # a planted one
     assert _upward(graph) == ["calib_lib.robot.kinematics -> calib_lib.workbook.pipeline"]
+
+
+def _workbook_part(module: str) -> str | None:
+    """The name below calib_lib.workbook (``batch`` for calib_lib.workbook.batch.jobs)."""
+    parts = module.split(".")
+    return parts[2] if parts[:2] == ["calib_lib", "workbook"] and len(parts) > 2 else None
+
+
+def _upward_in_workbook(graph) -> list[str]:
+    def layer(part):
+        return next(i for i, names in enumerate(WORKBOOK_LAYERS) if part in names)
+
+    return [
+        f"{m} -> {d}"
+        for m, deps in graph.items()
+        if _workbook_part(m)
+        for d in deps
+        if _workbook_part(d) and layer(_workbook_part(d)) > layer(_workbook_part(m))
+    ]
+
+
+def test_inside_the_workbook_no_module_imports_from_a_higher_sub_layer():
+    """steps < pipeline < batch < cli: a single run never depends on the batch runner."""
+    graph = _graph()
+    parts = {_workbook_part(m) for m in graph} - {None}
+    assert not parts - set().union(*WORKBOOK_LAYERS), "give each workbook module its sub-layer"
+    assert {"steps", "pipeline", "batch", "cli"} <= parts
+    assert _upward_in_workbook(graph) == []
+    graph["calib_lib.workbook.pipeline"].add("calib_lib.workbook.batch.kernels")  # a planted one
+    assert _upward_in_workbook(graph) == [
+        "calib_lib.workbook.pipeline -> calib_lib.workbook.batch.kernels"
+    ]
 
 
 def test_no_import_circle():

@@ -62,13 +62,13 @@ KINEMATICS_KIND = "kinematics-report"  # of calib report --robot's folder
 def execute_notebook(name: str, out_dir: Path, parameters: dict, progress: bool = False) -> Path:
     """Execute notebooks/<name>.ipynb with parameters into out_dir; returns its path.
 
-    The kernel runs over IPC sockets (``kernels.kernel_manager``): no kernel
+    The kernel runs over IPC sockets (``workbook.kernels.kernel_manager``): no kernel
     warnings on the console. With ``progress``, one line on stdout: the
     notebook, what it does and its time in s (``failed`` when it fails).
     A DatasetError raised inside the notebook is raised again here, with its
     message, so that the caller sees the file and the problem, not a kernel trace.
     """
-    from calib_lib.workbook.batch.kernels import kernel_manager
+    from calib_lib.workbook.kernels import kernel_manager
 
     out_dir.mkdir(parents=True, exist_ok=True)
     output = out_dir / f"{name}.ipynb"

@@ -1,13 +1,6 @@
-"""Quiet, safe kernels for papermill runs, and one numerical thread per batch worker.
+"""Safe kernel start-ups and one numerical thread per batch worker.
 
-Every notebook of ``calib_lib.workbook.pipeline`` runs on an
-``IPCKernelManager`` (``kernel_manager()``): its kernel listens on Unix
-sockets, so ipykernel has no reason to warn about TCP without encryption, and
-it is not sent SIGINT when it is shut down after its notebook has finished
-(jupyter_client interrupts every kernel before a shutdown request; an idle
-kernel that catches it logs ``ERROR | KeyboardInterrupt caught in kernel``).
-A cell that fails or a kernel that dies is reported by papermill as before.
-
+Every notebook runs on the quiet IPC kernels of ``calib_lib.workbook.kernels``.
 Several notebooks starting kernels at the same moment on one machine race in
 three places: jupyter_client picks free TCP ports by binding and releasing
 them, so two kernels can be handed the same port before either binds it
@@ -16,7 +9,7 @@ kernel_info``); connection files share one runtime folder; and a start-up
 slowed down by a busy machine can time out. A batch worker therefore:
 
 - starts kernels over IPC (Unix sockets) instead of TCP, each under a unique
-  name in a private folder of its process (``IPCKernelManager``): no ports to
+  name in a private folder of its process (``workbook.kernels``): no ports to
   race for. The same folder is the process's ``JUPYTER_RUNTIME_DIR``, and
   holds its kernels' IPython profile (``IPYTHONDIR``), so that kernels of
   different workers do not contend for one IPython history database;
@@ -40,10 +33,9 @@ from __future__ import annotations
 import logging
 import os
 import random
-import shutil
-import tempfile
 import time
-import uuid
+
+from calib_lib.workbook.kernels import kernel_manager, private_dir
 
 THREAD_VARIABLES = (
     "OMP_NUM_THREADS",
@@ -54,7 +46,6 @@ THREAD_VARIABLES = (
 )
 ENGINE_NAME = "calib-batch"
 ATTEMPTS = 3  # kernel start-ups per notebook
-_SOCKET_PATH_MAX = 100  # AF_UNIX paths are limited to 104-108 bytes
 
 log = logging.getLogger(__name__)
 _state: dict = {}
@@ -65,54 +56,14 @@ def single_thread_env() -> dict[str, str]:
     return dict.fromkeys(THREAD_VARIABLES, "1")
 
 
-def private_dir(base: str | None = None) -> str:
-    """This process's folder for kernel sockets and connection files (made once).
-
-    It is made in ``base`` (default: the temporary folder) and removed when the
-    process exits; a process that is killed cannot remove it, so the local
-    pool gives its workers a base folder that it removes itself.
-    """
-    if _state.get("pid") != os.getpid():
-        base = base or tempfile.gettempdir()
-        if len(base) > _SOCKET_PATH_MAX - 48:
-            base = "/tmp"
-        path = tempfile.mkdtemp(prefix="calib-kernels-", dir=base)
-        _state.update(pid=os.getpid(), dir=path)
-        from multiprocessing.util import Finalize
-
-        Finalize(None, shutil.rmtree, args=(path,), kwargs={"ignore_errors": True}, exitpriority=10)
-    return _state["dir"]
-
-
 def _kernel_classes():
     """IPCKernelManager and BatchEngine, built on first use (papermill imports are heavy)."""
     if "classes" in _state:
         return _state["classes"]
     import zmq
-    from jupyter_client.manager import AsyncKernelManager
     from papermill.engines import NBClientEngine
-    from traitlets import default
 
-    class IPCKernelManager(AsyncKernelManager):
-        """A kernel manager whose kernel listens on Unix sockets in a private folder.
-
-        Each manager takes a fresh name, ``<private_dir>/<12 hex digits>``, and
-        the kernel's five channels are ``<name>-1`` .. ``<name>-5``: nothing is
-        shared with another kernel, in this process or any other.
-        """
-
-        @default("transport")
-        def _default_transport(self):
-            return "ipc"
-
-        @default("ip")
-        def _default_ip(self):
-            return os.path.join(private_dir(), uuid.uuid4().hex[:12])
-
-        async def _async_interrupt_kernel(self):
-            """Interrupt, except on the way to a shutdown (then the kernel is only told to stop)."""
-            if not self.shutting_down:
-                await super()._async_interrupt_kernel()
+    IPCKernelManager = kernel_manager()
 
     class BatchEngine(NBClientEngine):
         """papermill's nbclient engine with IPC kernels and retried kernel start-ups."""
@@ -140,11 +91,6 @@ def _kernel_classes():
 
     _state["classes"] = IPCKernelManager, BatchEngine
     return _state["classes"]
-
-
-def kernel_manager():
-    """The kernel manager class of every notebook run: IPC sockets, no SIGINT at shutdown."""
-    return _kernel_classes()[0]
 
 
 def cells_started(nb) -> bool:
