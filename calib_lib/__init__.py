@@ -9,8 +9,9 @@ The main entries, at the top level (each module is imported on first use, so
 - ``derive(robot)``: the SymPy derivation of the FK and its regressors;
 - ``MLSSVR``: multi-output LS-SVR, a scikit-learn estimator;
 - ``load_dataset(folder)``: a dataset folder (``dataset.yaml``);
-- ``fit(method, samples, robot, **options)``: a calibration model
-  ("nominal", "mlssvr", "geometric", "hybrid") of static samples;
+- ``fit(method, samples, robot, **options)``: a calibration model of static
+  samples, of one of the methods of ``METHODS`` (method name -> model class,
+  from ``calib_lib.calibrate.models``, the one place that knows them);
 - ``RunSettings``: every parameter of a pipeline run.
 """
 
@@ -30,6 +31,7 @@ _ENTRIES = {
     "MLSSVR": "calib_lib.mlssvr",
     "load_dataset": "calib_lib.io",
     "fit": "calib_lib.calibrate.models",
+    "METHODS": "calib_lib.calibrate.models",
     "RunSettings": "calib_lib.workbook.settings",
 }
 __all__ = ["__version__", *_ENTRIES]

@@ -171,6 +171,7 @@ def test_top_level_entries_are_lazy_and_listed():
     assert set(ENTRIES) <= set(dir(calib_lib))
     assert calib_lib.fk is calib_lib.robot.kinematics.fk
     assert calib_lib.fit is calib_lib.calibrate.models.fit
+    assert calib_lib.METHODS is calib_lib.calibrate.models.METHODS  # with "auto"
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         calib_lib.nope  # noqa: B018
     probe = (
