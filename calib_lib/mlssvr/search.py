@@ -37,7 +37,12 @@ def _contiguous_bounds(n: int, cv: int) -> np.ndarray:
 
 
 def _grouped_folds(groups: np.ndarray, cv: int) -> list[np.ndarray]:
-    """Each group whole in one fold; largest groups first, each to the smallest fold."""
+    """Each group whole in one fold; largest groups first, each to the smallest fold.
+
+    scikit-learn's ``GroupKFold(cv)`` follows the same rule but takes groups of
+    equal size last label first (this takes them first label first): on the
+    default dataset none of the hybrid search's 3 folds would stay the same.
+    """
     labels, inverse, counts = np.unique(groups, return_inverse=True, return_counts=True)
     if len(labels) < cv:
         raise ValueError(f"groups has {len(labels)} distinct groups, fewer than cv={cv} folds")
