@@ -23,11 +23,9 @@ import numpy as np
 
 from calib_lib import config
 from calib_lib.mlssvr import (
-    DEFAULT_GAMMAS,
-    DEFAULT_LAMS,
-    DEFAULT_PS,
     MLSSVR,
     grid_search,
+    grid_search_reference,
     make_folds,
     predict_dual,
     solve_reference,
@@ -81,29 +79,12 @@ def bench_single_fit(kernel: str, n: int, d: int, m: int, p: float = 1.0) -> dic
     }
 
 
-def loop_reference_grid(X, Y, folds) -> np.ndarray:
-    """The toolbox's GridMLSSVR loop with the literal solver: mse per grid point."""
-    mse = []
-    for gamma in DEFAULT_GAMMAS:
-        for lam in DEFAULT_LAMS:
-            for p in DEFAULT_PS:
-                sse = 0.0
-                for test in folds:
-                    train = np.setdiff1d(np.arange(len(X)), test)
-                    fit = solve_reference(X[train], Y[train], gamma, lam, "rbf", p)
-                    sse += (
-                        (predict_dual(X[test], X[train], *fit, lam, "rbf", p) - Y[test]) ** 2
-                    ).sum()
-                mse.append(sse / Y.size)
-    return np.array(mse)
-
-
 def bench_grid() -> dict:
     """The default 1210-point grid, 10 contiguous folds, on the toolbox's polymer data."""
     folder = config.MLSSVR_POLYMER_DIR
     X, Y = (np.loadtxt(folder / name, delimiter=",") for name in ("trnX.csv", "trnY.csv"))
     result, fast_s = timed(lambda: grid_search(X, Y, "rbf", cv=10), repeats=3)
-    reference, loop_s = timed(lambda: loop_reference_grid(X, Y, make_folds(len(X), 10)))
+    reference, loop_s = timed(lambda: grid_search_reference(X, Y, make_folds(len(X), 10)))
     mse = result.table["mse"].to_numpy()
     return {
         "grid_points": len(mse),

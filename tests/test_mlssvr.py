@@ -13,6 +13,7 @@ from calib_lib.mlssvr import (
     KERNELS,
     MLSSVR,
     grid_search,
+    grid_search_reference,
     kernel_matrix,
     make_folds,
     predict_dual,
@@ -160,22 +161,6 @@ def test_estimator_shapes_and_params():
 # --------------------------------------------------------------------------- grid search
 
 
-def loop_reference(X, Y, kernel, gammas, lams, ps, folds):
-    """The toolbox's GridMLSSVR loop with the literal solver: mse per (gamma, lam, p)."""
-    rows = []
-    for gamma in gammas:
-        for lam in lams:
-            for p in ps:
-                sse = 0.0
-                for test in folds:
-                    train = np.setdiff1d(np.arange(len(X)), test)
-                    fit = solve_reference(X[train], Y[train], gamma, lam, kernel, p, 0.3)
-                    pred = predict_dual(X[test], X[train], *fit, lam, kernel, p, 0.3)
-                    sse += ((pred - Y[test]) ** 2).sum()
-                rows.append(sse / Y.size)
-    return np.array(rows)
-
-
 @pytest.mark.parametrize("kernel", ["rbf", "linear", "erbf"])
 @pytest.mark.parametrize("folds", ["contiguous", "shuffled", "grouped"])
 def test_grid_equals_reference_loop(kernel, folds):
@@ -186,7 +171,9 @@ def test_grid_equals_reference_loop(kernel, folds):
     result = grid_search(X, Y, kernel, **grid, p2=0.3, cv=4, folds=folds, groups=groups, seed=seed)
     ps = grid["ps"] if kernel != "linear" else [1.0]
     test_folds = make_folds(27, 4, folds, groups, seed=seed)
-    expected = loop_reference(X, Y, kernel, grid["gammas"], grid["lams"], ps, test_folds)
+    expected = grid_search_reference(
+        X, Y, test_folds, kernel, grid["gammas"], grid["lams"], ps, 0.3
+    )
     np.testing.assert_allclose(result.table["mse"], expected, rtol=1e-9)
     assert result.best["mse"] == pytest.approx(expected.min(), rel=1e-9)
     assert (result.best["p"] is None) == (kernel == "linear")
@@ -390,7 +377,7 @@ def test_linear_grid_on_collinear_features_equals_reference_loop():
     grid = {"gammas": [2.0**-3, 2.0**5, 2.0**15], "lams": [2.0**-10, 2.0**-2, 2.0**6]}
     result = grid_search(X, Y, "linear", **grid, cv=5, folds="shuffled", seed=1)
     folds = make_folds(40, 5, "shuffled", seed=1)
-    expected = loop_reference(X, Y, "linear", grid["gammas"], grid["lams"], [1.0], folds)
+    expected = grid_search_reference(X, Y, folds, "linear", grid["gammas"], grid["lams"])
     np.testing.assert_allclose(result.table["mse"], expected, rtol=1e-6)
     assert result.best["mse"] == pytest.approx(expected.min(), rel=1e-6)
 

@@ -46,6 +46,7 @@ from calib_lib.mlssvr.search import (
     DEFAULT_PS,
     GridSearchResult,
     grid_search,
+    grid_search_reference,
     make_folds,
 )
 from calib_lib.mlssvr.solver import predict_dual, solve_fast, solve_reference, toolbox_metrics
@@ -58,6 +59,7 @@ __all__ = [
     "MLSSVR",
     "GridSearchResult",
     "grid_search",
+    "grid_search_reference",
     "kernel_matrix",
     "make_folds",
     "predict_dual",

@@ -20,7 +20,12 @@ from calib_lib.mlssvr.kernels import (
     _check_xy,
     _kernel,
 )
-from calib_lib.mlssvr.solver import _centred_problem, _ridge_parameters
+from calib_lib.mlssvr.solver import (
+    _centred_problem,
+    _ridge_parameters,
+    predict_dual,
+    solve_reference,
+)
 
 #: The toolbox's default grid (GridMLSSVR): 2^(-5:2:15), 2^(-10:2:10), 2^(-15:2:3).
 DEFAULT_GAMMAS = 2.0 ** np.arange(-5, 16, 2)
@@ -249,3 +254,31 @@ def grid_search(
         "mse": float(mse.min()),
     }
     return GridSearchResult(table=table, best=best, kernel=kernel, p2=p2)
+
+
+def grid_search_reference(
+    X, Y, folds, kernel: str = "rbf", gammas=None, lams=None, ps=None, p2: float = 0.0
+) -> np.ndarray:
+    """The toolbox's GridMLSSVR loop with its literal solver: mse per grid point, for verification.
+
+    The mse of :func:`grid_search`'s table, in its order (gamma, then lambda, then
+    p), from one :func:`solve_reference` per point and fold of ``folds`` (test-row
+    indices, e.g. :func:`make_folds`); one mN x mN LU each, so small problems only.
+    """
+    X, Y = _check_xy(X, Y)
+    kernel, _, p2 = _check_kernel(kernel, 1.0, p2)
+    gammas = _check_grid("gammas", gammas, DEFAULT_GAMMAS)
+    lams = _check_grid("lams", lams, DEFAULT_LAMS)
+    ps = _check_grid("ps", ps, DEFAULT_PS) if kernel in KERNELS_WITH_P else np.array([1.0])
+    mse = []
+    for gamma in gammas:
+        for lam in lams:
+            for p in ps:
+                sse = 0.0
+                for test in folds:
+                    train = np.setdiff1d(np.arange(len(X)), test)
+                    fit = solve_reference(X[train], Y[train], gamma, lam, kernel, p, p2)
+                    predicted = predict_dual(X[test], X[train], *fit, lam, kernel, p, p2)
+                    sse += ((predicted - Y[test]) ** 2).sum()
+                mse.append(sse / Y.size)
+    return np.array(mse)

@@ -33,31 +33,23 @@ RECORDING = "../_base_recording"
 STATIC = "../_base_static"
 
 
+def _spec(name: str, kind: str, files: dict, changes: dict) -> dict:
+    """A dataset.yaml of the simulated UR5 with its stream or pose files, then the changes."""
+    spec = {"name": name, "kind": kind, "robot": "ur5", "tool_offset_m": [0.0, 0.0, 0.1695]}
+    return spec | files | {"source": "simulated"} | changes
+
+
 def _recording_spec(name: str, **changes) -> dict:
-    spec = {
-        "name": name,
-        "kind": "timeseries",
-        "robot": "ur5",
-        "tool_offset_m": [0.0, 0.0, 0.1695],
+    files = {
         "joints": {"file": f"{RECORDING}/joints.csv", "format": "csv", "angle_unit": "rad"},
         "tracker": {"file": f"{RECORDING}/tracker.csv", "format": "csv", "length_unit": "mm"},
-        "source": "simulated",
     }
-    spec.update(changes)
-    return spec
+    return _spec(name, "timeseries", files, changes)
 
 
 def _static_spec(name: str, **changes) -> dict:
-    spec = {
-        "name": name,
-        "kind": "static",
-        "robot": "ur5",
-        "tool_offset_m": [0.0, 0.0, 0.1695],
-        "poses": {"file": f"{STATIC}/poses.csv", "angle_unit": "rad", "length_unit": "mm"},
-        "source": "simulated",
-    }
-    spec.update(changes)
-    return spec
+    poses = {"file": f"{STATIC}/poses.csv", "angle_unit": "rad", "length_unit": "mm"}
+    return _spec(name, "static", {"poses": poses}, changes)
 
 
 def _write_yaml(folder: Path, spec) -> None:
