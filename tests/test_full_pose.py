@@ -101,10 +101,16 @@ def test_residual_jacobian_matches_central_differences(rng):
     measured = orientation.measured_rotations(samples)
     problem = Residuals(model, q, samples.xyz, measured, np.full(12, 1e-5), np.full(12, 1e-4))
     assert np.abs(problem.per_sample(x)[:, 3:]).max() * 1e-4 > 0.01  # large residuals (rad)
+    steps = np.full(len(x), 1e-6)
+    steps[-5:-3] = 1e-8  # compliances are ~1e-6
+    _assert_jacobian_matches_central_differences(problem, x, steps)
+
+
+def _assert_jacobian_matches_central_differences(problem, x, steps):
+    """problem.jacobian(x) against central differences with a step per parameter."""
     analytic = problem.jacobian(x)
     numeric = np.empty_like(analytic)
-    for j in range(len(x)):
-        h = 1e-8 if j in (len(x) - 5, len(x) - 4) else 1e-6  # compliances are ~1e-6
+    for j, h in enumerate(steps):
         step = np.zeros_like(x)
         step[j] = h
         numeric[:, j] = (problem.vector(x + step) - problem.vector(x - step)) / (2 * h)
@@ -139,15 +145,7 @@ def test_residual_jacobian_with_every_error_term_matches_central_differences(rng
     problem = Residuals(
         model, q, samples.xyz, measured, np.full(10, 1e-5), np.full(10, 1e-4), temperature, time
     )
-    analytic = problem.jacobian(x)
-    numeric = np.empty_like(analytic)
-    for j in range(len(x)):
-        h = 1e-6 * max(abs(x[j]), 1e-3)
-        step = np.zeros_like(x)
-        step[j] = h
-        numeric[:, j] = (problem.vector(x + step) - problem.vector(x - step)) / (2 * h)
-    scale = np.abs(analytic).max(axis=0)
-    assert np.all(np.abs(analytic - numeric).max(axis=0) <= 1e-6 * np.maximum(scale, 1.0))
+    _assert_jacobian_matches_central_differences(problem, x, 1e-6 * np.maximum(np.abs(x), 1e-3))
 
 
 def test_probe_rotation_recovered_within_two_standard_errors(general):
