@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from calib_lib import io
+from calib_lib import config, io
 from calib_lib.errors import DatasetError
 from calib_lib.simulate import fleet_members, simulate_fleet
 from calib_lib.workbook import provenance
@@ -364,3 +364,15 @@ def test_a_dead_worker_fails_only_its_own_dataset(fleet, tmp_path, monkeypatch):
     assert {r["status"] for r in rows} == {"failed"}
     assert errors[0].startswith(broken) and PEAK in errors[0]  # ran again: its own error
     assert errors[1] == engines.CRASHED
+
+
+def test_the_code_fingerprint_covers_the_whole_package_and_the_notebooks():
+    """Every file of calib_lib counts (a change to the sync or a model reruns a batch), by its
+    path below the project, and every notebook."""
+    names = {name for name, _ in jobs.fingerprinted_files()}
+    package = Path(jobs.__file__).resolve().parents[2]
+    every = {f"calib_lib/{p.relative_to(package)}" for p in package.rglob("*.py")}
+    assert every <= names and "calib_lib/sync/clock.py" in names
+    assert {n for n in names if n.startswith("notebooks/")} == {
+        f"notebooks/{p.name}" for p in config.NOTEBOOKS_DIR.glob("*.ipynb")
+    }

@@ -54,11 +54,8 @@ def code_fingerprint() -> dict:
     """
     from calib_lib.workbook import provenance
 
-    package = Path(__file__).resolve().parent.parent
-    files = [(f"calib_lib/{p.relative_to(package)}", p) for p in _code_files(package)]
-    files += [(f"notebooks/{p.name}", p) for p in sorted(config.NOTEBOOKS_DIR.glob("*.ipynb"))]
     digest = hashlib.sha256()
-    for name, path in files:
+    for name, path in fingerprinted_files():
         digest.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
     return {
         "workbook_version": __version__,
@@ -67,12 +64,17 @@ def code_fingerprint() -> dict:
     }
 
 
-def _code_files(package: Path) -> list[Path]:
-    return sorted(
+def fingerprinted_files() -> list[tuple[str, Path]]:
+    """(name, path) of every file of the calib_lib package and of every notebook, sorted."""
+    package = Path(__file__).resolve().parents[2]  # calib_lib/, from calib_lib/workbook/batch/
+    code = sorted(
         p
         for p in package.rglob("*")
         if p.is_file() and "__pycache__" not in p.parts and p.suffix not in (".pyc", ".pyo")
     )
+    notebooks = sorted(config.NOTEBOOKS_DIR.glob("*.ipynb"))
+    files = [(f"calib_lib/{p.relative_to(package)}", p) for p in code]
+    return files + [(f"notebooks/{p.name}", p) for p in notebooks]
 
 
 def read_json(path: Path) -> dict | None:
