@@ -13,6 +13,7 @@ from calib_lib.mlssvr import (
     KERNELS,
     MLSSVR,
     grid_search,
+    grid_search_reference,
     kernel_matrix,
     make_folds,
     predict_dual,
@@ -160,32 +161,19 @@ def test_estimator_shapes_and_params():
 # --------------------------------------------------------------------------- grid search
 
 
-def loop_reference(X, Y, kernel, gammas, lams, ps, folds):
-    """The toolbox's GridMLSSVR loop with the literal solver: mse per (gamma, lam, p)."""
-    rows = []
-    for gamma in gammas:
-        for lam in lams:
-            for p in ps:
-                sse = 0.0
-                for test in folds:
-                    train = np.setdiff1d(np.arange(len(X)), test)
-                    fit = solve_reference(X[train], Y[train], gamma, lam, kernel, p, 0.3)
-                    pred = predict_dual(X[test], X[train], *fit, lam, kernel, p, 0.3)
-                    sse += ((pred - Y[test]) ** 2).sum()
-                rows.append(sse / Y.size)
-    return np.array(rows)
-
-
 @pytest.mark.parametrize("kernel", ["rbf", "linear", "erbf"])
 @pytest.mark.parametrize("folds", ["contiguous", "shuffled", "grouped"])
 def test_grid_equals_reference_loop(kernel, folds):
     X, Y = random_problem(kernel, n=27, d=3, m=3, seed=7)
     groups = np.arange(27) // 3  # nine waypoints of three samples
     grid = {"gammas": [0.5, 8.0], "lams": [0.25, 4.0], "ps": [0.1, 1.0]}
-    result = grid_search(X, Y, kernel, **grid, p2=0.3, cv=4, folds=folds, groups=groups, seed=5)
+    seed = 5 if folds == "shuffled" else None  # the other folds take no seed
+    result = grid_search(X, Y, kernel, **grid, p2=0.3, cv=4, folds=folds, groups=groups, seed=seed)
     ps = grid["ps"] if kernel != "linear" else [1.0]
-    test_folds = make_folds(27, 4, folds, groups, seed=5)
-    expected = loop_reference(X, Y, kernel, grid["gammas"], grid["lams"], ps, test_folds)
+    test_folds = make_folds(27, 4, folds, groups, seed=seed)
+    expected = grid_search_reference(
+        X, Y, test_folds, kernel, grid["gammas"], grid["lams"], ps, 0.3
+    )
     np.testing.assert_allclose(result.table["mse"], expected, rtol=1e-9)
     assert result.best["mse"] == pytest.approx(expected.min(), rel=1e-9)
     assert (result.best["p"] is None) == (kernel == "linear")
@@ -247,6 +235,8 @@ X_OK, Y_OK = random_problem("rbf", n=12)
         (lambda: grid_search(X_OK, Y_OK, folds="grouped"), "groups"),
         (lambda: grid_search(X_OK, Y_OK, folds="grouped", groups=np.arange(12) % 2), "groups"),
         (lambda: grid_search(X_OK, Y_OK, folds="random"), "folds"),
+        (lambda: grid_search(X_OK, Y_OK, seed=0), "seed"),
+        (lambda: make_folds(12, 3, "grouped", np.arange(12) % 4, seed=1), "seed"),
         (lambda: toolbox_metrics(Y_OK, Y_OK[:-1]), "Y_pred"),
         (lambda: MLSSVR(gamma=-1.0).fit(X_OK, Y_OK), "gamma"),
         (lambda: MLSSVR(kernel="linear", lam=0).fit(X_OK, Y_OK), "lam"),
@@ -300,12 +290,14 @@ def test_from_dual_checks_the_state(args, name):
 def test_no_private_scikit_learn_helpers():
     """Only public sklearn API, which pyproject's lower bound (1.6: validate_data) provides."""
     import ast
+    from pathlib import Path
 
-    import calib_lib.mlssvr as module
+    import calib_lib.mlssvr as package
 
-    tree = ast.parse(open(module.__file__).read())
+    trees = [ast.parse(path.read_text()) for path in Path(package.__file__).parent.glob("*.py")]
     names = [
         (node.module, alias.name)
+        for tree in trees
         for node in ast.walk(tree)
         if isinstance(node, ast.ImportFrom) and node.module.startswith("sklearn")
         for alias in node.names
@@ -385,7 +377,7 @@ def test_linear_grid_on_collinear_features_equals_reference_loop():
     grid = {"gammas": [2.0**-3, 2.0**5, 2.0**15], "lams": [2.0**-10, 2.0**-2, 2.0**6]}
     result = grid_search(X, Y, "linear", **grid, cv=5, folds="shuffled", seed=1)
     folds = make_folds(40, 5, "shuffled", seed=1)
-    expected = loop_reference(X, Y, "linear", grid["gammas"], grid["lams"], [1.0], folds)
+    expected = grid_search_reference(X, Y, folds, "linear", grid["gammas"], grid["lams"])
     np.testing.assert_allclose(result.table["mse"], expected, rtol=1e-6)
     assert result.best["mse"] == pytest.approx(expected.min(), rel=1e-6)
 
