@@ -29,7 +29,8 @@ import math
 import numpy as np
 import yaml
 
-from calib_lib.calibrate.measurement import unit
+from calib_lib.calibrate.measurement import N_CHAIN, unit
+from calib_lib.calibrate.terms import SWITCHES
 from calib_lib.robot import kinematics
 from calib_lib.robot.geometry import matrix_rotation_vector, matrix_rpy, rotate, translate
 from calib_lib.robot.robots import Robot
@@ -69,7 +70,7 @@ def parameters_json(model) -> dict:
     rows = {}
     for k, name in enumerate(geo.names):
         entry = {"value": float(geo.values[k]), "unit": unit(name), "identified": bool(geo.free[k])}
-        if k < 33:
+        if k < N_CHAIN:
             entry["nominal"] = float(nominal[k])
         if geo.free[k]:
             entry["std_error"] = float(geo.std_errors[k])
@@ -89,9 +90,9 @@ def parameters_json(model) -> dict:
             "t_m": translation.tolist(),
             "rotation_vector_rad": matrix_rotation_vector(rotation).tolist(),
         },
-        "compliance_rad_per_nm": geo.compliances.tolist() if geo.compliance else None,
+        "compliance_rad_per_nm": geo.compliances.tolist() if geo.terms.compliance else None,
         "flange_from_probe": None  # a 6-DoF probe: R_flange_probe
-        if geo.probe_rotation0 is None
+        if geo.measurement.probe_rotation0 is None
         else geo.probe_rotation().tolist(),
         "residual_sigma_m": geo.sigma_m,
         "note": _note(model, geo),
@@ -103,8 +104,8 @@ def _note(model, geo) -> str:
     parts = []
     if hasattr(model, "svr") or hasattr(getattr(model, "model", None), "svr"):
         parts.append("geometric part of a hybrid model: the MLS-SVR residual map is not exported")
-    extra = [n for n in ("compliance", "temperature", "drift") if getattr(geo, n)]
-    extra += ["joint-periodic"] if geo.harmonics else []
+    extra = [n for n in SWITCHES if getattr(geo.terms, n)]
+    extra += ["joint-periodic"] if geo.terms.harmonics else []
     if extra:
         parts.append(
             "calibration.conf and kinematics.yaml hold the chain only, not the "
@@ -197,7 +198,7 @@ def ur_deltas(model) -> dict:
         "nominal_robot": nominal.name,
         "tool_point_m": tool.tolist(),
         "tracker_from_base": {"R": rotation.tolist(), "t_m": translation.tolist()},
-        "compliance_rad_per_nm": geo.compliances.tolist() if geo.compliance else None,
+        "compliance_rad_per_nm": geo.compliances.tolist() if geo.terms.compliance else None,
     }
 
 
@@ -253,7 +254,7 @@ def ros_kinematics(model, hash_name: str = "calib_lib") -> dict:
         "calib_lib": {
             "tool_point_in_wrist_3_m": tool[:3].tolist(),
             "tracker_from_base": {"R": rotation.tolist(), "t_m": translation.tolist()},
-            "compliance_rad_per_nm": geo.compliances.tolist() if geo.compliance else None,
+            "compliance_rad_per_nm": geo.compliances.tolist() if geo.terms.compliance else None,
             "convention": "joint i: origin (x y z roll pitch yaw) in the previous joint's "
             "frame, then a rotation q_i about z; URDF rpy R = Rz(yaw) Ry(pitch) Rx(roll)",
         },

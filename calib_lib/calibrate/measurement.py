@@ -33,17 +33,24 @@ For joint angles q (N, 6) rad and a full parameter vector x (see ``names``)::
 The Jacobian is analytic: the chain part composes
 ``kinematics.jacobian_params`` with R; the rotation vector uses the left
 Jacobian of SO(3), exact at any w; the compliance and joint-periodic columns
-are the chain's theta column (d p / d q_j) times tau_j or sin / cos(k q_j);
+are the chain's theta column (d p / d q_j) times tau_j or sin / cos(k q_j)
+(``MeasurementModel.fill_joint_terms``, which the orientation model shares);
 no Python loop over poses.
+
+A ``MeasurementModel`` is the structure of a model (robot, R0, terms,
+reference conditions, P0); a fitted geometric model holds one beside its
+fitted vector x (``models.geometric``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from calib_lib.calibrate import terms
+from calib_lib.calibrate.terms import COMPLIANCE_NAMES, NO_TERMS, Terms
 from calib_lib.robot import gravity, kinematics
 from calib_lib.robot.geometry import (
     kabsch,
@@ -56,36 +63,15 @@ from calib_lib.robot.geometry import (
 from calib_lib.robot.robots import Robot
 
 BASE_NAMES = ("base_rx", "base_ry", "base_rz", "base_x", "base_y", "base_z")
-COMPLIANCE_NAMES = ("c2", "c3")
 PROBE_NAMES = ("probe_rx", "probe_ry", "probe_rz")
-N_CHAIN = 33
+N_CHAIN = len(kinematics.param_names(6))  # 5 per joint of a 6-joint arm, then the tool point
+PER_JOINT = len(kinematics.JOINT_PARAMS)  # theta, d, a, alpha, beta
 
 
-def names(
-    compliance: bool = False,
-    harmonics=(),
-    temperature: bool = False,
-    drift: bool = False,
-    probe: bool = False,
-) -> list[str]:
-    """Names of the full parameter vector: chain, base transform, then the optional blocks
+def names(chosen: Terms = NO_TERMS, probe: bool = False) -> list[str]:
+    """Names of the full parameter vector: chain, base transform, then the terms' blocks
     (the probe rotation last)."""
-    return (
-        kinematics.param_names(6)
-        + list(BASE_NAMES)
-        + term_names(compliance, harmonics, temperature, drift)
-        + list(PROBE_NAMES) * probe
-    )
-
-
-def term_names(compliance=False, harmonics=(), temperature=False, drift=False) -> list[str]:
-    """Names of the optional blocks: compliance, joint-periodic, thermal, drift."""
-    return (
-        (list(COMPLIANCE_NAMES) if compliance else [])
-        + terms.harmonic_names(harmonics)
-        + (list(terms.THERMAL_NAMES) if temperature else [])
-        + (list(terms.DRIFT_NAMES) if drift else [])
-    )
+    return kinematics.param_names(6) + list(BASE_NAMES) + chosen.names() + list(PROBE_NAMES) * probe
 
 
 def is_angle(name: str) -> bool:
@@ -111,20 +97,19 @@ def parallel_next(robot: Robot) -> list[bool]:
     ]
 
 
-def priority(robot: Robot, compliance: bool = False, probe: bool = False, **extra) -> list[str]:
+def priority(robot: Robot, chosen: Terms = NO_TERMS, probe: bool = False) -> list[str]:
     """Parameters in the order in which the identifiable set is chosen.
 
     First the base transform and the tool point (and the probe rotation), then per joint, in chain
     order, the parameters of a minimal chain: theta, d, a, alpha when the next
     axis is not parallel (standard DH), theta, a, alpha, beta when it is
     (Hayati); then the redundant-by-structure ones (beta of non-parallel
-    joints, d of parallel ones); the compliances last. A parameter is kept
-    when it adds a direction that the ones before it do not span, so with a
-    UR5 and position data theta1, d1 (the base transform absorbs them) and
-    the joint-6 terms (the tool point absorbs them) are the first to go.
-    The error terms of ``extra`` (harmonics, temperature, drift) come after
-    the compliances, so a first harmonic that the geometry already explains
-    is the one fixed.
+    joints, d of parallel ones); the terms' parameters last (``Terms.names``).
+    A parameter is kept when it adds a direction that the ones before it do
+    not span, so with a UR5 and position data theta1, d1 (the base transform
+    absorbs them) and the joint-6 terms (the tool point absorbs them) are the
+    first to go; the joint-periodic terms come after the compliances, so a
+    first harmonic that the geometry already explains is the one fixed.
     """
     first, later = [], []
     for i, parallel in enumerate(parallel_next(robot), start=1):
@@ -135,7 +120,16 @@ def priority(robot: Robot, compliance: bool = False, probe: bool = False, **extr
             first += [f"theta{i}", f"d{i}", f"a{i}", f"alpha{i}"]
             later.append(f"beta{i}")
     head = list(BASE_NAMES) + ["t_x", "t_y", "t_z"] + list(PROBE_NAMES) * probe
-    return head + first + later + term_names(compliance, **extra)
+    return head + first + later + chosen.names()
+
+
+class Parts(NamedTuple):
+    """The blocks of a parameter vector x that every prediction uses."""
+
+    chain: np.ndarray  # (N_CHAIN,) the parametric chain (rad, m)
+    rotation: np.ndarray  # (3, 3) R = exp([w]x) R0
+    translation: np.ndarray  # (3,) t in m
+    compliances: np.ndarray  # (2,) c2, c3 in rad/(N m), zeros without the compliance term
 
 
 @dataclass(frozen=True, eq=False)
@@ -145,48 +139,35 @@ class MeasurementModel:
     Attributes:
         robot: the nominal robot (structure, gravity model of the compliance).
         rotation0: reference rotation R0 (3, 3) of the base transform.
-        compliance: whether x has c2, c3.
-        harmonics: (joint, order) pairs of the joint-periodic errors.
-        temperature: whether x has kappa; reference_temperature: T_ref (deg C).
-        drift: whether x has the base drift rates; reference_time: t_ref (s).
+        terms: the error terms whose parameters x has (``Terms.names``; its
+            kernel flag plays no part here).
+        reference_temperature: T_ref (deg C) of the thermal term.
+        reference_time: t_ref (s) of the drift term.
         probe_rotation0: reference rotation P0 (3, 3) of a 6-DoF probe's
             rotation (x then ends with probe_rx, probe_ry, probe_rz), or None.
     """
 
     robot: Robot
     rotation0: np.ndarray
-    compliance: bool = False
-    harmonics: tuple = ()
-    temperature: bool = False
-    drift: bool = False
+    terms: Terms = NO_TERMS
     reference_temperature: float = 0.0
     reference_time: float = 0.0
     probe_rotation0: np.ndarray | None = None
 
     @property
     def names(self) -> list[str]:
-        return names(
-            self.compliance,
-            self.harmonics,
-            self.temperature,
-            self.drift,
-            self.probe_rotation0 is not None,
-        )
-
-    @property
-    def terms(self) -> dict:
-        """The optional error terms as keyword arguments of ``names`` and ``priority``."""
-        return {"harmonics": self.harmonics, "temperature": self.temperature, "drift": self.drift}
+        return names(self.terms, self.probe_rotation0 is not None)
 
     def blocks(self) -> dict[str, slice]:
         """Slices of x per block: chain, base, compliance, harmonics, thermal, drift, probe."""
+        chosen = self.terms
         sizes = {
             "chain": N_CHAIN,
             "base": 6,
-            "compliance": 2 * self.compliance,
-            "harmonics": 2 * len(self.harmonics),
-            "thermal": len(terms.THERMAL_NAMES) * self.temperature,
-            "drift": len(terms.DRIFT_NAMES) * self.drift,
+            "compliance": len(COMPLIANCE_NAMES) * chosen.compliance,
+            "harmonics": 2 * len(chosen.harmonics),
+            "thermal": len(terms.THERMAL_NAMES) * chosen.temperature,
+            "drift": len(terms.DRIFT_NAMES) * chosen.drift,
             "probe": len(PROBE_NAMES) * (self.probe_rotation0 is not None),
         }
         out, start = {}, 0
@@ -203,27 +184,27 @@ class MeasurementModel:
         return np.concatenate([x, np.zeros(len(self.names) - len(x))])
 
     @classmethod
-    def registered(cls, robot: Robot, q, xyz, compliance: bool = False, **extra):
+    def registered(cls, robot: Robot, q, xyz, **structure) -> MeasurementModel:
         """The model with R0 from the Kabsch registration of the nominal FK to xyz.
 
-        ``extra``: the other fields (harmonics, temperature, drift and their references).
+        ``structure``: the other fields (terms, their reference conditions).
         """
         rotation, _ = kabsch(kinematics.fk(robot, q), xyz)
-        return cls(robot, rotation, compliance, **extra)
+        return cls(robot=robot, rotation0=rotation, **structure)
 
-    def split(self, x):
-        """(chain (33,), rotation R (3, 3), translation (3,), compliances (2,))."""
+    def split(self, x) -> Parts:
+        """The chain, rotation, translation and compliances of a parameter vector x."""
         x = np.asarray(x, dtype=float)
         if x.shape != (len(self.names),):
             raise ValueError(f"x: expected {len(self.names)} parameters, got {x.shape}")
         rotation = rotation_vector_matrix(x[N_CHAIN : N_CHAIN + 3]) @ self.rotation0
-        comp = x[self.blocks()["compliance"]] if self.compliance else np.zeros(2)
-        return x[:N_CHAIN], rotation, x[N_CHAIN + 3 : N_CHAIN + 6], comp
+        comp = x[self.blocks()["compliance"]] if self.terms.compliance else np.zeros(2)
+        return Parts(x[:N_CHAIN], rotation, x[N_CHAIN + 3 : N_CHAIN + 6], comp)
 
     def deflected(self, q, comp) -> tuple[np.ndarray, np.ndarray]:
         """(q + deflection, gravity torque (N, 6))."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
-        if not self.compliance:
+        if not self.terms.compliance:
             return q, np.zeros_like(q)
         tau = gravity.gravity_torque(self.robot, q)
         dq = np.zeros_like(q)
@@ -233,20 +214,23 @@ class MeasurementModel:
     def joints(self, q, x) -> np.ndarray:
         """The arm's joint angles (N, n) in rad: readings + deflection + joint-periodic errors."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
-        arm, _ = self.deflected(q, self.split(x)[3])
-        if self.harmonics:
+        arm, _ = self.deflected(q, self.split(x).compliances)
+        if self.terms.harmonics:
             arm = arm + terms.harmonic_angles(
-                q, self.harmonics, np.asarray(x)[self.blocks()["harmonics"]]
+                q, self.terms.harmonics, np.asarray(x)[self.blocks()["harmonics"]]
             )
         return arm
 
     def conditions(self, n: int, temperature=None, time=None) -> tuple[np.ndarray, np.ndarray]:
         """(dT (n,) K, dt (n,) h) about the references; zeros when not given or not modelled."""
         d_temp = terms.condition(
-            temperature if self.temperature else None, n, "temperature", self.reference_temperature
+            temperature if self.terms.temperature else None,
+            n,
+            "temperature",
+            self.reference_temperature,
         )
         d_time = terms.condition(
-            time if self.drift else None,
+            time if self.terms.drift else None,
             n,
             "time",
             self.reference_time,
@@ -256,38 +240,38 @@ class MeasurementModel:
 
     def growth(self, x, d_temp) -> np.ndarray:
         """(N,) thermal scale 1 + kappa dT of the base-frame positions."""
-        if not self.temperature:
+        if not self.terms.temperature:
             return np.ones(len(d_temp))
         return 1.0 + np.asarray(x)[self.blocks()["thermal"]][0] * d_temp
 
     def drift_rotations(self, x, d_time) -> np.ndarray:
         """(N, 3, 3) exp([r dt]x) of the base drift (identity without the drift option)."""
-        if not self.drift:
+        if not self.terms.drift:
             return np.broadcast_to(np.eye(3), (len(d_time), 3, 3))
         rate = np.asarray(x)[self.blocks()["drift"]][:3]
         return rotation_vector_matrices(rate * d_time[:, None])
 
     def base_positions(self, q, x, temperature=None) -> np.ndarray:
         """Tool positions (N, 3) in the robot base frame (m), at T_ref without a temperature."""
-        chain = self.split(x)[0]
-        p = kinematics.fk_params(self.joints(q, x), chain)
+        p = kinematics.fk_params(self.joints(q, x), self.split(x).chain)
         d_temp, _ = self.conditions(len(p), temperature)
         return p * self.growth(x, d_temp)[:, None]
 
     def predict(self, q, x, temperature=None, time=None) -> np.ndarray:
         """Tool positions (N, 3) in the tracker frame (m) at the samples' temperature and time."""
-        _, rotation, translation, _ = self.split(x)
+        parts = self.split(x)
         base = self.base_positions(q, x, temperature)
         _, d_time = self.conditions(len(base), temperature, time)
-        p = np.einsum("nij,nj->ni", self.drift_rotations(x, d_time), base @ rotation.T)
-        if self.drift:
+        p = np.einsum("nij,nj->ni", self.drift_rotations(x, d_time), base @ parts.rotation.T)
+        if self.terms.drift:
             p = p + np.asarray(x)[self.blocks()["drift"]][3:] * d_time[:, None]
-        return p + translation
+        return p + parts.translation
 
     def jacobian(self, q, x, temperature=None, time=None) -> np.ndarray:
         """d predict / d x, (N, 3, P) in m per unit of each parameter."""
         x = np.asarray(x, dtype=float)
-        chain, rotation, _, _ = self.split(x)
+        parts = self.split(x)
+        chain, rotation = parts.chain, parts.rotation
         blocks = self.blocks()
         q = np.atleast_2d(np.asarray(q, dtype=float))
         q_act = self.joints(q, x)
@@ -295,7 +279,7 @@ class MeasurementModel:
         scale = self.growth(x, d_temp)
         drift = self.drift_rotations(x, d_time)
         total = drift @ rotation  # (N, 3, 3)
-        chain_jac = kinematics.jacobian_params(q_act, chain)  # (N, 3, 33)
+        chain_jac = kinematics.jacobian_params(q_act, chain)  # (N, 3, N_CHAIN)
         fk = kinematics.fk_params(q_act, chain)
         rotated = (fk * scale[:, None]) @ rotation.T  # R p_base, before the drift
         out = np.zeros((len(q), 3, len(self.names)))
@@ -303,19 +287,12 @@ class MeasurementModel:
         jl = left_jacobian(x[N_CHAIN : N_CHAIN + 3])
         out[:, :, N_CHAIN : N_CHAIN + 3] = drift @ (-skew(rotated) @ jl)
         out[:, :, N_CHAIN + 3 : N_CHAIN + 6] = np.eye(3)
-        theta = out[:, :, : N_CHAIN - 3 : 5]  # d p / d q_j of each joint (N, 3, n)
-        if self.compliance:
-            tau = gravity.gravity_torque(self.robot, q)
-            out[:, :, blocks["compliance"]] = theta[:, :, 1:3] * tau[:, None, 1:3]
-        if self.harmonics:
-            joints = [joint - 1 for joint, _ in self.harmonics for _ in "sc"]
-            basis = terms.harmonic_basis(q, self.harmonics)
-            out[:, :, blocks["harmonics"]] = theta[:, :, joints] * basis[:, None, :]
-        if self.temperature:
+        self.fill_joint_terms(out, q)
+        if self.terms.temperature:
             out[:, :, blocks["thermal"]] = (np.einsum("nij,nj->ni", total, fk) * d_temp[:, None])[
                 :, :, None
             ]
-        if self.drift:
+        if self.terms.drift:
             drifted = np.einsum("nij,nj->ni", drift, rotated)
             rate = x[blocks["drift"]][:3]
             jr = -skew(drifted) @ left_jacobians(rate * d_time[:, None])
@@ -326,7 +303,26 @@ class MeasurementModel:
 
     def joint_columns(self, jac) -> np.ndarray:
         """d p / d q (N, 3, n) in m/rad from a ``jacobian``: the theta column of each joint."""
-        return jac[:, :, [5 * j for j in range(self.robot.n_joints)]]
+        return jac[:, :, [PER_JOINT * j for j in range(self.robot.n_joints)]]
+
+    def fill_joint_terms(self, jac, q) -> None:
+        """Write the compliance and joint-periodic columns of a Jacobian jac (N, 3, P).
+
+        Both terms act through the arm's joint angles, so their columns are the
+        chain's theta columns (d / d q_j of the quantity, ``joint_columns``)
+        times d q_j / d parameter: the gravity torque tau_j for c_j, and
+        sin(k q_j), cos(k q_j) for a joint-periodic pair (``terms.harmonic_columns``).
+        q: (N, n) joint readings in rad. The position and the orientation
+        Jacobians share it.
+        """
+        per_joint = self.joint_columns(jac)
+        blocks = self.blocks()
+        if self.terms.compliance:
+            tau = gravity.gravity_torque(self.robot, q)
+            jac[:, :, blocks["compliance"]] = per_joint[:, :, 1:3] * tau[:, None, 1:3]
+        if self.terms.harmonics:
+            columns = terms.harmonic_columns(per_joint, q, self.terms.harmonics)
+            jac[:, :, blocks["harmonics"]] = columns
 
     def scales(self) -> np.ndarray:
         """Typical sizes of each parameter's error, for least_squares' x_scale.
@@ -337,6 +333,6 @@ class MeasurementModel:
         and 1e-5 m/h for the drift rates.
         """
         special = dict.fromkeys(COMPLIANCE_NAMES, 1e-6)
-        special |= dict.fromkeys(terms.harmonic_names(self.harmonics), 1e-5)
+        special |= dict.fromkeys(terms.harmonic_names(self.terms.harmonics), 1e-5)
         special |= dict.fromkeys((*terms.THERMAL_NAMES, *terms.DRIFT_NAMES), 1e-5)
         return np.array([special.get(n, 1e-4) for n in self.names])

@@ -24,7 +24,9 @@ left (dphi in the tracker frame) changes the residual by
 the chain's rotation axes (``kinematics.rotation_jacobian_params``), the
 left Jacobian of the base, drift and probe rotation vectors, and, for the
 terms that act through the joint angles (compliances, joint-periodic
-errors), the joint axes times d q_arm / d parameter. Lengths, the tool
+errors), the joint axes times d q_arm / d parameter
+(``MeasurementModel.fill_joint_terms``, shared with the position
+Jacobian). Lengths, the tool
 point, the thermal growth and the base translation do not turn the probe.
 
 Weights: a position residual counts in units of its sample's sigma_pos (m),
@@ -39,10 +41,9 @@ import math
 
 import numpy as np
 
-from calib_lib.calibrate import terms
 from calib_lib.calibrate.measurement import N_CHAIN, PROBE_NAMES, MeasurementModel
 from calib_lib.io import StaticSamples
-from calib_lib.robot import gravity, kinematics
+from calib_lib.robot import kinematics
 from calib_lib.robot.geometry import (
     left_jacobian,
     left_jacobian_inverse,
@@ -87,8 +88,8 @@ def probe_reference(model: MeasurementModel, q, x, measured) -> np.ndarray:
     The chordal mean of R_flange' R(w)' R_meas over the samples, projected on
     SO(3) (the rotation that minimises the sum of squared Frobenius distances).
     """
-    chain, rotation, _, _ = model.split(x)
-    flange = rotation @ kinematics.flange_rotation_params(model.joints(q, x), chain)
+    parts = model.split(x)
+    flange = parts.rotation @ kinematics.flange_rotation_params(model.joints(q, x), parts.chain)
     return _project(np.einsum("nji,njk->ik", flange, measured))
 
 
@@ -106,9 +107,9 @@ def _drift(model: MeasurementModel, q, x, time) -> np.ndarray:
 
 def predict(model: MeasurementModel, q, x, time=None) -> np.ndarray:
     """Probe rotations R_pred (N, 3, 3) in the tracker frame; time (N,) s or None."""
-    chain, rotation, _, _ = model.split(x)
-    flange = kinematics.flange_rotation_params(model.joints(q, x), chain)
-    return _drift(model, q, x, time) @ rotation @ flange @ probe_rotation(model, x)
+    parts = model.split(x)
+    flange = kinematics.flange_rotation_params(model.joints(q, x), parts.chain)
+    return _drift(model, q, x, time) @ parts.rotation @ flange @ probe_rotation(model, x)
 
 
 def residuals(predicted, measured) -> np.ndarray:
@@ -120,7 +121,8 @@ def spatial_jacobian(model: MeasurementModel, q, x, time=None) -> np.ndarray:
     """dphi / dx (N, 3, P): the tracker-frame turn of R_pred per unit of each parameter."""
     x = np.asarray(x, dtype=float)
     q = np.atleast_2d(np.asarray(q, dtype=float))
-    chain, rotation, _, _ = model.split(x)
+    parts = model.split(x)
+    chain, rotation = parts.chain, parts.rotation
     blocks = model.blocks()
     q_act = model.joints(q, x)
     drift = _drift(model, q, x, time)
@@ -130,15 +132,8 @@ def spatial_jacobian(model: MeasurementModel, q, x, time=None) -> np.ndarray:
     out[:, :, N_CHAIN : N_CHAIN + 3] = drift @ left_jacobian(x[N_CHAIN : N_CHAIN + 3])
     start = model.names.index(PROBE_NAMES[0])
     out[:, :, start : start + 3] = drift @ rotation @ flange @ left_jacobian(x[start : start + 3])
-    theta = out[:, :, : N_CHAIN - 3 : 5]  # dphi / d q_j of each joint (N, 3, n)
-    if model.compliance:  # d q_joint / d c = tau_joint
-        tau = gravity.gravity_torque(model.robot, q)
-        out[:, :, blocks["compliance"]] = theta[:, :, 1:3] * tau[:, None, 1:3]
-    if model.harmonics:
-        joints = [joint - 1 for joint, _ in model.harmonics for _ in "sc"]
-        basis = terms.harmonic_basis(q, model.harmonics)
-        out[:, :, blocks["harmonics"]] = theta[:, :, joints] * basis[:, None, :]
-    if model.drift:  # D = exp([r dt]x): turns by J_l(r dt) dt dr
+    model.fill_joint_terms(out, q)  # from the theta columns: dphi / d q_j of each joint
+    if model.terms.drift:  # D = exp([r dt]x): turns by J_l(r dt) dt dr
         _, d_time = model.conditions(len(q), None, time)
         rate = x[blocks["drift"]][:3]
         begin = blocks["drift"].start

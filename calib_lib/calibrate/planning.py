@@ -28,6 +28,7 @@ from calib_lib.calibrate import identifiability, line_of_sight
 from calib_lib.calibrate import orientation as probe_orientation
 from calib_lib.calibrate.measurement import MeasurementModel, priority
 from calib_lib.calibrate.residuals import Residuals
+from calib_lib.calibrate.terms import Terms
 from calib_lib.errors import UsageError
 from calib_lib.robot import ik, kinematics
 from calib_lib.robot.geometry import matrix_rotation_vector, rotation_vector_matrix
@@ -142,19 +143,31 @@ def identification_jacobian(
     on them; the conditioning does).
     """
     model = MeasurementModel(
-        robot, np.eye(3), compliance, probe_rotation0=np.eye(3) if orientation else None
+        robot=robot,
+        rotation0=np.eye(3),
+        terms=Terms(compliance=compliance),
+        probe_rotation0=np.eye(3) if orientation else None,
     )
     x = model.initial(q, kinematics.fk(robot, q))
     if not orientation:
         return model.jacobian(q, x), model.names
     n = len(np.atleast_2d(q))
-    measured = probe_orientation.predict(model, q, x)
-    sigma = (
-        np.full(n, probe_orientation.DEFAULT_SIGMA_POS),
-        np.full(n, probe_orientation.DEFAULT_SIGMA_ROT),
+    problem = Residuals(
+        model=model,
+        q=np.atleast_2d(q),
+        xyz=kinematics.fk(robot, q),
+        measured=probe_orientation.predict(model, q, x),
+        sigma_pos=np.full(n, probe_orientation.DEFAULT_SIGMA_POS),
+        sigma_rot=np.full(n, probe_orientation.DEFAULT_SIGMA_ROT),
     )
-    problem = Residuals(model, np.atleast_2d(q), kinematics.fk(robot, q), measured, *sigma)
     return problem.sample_jacobian(x), model.names
+
+
+def _selected(robot: Robot, q, compliance: bool, orientation: bool, tol: float):
+    """(J, names, the identifiable ``Selection``) of poses q at the nominal parameters."""
+    jac, names = identification_jacobian(robot, q, compliance, orientation)
+    chosen = Terms(compliance=compliance)
+    return jac, names, identifiability.select(jac, names, priority(robot, chosen, orientation), tol)
 
 
 @dataclass(frozen=True)
@@ -194,8 +207,7 @@ def plan(
     candidates = np.asarray(candidates, dtype=float)
     if not 1 <= n <= len(candidates):
         raise ValueError(f"n: choose between 1 and {len(candidates)} poses, got {n}")
-    jac, names = identification_jacobian(robot, candidates, compliance, orientation)
-    selection = identifiability.select(jac, names, priority(robot, compliance, orientation), tol)
+    jac, names, selection = _selected(robot, candidates, compliance, orientation, tol)
     jac = jac[:, :, selection.free]
     norms = np.linalg.norm(jac.reshape(-1, jac.shape[-1]), axis=0)
     jac = jac / np.where(norms > 0, norms, 1.0) * math.sqrt(len(candidates))
@@ -294,8 +306,7 @@ def assess(
     identifiability is a property of the poses and the model structure (and
     of what is measured: ``orientation`` for a 6-DoF probe).
     """
-    jac, names = identification_jacobian(robot, q, compliance, orientation)
-    selection = identifiability.select(jac, names, priority(robot, compliance, orientation), tol)
+    jac, names, selection = _selected(robot, q, compliance, orientation, tol)
     return (
         selection,
         identifiability.analyse(jac, names, selection.free, tol),

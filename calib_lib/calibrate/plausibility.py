@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from calib_lib.calibrate import terms
-from calib_lib.calibrate.measurement import COMPLIANCE_NAMES
+from calib_lib.calibrate.terms import COMPLIANCE_NAMES
 
 #: UR5 factory calibrations change lengths by 0.1-0.4 mm (data/reference/
 #: ur-factory-calibrations); 5 mm is beyond any manufacturing tolerance: a

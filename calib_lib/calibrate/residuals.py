@@ -11,6 +11,10 @@ residual sigma of the fit is the factor by which the stated uncertainties
 are too small or too large. The geometric fit re-estimates that factor for
 positions and orientations separately once (``reweighted``), so the two
 kinds are weighed by the scatter they actually show.
+
+``solve`` minimises them over the free parameters: Levenberg-Marquardt for
+plain least squares, trust region reflective for a robust loss of
+``LOSSES`` (soft-L1 or Huber, f_scale in the residuals' units).
 """
 
 from __future__ import annotations
@@ -18,9 +22,15 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.optimize import least_squares
 
 from calib_lib.calibrate import orientation
 from calib_lib.calibrate.measurement import MeasurementModel
+from calib_lib.errors import DatasetError
+from calib_lib.io import StaticSamples
+
+LOSSES = ("soft_l1", "huber")
+MAD_SIGMA = 1.4826  # sigma of a normal distribution per median absolute deviation
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,26 +54,51 @@ class Residuals:
     temperature: np.ndarray | None = None
     time: np.ndarray | None = None
 
+    @classmethod
+    def of_samples(cls, model: MeasurementModel, samples: StaticSamples, wanted: bool | None):
+        """The residuals of a fit: positions only, or the full pose with the probe's P0 added.
+
+        wanted: the fit's orientation option (None: the full pose when the
+        samples carry a probe orientation; True: DatasetError without one).
+        """
+        measured = orientation.measured_rotations(samples)
+        if wanted and measured is None:
+            raise DatasetError(
+                samples.path,
+                "orientation=True: the samples carry no probe orientation (columns qw, qx, qy, qz)",
+            )
+        problem = cls(
+            model=model,
+            q=samples.q,
+            xyz=samples.xyz,
+            temperature=samples.channels.temperature,
+            time=samples.time,
+        )
+        if measured is None or wanted is False:
+            return problem
+        x0 = model.initial(samples.q, samples.xyz)
+        probe = orientation.probe_reference(model, samples.q, x0, measured)
+        sigma_pos, sigma_rot = orientation.sigmas(samples)
+        return replace(
+            problem,
+            model=replace(model, probe_rotation0=probe),
+            measured=measured,
+            sigma_pos=sigma_pos,
+            sigma_rot=sigma_rot,
+        )
+
     @property
     def full_pose(self) -> bool:
         return self.measured is not None
 
     def subset(self, index) -> Residuals:
         """The same problem on the samples at an index array."""
-
-        def pick(a):
-            return None if a is None else a[index]
-
-        return Residuals(
-            self.model,
-            self.q[index],
-            self.xyz[index],
-            pick(self.measured),
-            pick(self.sigma_pos),
-            pick(self.sigma_rot),
-            pick(self.temperature),
-            pick(self.time),
-        )
+        per_sample = ("q", "xyz", "measured", "sigma_pos", "sigma_rot", "temperature", "time")
+        picked = {}
+        for name in per_sample:
+            values = getattr(self, name)
+            picked[name] = None if values is None else values[index]
+        return replace(self, **picked)
 
     def positions(self, x) -> np.ndarray:
         """Position residuals (N, 3): m, or in units of sigma_pos for a full pose."""
@@ -124,3 +159,56 @@ class Residuals:
             orientation.predict(self.model, self.q, x, self.time), self.measured
         )
         return sigma_pos, float(np.sqrt(np.mean(turns**2)) * dof)
+
+
+def robust_sigma(residuals) -> float:
+    """Robust per-axis sigma of residuals (N, 3), in their unit: 1.4826 x median |r|."""
+    return float(MAD_SIGMA * np.median(np.abs(np.asarray(residuals))))
+
+
+def loss_name(robust) -> str:
+    """The loss of a fit's robust option: "" (plain least squares) or one of ``LOSSES``."""
+    if robust is True:
+        return "soft_l1"
+    if not robust:
+        return ""
+    if robust not in LOSSES:
+        raise ValueError(
+            f"robust: expected True, False or one of {', '.join(LOSSES)}, got {robust!r}"
+        )
+    return str(robust)
+
+
+def solve(problem: Residuals, x, free, loss: str, f_scale: float) -> np.ndarray:
+    """least_squares over the free parameters from x; returns the full vector.
+
+    loss: "linear" (Levenberg-Marquardt) or one of ``LOSSES`` with f_scale.
+    """
+    x = np.array(x, dtype=float)
+    fixed = x.copy()
+
+    def full(z):
+        out = fixed.copy()
+        out[free] = z
+        return out
+
+    def residual(z):
+        return problem.vector(full(z))
+
+    def jacobian(z):
+        return problem.jacobian(full(z))[:, free]
+
+    result = least_squares(
+        residual,
+        x[free],
+        jac=jacobian,
+        method="lm" if loss == "linear" else "trf",
+        x_scale=problem.model.scales()[free],
+        loss=loss,
+        f_scale=f_scale,
+        xtol=1e-12,
+        ftol=1e-12,
+        gtol=1e-12,
+        max_nfev=200,
+    )
+    return full(result.x)

@@ -40,8 +40,8 @@ import numpy as np
 from scipy.stats import norm
 
 from calib_lib.calibrate.models.base import predict_samples
-from calib_lib.calibrate.models.fields import ModelFileError
 from calib_lib.calibrate.models.geometric import GeometricModel
+from calib_lib.calibrate.terms import SWITCHES, Terms, harmonic_columns
 from calib_lib.folds import random_group_folds
 from calib_lib.io import StaticSamples
 
@@ -50,67 +50,7 @@ ALPHA = 0.05  # false-acceptance rate of one stage's step, over all its candidat
 MAX_ORDER = 40  # highest order of a joint-periodic error tried (per revolution)
 MAX_HARMONICS = 20  # pairs (joint, order) at most: 40 parameters
 INNER_FOLDS = 5
-SWITCHES = ("compliance", "temperature", "drift")
 FAMILIES = (*SWITCHES, "harmonics", "kernel")  # what an ablation adds or removes
-
-
-@dataclass(frozen=True)
-class Terms:
-    """The error terms of a model beyond the geometry and base transform.
-
-    harmonics: (joint from 1, order) pairs of joint-periodic errors;
-    kernel: the kernel residual of ``models.hybrid`` on top.
-    """
-
-    compliance: bool = False
-    temperature: bool = False
-    drift: bool = False
-    harmonics: tuple[tuple[int, int], ...] = ()
-    kernel: bool = False
-
-    def geometric_options(self) -> dict:
-        """Options of ``GeometricModel.fit`` for these terms (the ones in use)."""
-        out = {name: True for name in SWITCHES if getattr(self, name)}
-        if self.harmonics:
-            out["harmonics"] = self.harmonics
-        return out
-
-    def label(self) -> str:
-        parts = ["geometric", *(name for name in SWITCHES if getattr(self, name))]
-        if self.harmonics:
-            parts.append(f"{len(self.harmonics)} joint-periodic")
-        if self.kernel:
-            parts.append("kernel")
-        return " + ".join(parts)
-
-    def to_dict(self) -> dict:
-        return {
-            **{name: getattr(self, name) for name in SWITCHES},
-            "harmonics": [list(pair) for pair in self.harmonics],
-            "kernel": self.kernel,
-        }
-
-
-def terms_from_dict(spec) -> Terms:
-    """The Terms of ``Terms.to_dict``; ModelFileError for anything else."""
-    if not isinstance(spec, dict) or set(spec) != {*SWITCHES, "harmonics", "kernel"}:
-        raise ModelFileError(
-            f"terms: expected the keys {', '.join((*SWITCHES, 'harmonics', 'kernel'))}"
-        )
-    flags = {name: spec[name] for name in (*SWITCHES, "kernel")}
-    if not all(isinstance(v, bool) for v in flags.values()):
-        raise ModelFileError(
-            "terms: compliance, temperature, drift and kernel must be true or false"
-        )
-    pairs = spec["harmonics"]
-    if not isinstance(pairs, list) or not all(
-        isinstance(p, list)
-        and len(p) == 2
-        and all(isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 1000 for v in p)
-        for p in pairs
-    ):
-        raise ModelFileError("terms: harmonics must be a list of [joint, order] integer pairs")
-    return Terms(**flags, harmonics=tuple(tuple(p) for p in pairs))
 
 
 @dataclass(frozen=True)
@@ -272,21 +212,6 @@ def harmonic_candidates(n_joints: int, max_order: int = MAX_ORDER) -> list[tuple
     return [(j, k) for j in range(1, n_joints + 1) for k in range(1, max_order + 1)]
 
 
-def harmonic_columns(joint_columns, q, pairs) -> np.ndarray:
-    """(N, 3, 2 len(pairs)): d p / d q_j times sin(k q_j) and cos(k q_j) per pair.
-
-    joint_columns: (N, 3, n) d p / d q in m/rad; q: (N, n) rad.
-    """
-    out = []
-    for j, k in pairs:
-        column = joint_columns[:, :, j - 1]
-        out += [
-            column * np.sin(k * q[:, j - 1])[:, None],
-            column * np.cos(k * q[:, j - 1])[:, None],
-        ]
-    return np.stack(out, axis=2) if out else np.zeros((len(q), 3, 0))
-
-
 @dataclass(frozen=True)
 class _LinearFold:
     """One inner fold of the linearised problem: Gram matrix of the training rows, test rows."""
@@ -326,12 +251,12 @@ def _linear_folds(fits: _InnerFits, terms: Terms, pairs) -> list[_LinearFold]:
         rows = columns[train].reshape(-1, columns.shape[2])
         out.append(
             _LinearFold(
-                rows.T @ rows,
-                rows.T @ residual[train].ravel(),
-                test,
-                columns[test],
-                residual[test],
-                int(model.free.sum()),
+                gram=rows.T @ rows,
+                rhs=rows.T @ residual[train].ravel(),
+                test=test,
+                test_columns=columns[test],
+                test_residual=residual[test],
+                n_geometric=int(model.free.sum()),
             )
         )
     return out

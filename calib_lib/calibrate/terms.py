@@ -21,17 +21,90 @@ model (``calib_lib.calibrate.measurement``), appended after the geometry:
   origin, exp([r (t - t_ref)]x), and a translation rate ``drift_x, drift_y,
   drift_z`` (m/h), linear in the sample time t about t_ref, the mean over
   the training samples.
+
+The gravity compliance of joints 2 and 3 (``c2, c3``, rad per N m) is the
+first such block. ``Terms`` names the blocks a model has (and whether the
+kernel residual of ``models.hybrid`` sits on top): the one value that the
+fit's options, the measurement model, the choice of ``auto`` and the model
+files all use.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
 MAX_ORDER = 200  # harmonic orders beyond this are far above the joints' encoder/gear periods
+COMPLIANCE_NAMES = ("c2", "c3")
 THERMAL_NAMES = ("kappa",)
 DRIFT_NAMES = ("drift_rx", "drift_ry", "drift_rz", "drift_x", "drift_y", "drift_z")
 SECONDS_PER_HOUR = 3600.0
+SWITCHES = ("compliance", "temperature", "drift")  # the terms that are on or off
+
+
+@dataclass(frozen=True)
+class Terms:
+    """The error terms of a model beyond the geometry and base transform.
+
+    compliance, temperature, drift: whether c2, c3, kappa and the drift rates
+    are parameters; harmonics: (joint from 1, order) pairs of joint-periodic
+    errors; kernel: the kernel residual of ``models.hybrid`` on top (no
+    parameter of the measurement model).
+    """
+
+    compliance: bool = False
+    temperature: bool = False
+    drift: bool = False
+    harmonics: tuple[tuple[int, int], ...] = ()
+    kernel: bool = False
+
+    def names(self) -> list[str]:
+        """Names of the terms' parameters: compliance, joint-periodic, thermal, drift."""
+        return (
+            (list(COMPLIANCE_NAMES) if self.compliance else [])
+            + harmonic_names(self.harmonics)
+            + (list(THERMAL_NAMES) if self.temperature else [])
+            + (list(DRIFT_NAMES) if self.drift else [])
+        )
+
+    def geometric_options(self) -> dict:
+        """Options of ``GeometricModel.fit`` for these terms (the ones in use)."""
+        out = {name: True for name in SWITCHES if getattr(self, name)}
+        if self.harmonics:
+            out["harmonics"] = self.harmonics
+        return out
+
+    def label(self) -> str:
+        parts = ["geometric", *(name for name in SWITCHES if getattr(self, name))]
+        if self.harmonics:
+            parts.append(f"{len(self.harmonics)} joint-periodic")
+        if self.kernel:
+            parts.append("kernel")
+        return " + ".join(parts)
+
+    def to_dict(self) -> dict:
+        return {
+            **{name: getattr(self, name) for name in SWITCHES},
+            "harmonics": [list(pair) for pair in self.harmonics],
+            "kernel": self.kernel,
+        }
+
+    @classmethod
+    def from_dict(cls, spec, n_joints: int = 6) -> Terms:
+        """The Terms of ``to_dict``; ValueError naming what is wrong (``check_harmonics``)."""
+        keys = (*SWITCHES, "harmonics", "kernel")
+        if not isinstance(spec, dict) or set(spec) != set(keys):
+            raise ValueError(f"terms: expected the keys {', '.join(keys)}")
+        for name in (*SWITCHES, "kernel"):
+            if not isinstance(spec[name], bool):
+                raise ValueError(f"terms: {name}: expected true or false, got {spec[name]!r}")
+        flags = {name: spec[name] for name in (*SWITCHES, "kernel")}
+        return cls(**flags, harmonics=check_harmonics(spec["harmonics"], n_joints))
+
+
+NO_TERMS = Terms()  # the geometry and base transform alone
 
 
 def check_harmonics(pairs, n_joints: int = 6) -> tuple[tuple[int, int], ...]:
@@ -77,6 +150,16 @@ def harmonic_basis(q, pairs) -> np.ndarray:
     return np.column_stack(columns) if columns else np.zeros((len(q), 0))
 
 
+def harmonic_columns(per_joint, q, pairs) -> np.ndarray:
+    """(N, 3, 2H): d / d amplitudes of a quantity whose d / d q_j is per_joint (N, 3, n).
+
+    A pair's amplitudes act through its joint angle: d q_j / d a_jk = sin(k q_j),
+    d q_j / d b_jk = cos(k q_j) (``harmonic_basis``); q: (N, n) readings in rad.
+    """
+    joints = [joint - 1 for joint, _ in pairs for _ in "sc"]
+    return per_joint[:, :, joints] * harmonic_basis(q, pairs)[:, None, :]
+
+
 def harmonic_angles(q, pairs, coefficients) -> np.ndarray:
     """Joint angle errors (N, n) in rad of the pairs' amplitudes (2H,) (``harmonic_names``)."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
@@ -103,7 +186,7 @@ def condition(values, n: int, what: str, reference: float, unit: float = 1.0) ->
 def thermal_table(chain, kappa: float, std_error: float) -> pd.DataFrame:
     """Growth per kelvin (um/K) of each nonzero link length and of the tool point.
 
-    chain: the nominal 33 parameters of ``kinematics.param_names`` (d and a
+    chain: the nominal parameters of ``kinematics.param_names`` (d and a
     of each joint, the tool point last); kappa (1/K) and its standard error.
     One row per length: length_m, growth_um_per_k, std_error_um_per_k, and
     the row ``strain (ppm/K)`` with kappa itself.

@@ -22,6 +22,7 @@ from calib_lib.calibrate.models import fields
 from calib_lib.calibrate.models.base import require_samples
 from calib_lib.calibrate.models.geometric import GeometricModel
 from calib_lib.calibrate.models.hybrid import HybridModel
+from calib_lib.calibrate.terms import Terms
 from calib_lib.io import StaticSamples
 from calib_lib.robot.robots import Robot
 
@@ -48,7 +49,7 @@ class AutoModel:
         return getattr(self.model, "geometric", self.model)
 
     @property
-    def terms(self) -> selection.Terms:
+    def terms(self) -> Terms:
         return self.selection.terms
 
     @property
@@ -113,16 +114,8 @@ class AutoModel:
         inner = fields.value(spec, "model")
         kind = fields.choice(inner, "method", ("geometric", "hybrid"))
         model = (GeometricModel if kind == "geometric" else HybridModel).from_dict(inner)
-        terms = selection.terms_from_dict(fields.value(spec, "terms"))
-        geometric = getattr(model, "geometric", model)
-        stored = selection.Terms(
-            geometric.compliance,
-            geometric.temperature,
-            geometric.drift,
-            tuple(tuple(pair) for pair in geometric.harmonics),
-            kind == "hybrid",
-        )
-        if terms != stored:
+        terms = fields.terms(spec, "terms", model.robot.n_joints)
+        if terms != model.terms:
             raise fields.ModelFileError("terms: do not match the fitted model's terms")
         steps = spec.get("steps", [])
         if not isinstance(steps, list) or not all(isinstance(s, dict) for s in steps):
@@ -130,7 +123,7 @@ class AutoModel:
         return cls(selection.Selection(terms, steps), model)
 
 
-def fit_terms(samples: StaticSamples, robot: Robot, terms: selection.Terms, seed: int, kernel=None):
+def fit_terms(samples: StaticSamples, robot: Robot, terms: Terms, seed: int, kernel=None):
     """The GeometricModel (or HybridModel with the kernel) of ``terms`` fitted to samples.
 
     kernel: the kernel residual's gamma, lam and p (None: searched here).

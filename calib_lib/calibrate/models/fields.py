@@ -11,6 +11,7 @@ import reprlib
 
 import numpy as np
 
+from calib_lib.calibrate.terms import Terms
 from calib_lib.robot.robots import Robot, robot_from_dict
 
 MAX_POSITION_M = 100.0  # a translation or length of a model (m): the tracker's reach
@@ -114,4 +115,14 @@ def robot(spec, key: str = "robot") -> Robot:
     except ModelFileError:
         raise
     except (ValueError, TypeError) as err:
+        raise ModelFileError(str(err)) from None
+
+
+def terms(spec, key: str, n_joints: int) -> Terms:
+    """The error terms of ``Terms.to_dict`` at spec[key], joints counted up to n_joints."""
+    try:
+        return Terms.from_dict(value(spec, key), n_joints)
+    except ModelFileError:
+        raise
+    except ValueError as err:
         raise ModelFileError(str(err)) from None

@@ -19,7 +19,7 @@ fit to all training samples.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
@@ -28,6 +28,7 @@ from threadpoolctl import threadpool_limits
 from calib_lib.calibrate.models import fields
 from calib_lib.calibrate.models.base import StaticSamples, predict_samples, require_samples
 from calib_lib.calibrate.models.geometric import GeometricModel
+from calib_lib.calibrate.terms import Terms
 from calib_lib.errors import DatasetError, UsageError
 from calib_lib.mlssvr import MLSSVR, grid_search, make_folds
 from calib_lib.robot.robots import Robot
@@ -150,6 +151,11 @@ class HybridModel:
     @property
     def robot(self) -> Robot:
         return self.geometric.robot
+
+    @property
+    def terms(self) -> Terms:
+        """The geometric part's terms, with the kernel residual."""
+        return replace(self.geometric.terms, kernel=True)
 
     @property
     def conditions(self) -> tuple[str, ...]:
