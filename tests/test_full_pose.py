@@ -12,6 +12,7 @@ from calib_lib.calibrate import exports, models, orientation, planning
 from calib_lib.calibrate.measurement import MeasurementModel
 from calib_lib.calibrate.models.geometric import GeometricModel
 from calib_lib.calibrate.residuals import Residuals
+from calib_lib.calibrate.terms import Terms
 from calib_lib.errors import DatasetError
 from calib_lib.evaluate import full_pose, metrics, noise_floor, validation
 from calib_lib.evaluate.pose_count import recording_samples
@@ -94,12 +95,22 @@ def test_residual_jacobian_matches_central_differences(rng):
     q = general_joints(rng, 12)
     samples = _full_pose_samples(true_model, q, rotation_vector_matrix([0.1, 2.0, -0.5]))
     model = MeasurementModel(
-        robot, rotation_vector_matrix([0.3, -0.2, 0.1]), True, probe_rotation0=np.eye(3)
+        robot=robot,
+        rotation0=rotation_vector_matrix([0.3, -0.2, 0.1]),
+        terms=Terms(compliance=True),
+        probe_rotation0=np.eye(3),
     )
     x = model.initial(q, samples.xyz) + 0.02 * rng.normal(size=len(model.names))
     x[-5:-3] = [2e-6, -1e-6]  # compliances, rad/(N m)
     measured = orientation.measured_rotations(samples)
-    problem = Residuals(model, q, samples.xyz, measured, np.full(12, 1e-5), np.full(12, 1e-4))
+    problem = Residuals(
+        model=model,
+        q=q,
+        xyz=samples.xyz,
+        measured=measured,
+        sigma_pos=np.full(12, 1e-5),
+        sigma_rot=np.full(12, 1e-4),
+    )
     assert np.abs(problem.per_sample(x)[:, 3:]).max() * 1e-4 > 0.01  # large residuals (rad)
     analytic = problem.jacobian(x)
     numeric = np.empty_like(analytic)
@@ -118,12 +129,9 @@ def test_residual_jacobian_with_every_error_term_matches_central_differences(rng
     q = general_joints(rng, 10)
     samples = _full_pose_samples(true_model, q, rotation_vector_matrix([0.1, 2.0, -0.5]))
     model = MeasurementModel(
-        robot,
-        rotation_vector_matrix([0.3, -0.2, 0.1]),
-        True,
-        harmonics=((1, 3), (2, 7)),
-        temperature=True,
-        drift=True,
+        robot=robot,
+        rotation0=rotation_vector_matrix([0.3, -0.2, 0.1]),
+        terms=Terms(compliance=True, temperature=True, drift=True, harmonics=((1, 3), (2, 7))),
         reference_temperature=20.0,
         reference_time=100.0,
         probe_rotation0=np.eye(3),
@@ -137,7 +145,14 @@ def test_residual_jacobian_with_every_error_term_matches_central_differences(rng
     measured = orientation.measured_rotations(samples)
     temperature, time = rng.uniform(18, 26, 10), rng.uniform(0, 7200, 10)
     problem = Residuals(
-        model, q, samples.xyz, measured, np.full(10, 1e-5), np.full(10, 1e-4), temperature, time
+        model=model,
+        q=q,
+        xyz=samples.xyz,
+        measured=measured,
+        sigma_pos=np.full(10, 1e-5),
+        sigma_rot=np.full(10, 1e-4),
+        temperature=temperature,
+        time=time,
     )
     analytic = problem.jacobian(x)
     numeric = np.empty_like(analytic)
@@ -154,12 +169,9 @@ def test_probe_rotation_recovered_within_two_standard_errors(general):
     """One draw within 2 SE (a fixed seed: each component misses with 5 % for a random one)."""
     robot, _, probe, samples = general
     model = GeometricModel.fit(samples, robot)
-    assert model.probe_rotation0 is not None and model.names[-3:] == [
-        "probe_rx",
-        "probe_ry",
-        "probe_rz",
-    ]
-    truth = matrix_rotation_vector(probe @ model.probe_rotation0.T)  # v of R_probe = exp(v) P0
+    reference = model.measurement.probe_rotation0
+    assert reference is not None and model.names[-3:] == ["probe_rx", "probe_ry", "probe_rz"]
+    truth = matrix_rotation_vector(probe @ reference.T)  # v of R_probe = exp(v) P0
     error = model.values[-3:] - truth
     assert np.all(np.abs(error) <= 2 * model.std_errors[-3:])
     assert np.all(model.std_errors[-3:] < 2e-5)  # well determined: 250 poses of 0.01 deg noise
@@ -178,7 +190,7 @@ def test_probe_standard_errors_match_the_scatter_of_repeated_fits(general):
     z = []
     for seed in range(40):
         model = GeometricModel.fit(_full_pose_samples(true_model, q, probe, 100 + seed), robot)
-        truth = matrix_rotation_vector(probe @ model.probe_rotation0.T)
+        truth = matrix_rotation_vector(probe @ model.measurement.probe_rotation0.T)
         z.append((model.values[-3:] - truth) / model.std_errors[-3:])
     assert 0.8 < np.std(z) < 1.2 and abs(np.mean(z)) < 0.3
 
@@ -235,13 +247,14 @@ def test_quaternion_sign_does_not_matter(general):
     other = replace(samples, channels=Channels(orientation=flipped))
     a, b = GeometricModel.fit(samples, robot), GeometricModel.fit(other, robot)
     np.testing.assert_allclose(a.values, b.values, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(a.probe_rotation0, b.probe_rotation0, atol=1e-14)
+    probes = a.measurement.probe_rotation0, b.measurement.probe_rotation0
+    np.testing.assert_allclose(*probes, atol=1e-14)
 
 
 def test_orientation_option_and_sigmas(general):
     robot, _, _, samples = general
     positions = GeometricModel.fit(samples, robot, orientation=False)
-    assert positions.probe_rotation0 is None and len(positions.names) == 39
+    assert positions.measurement.probe_rotation0 is None and len(positions.names) == 39
     assert np.isnan(positions.sigma_rad)
     with pytest.raises(ValueError, match="without orientation"):
         positions.predict_orientation(samples.q[:1])
@@ -278,7 +291,9 @@ def test_save_load_round_trip(general, tmp_path):
     robot, _, _, samples = general
     model = GeometricModel.fit(samples, robot)
     back = models.load(models.save(model, tmp_path / "model.json"))
-    np.testing.assert_array_equal(back.probe_rotation0, model.probe_rotation0)
+    np.testing.assert_array_equal(
+        back.measurement.probe_rotation0, model.measurement.probe_rotation0
+    )
     np.testing.assert_array_equal(back.values, model.values)
     assert back.sigma_rad == model.sigma_rad
     exported = exports.parameters_json(model)
@@ -290,7 +305,7 @@ def test_save_load_round_trip(general, tmp_path):
     old = models.load(
         models.save(GeometricModel.fit(samples, robot, orientation=False), tmp_path / "p.json")
     )
-    assert old.probe_rotation0 is None and np.isnan(old.sigma_rad)
+    assert old.measurement.probe_rotation0 is None and np.isnan(old.sigma_rad)
 
 
 def _static_dataset(tmp_path, samples, poses_entry):

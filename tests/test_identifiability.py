@@ -7,6 +7,7 @@ import pytest
 from beyond_data import general_joints
 
 from calib_lib.calibrate import identifiability, measurement, planning
+from calib_lib.calibrate.terms import Terms
 from calib_lib.robot import kinematics
 from calib_lib.robot.geometry import rotation_vector_matrix
 from calib_lib.robot.robots import load_robot
@@ -114,7 +115,8 @@ def test_standard_errors_of_a_linear_problem():
 def test_compliance_columns_are_identifiable_with_general_poses():
     q = general_joints(np.random.default_rng(6), 200)
     jac, names = planning.identification_jacobian(ON_AXIS, q, compliance=True)
-    selection = identifiability.select(jac, names, measurement.priority(ON_AXIS, True))
+    order = measurement.priority(ON_AXIS, Terms(compliance=True))
+    selection = identifiability.select(jac, names, order)
     assert {"c2", "c3"} <= set(selection.free_names)
     assert int(selection.free.sum()) == 27
 
@@ -122,7 +124,9 @@ def test_compliance_columns_are_identifiable_with_general_poses():
 def test_measurement_jacobian_matches_finite_differences():
     rng = np.random.default_rng(7)
     q = general_joints(rng, 15)
-    model = measurement.MeasurementModel(OFF_AXIS, rotation_vector_matrix([0.3, -1, 2]), True)
+    model = measurement.MeasurementModel(
+        OFF_AXIS, rotation_vector_matrix([0.3, -1, 2]), Terms(compliance=True)
+    )
     x = model.initial(q, rng.normal(size=(15, 3))) + 1e-3 * rng.normal(size=41)
     x[-2:] = [4e-6, 6e-6]
     jac = model.jacobian(q, x)

@@ -75,20 +75,22 @@ def test_harmonic_columns_are_the_derivative_of_the_positions():
 
 
 def test_terms_round_trip_and_reject_damaged_specs():
-    from calib_lib.calibrate.models.fields import ModelFileError
+    from calib_lib.calibrate.models import fields
 
     terms = selection.Terms(compliance=True, harmonics=((1, 13), (2, 26)), kernel=True)
-    assert selection.terms_from_dict(terms.to_dict()) == terms
+    assert fields.terms({"terms": terms.to_dict()}, "terms", 6) == terms
     assert terms.label() == "geometric + compliance + 2 joint-periodic + kernel"
     for damage in (
         {"harmonics": [[1]]},
         {"harmonics": [[0, 3]]},
+        {"harmonics": [[7, 3]]},
+        {"harmonics": [[1, 3], [1, 3]]},
         {"harmonics": [[1, True]]},
         {"kernel": "yes"},
         {"extra": 1},
     ):
-        with pytest.raises(ModelFileError):
-            selection.terms_from_dict(terms.to_dict() | damage)
+        with pytest.raises(fields.ModelFileError):
+            fields.terms({"terms": terms.to_dict() | damage}, "terms", 6)
 
 
 def test_auto_model_recovers_the_truth_and_round_trips(tmp_path):
@@ -319,7 +321,7 @@ def test_kernel_grid_edges_and_a_frozen_hybrid_model():
     model = hybrid.HybridModel.fit(samples, robot, gamma=8.0, lam=0.25, p=2.0)
     with pytest.raises(dataclasses.FrozenInstanceError):
         model.search = None
-    assert model.search is None and not model.geometric.compliance  # given, and the default
+    assert model.search is None and not model.geometric.terms.compliance  # given, and the default
     again = models.from_dict(model.to_dict())
     assert again.search is None and again.hyperparameters == model.hyperparameters
     partial = hybrid.HybridModel.fit(samples, robot, gamma=8.0, p=2.0)  # lam missing: searched

@@ -1,7 +1,5 @@
 """Error terms beyond geometry: joint-periodic errors, temperature, base drift, plausibility."""
 
-import json
-
 import numpy as np
 import pandas as pd
 import pytest
@@ -12,6 +10,7 @@ from calib_lib import io
 from calib_lib.calibrate import models
 from calib_lib.calibrate.measurement import MeasurementModel
 from calib_lib.calibrate.models.geometric import GeometricModel
+from calib_lib.calibrate.terms import Terms
 from calib_lib.errors import DatasetError, UsageError
 from calib_lib.evaluate import validation
 from calib_lib.evaluate.pose_count import recording_samples
@@ -41,7 +40,13 @@ def test_jacobian_of_every_block_equals_central_differences():
     rng = np.random.default_rng(0)
     q = general_joints(rng, 25)
     model = MeasurementModel(
-        robot, true_model.rotation, True, ((1, 1), (2, 13), (3, 26)), True, True, 20.0, 5000.0
+        robot=robot,
+        rotation0=true_model.rotation,
+        terms=Terms(
+            compliance=True, temperature=True, drift=True, harmonics=((1, 1), (2, 13), (3, 26))
+        ),
+        reference_temperature=20.0,
+        reference_time=5000.0,
     )
     x = model.initial(q, true_model.predict(q))
     x[33:] += rng.normal(0, 1e-3, len(x) - 33)  # away from zero: every block's curvature counts
@@ -62,7 +67,7 @@ def test_joint_periodic_error_is_added_to_the_joint_angle():
     """h1_13s = a moves joint 1 by a sin(13 q1): the same positions as a rotated joint."""
     robot, true_model = true_robot(seed=4)
     q = general_joints(np.random.default_rng(1), 30)
-    model = MeasurementModel(robot, true_model.rotation, harmonics=((1, 13),))
+    model = MeasurementModel(robot, true_model.rotation, Terms(harmonics=((1, 13),)))
     x = model.initial(q, true_model.predict(q))
     x[-2:] = 3e-4, -1e-4
     shifted = q.copy()
@@ -111,7 +116,8 @@ def test_harmonics_and_thermal_coefficient_are_recovered(harmonic_recording):
             assert abs(row.value - value) < 2 * row.std_error, (joint, order, part)
     kappa = table.loc["kappa"]
     assert abs(kappa.value - truth.THERMAL_ALPHA) < 2 * kappa.std_error < 8e-6
-    assert abs(model.reference_temperature - samples.channels.temperature.mean()) < 1e-12
+    reference = model.measurement.reference_temperature
+    assert abs(reference - samples.channels.temperature.mean()) < 1e-12
     growth = model.thermal_growth()
     assert growth.loc["a2", "growth_um_per_k"] == pytest.approx(kappa.value * 0.425e6)
     assert not table.flag.any()
@@ -162,7 +168,8 @@ def test_terms_need_their_channels():
     plain = GeometricModel.fit(samples, robot)
     with pytest.raises(ValueError, match=r"^thermal_growth: the model has no temperature term$"):
         plain.thermal_growth()
-    assert plain.reference_temperature == 0.0 and plain.reference_time == 0.0  # none: 0
+    structure = plain.measurement
+    assert structure.reference_temperature == 0.0 == structure.reference_time  # none: 0
     for bad in (((7, 1),), ((1, 0),), ((1, 2), (1, 2)), ((1.5, 2),), "13"):
         with pytest.raises(UsageError, match="harmonics"):
             GeometricModel.fit(samples, robot, harmonics=bad)
@@ -184,9 +191,9 @@ def full_model():
 def test_model_with_every_term_round_trips(full_model, tmp_path):
     model, samples = full_model
     again = models.load(models.save(model, tmp_path / "model.json"))
-    assert again.harmonics == HARMONICS and again.temperature and again.drift
-    assert again.reference_temperature == model.reference_temperature
-    assert again.reference_time == model.reference_time
+    assert again.terms == Terms(compliance=True, temperature=True, drift=True, harmonics=HARMONICS)
+    for name in ("reference_temperature", "reference_time"):
+        assert getattr(again.measurement, name) == getattr(model.measurement, name)
     np.testing.assert_array_equal(
         models.predict_samples(again, samples), models.predict_samples(model, samples)
     )
@@ -196,47 +203,6 @@ def test_model_with_every_term_round_trips(full_model, tmp_path):
     np.testing.assert_allclose(
         models.predict_samples(back, samples), models.predict_samples(hybrid, samples), atol=1e-12
     )
-
-
-@pytest.mark.parametrize(
-    "change, message",
-    [
-        ({"harmonics": [[7, 13]]}, "joint 7"),
-        ({"harmonics": [[1, 13, 2]]}, "pair"),
-        ({"harmonics": "13"}, "pair"),
-        ({"harmonics": [[1, 13]]}, "names"),
-        ({"temperature": "yes"}, "temperature"),
-        ({"reference_temperature_c": None}, "reference_temperature_c"),
-        ({"reference_temperature_c": 10000.5}, r"10000\.5 is not within \[-273\.15, 10000\]"),
-        ({"reference_time_s": -1.5e12}, r"-1\.5e\+12 is not within \[-1e\+12, 1e\+12\]"),
-        ({"n_fitted": 10**9 + 1}, r"n_fitted: expected whole numbers in \[0, 1000000000\]"),
-        ({"names": ["d1"]}, r"names: do not match the geometric model's parameters\)$"),
-    ],
-)
-def test_damaged_model_files_are_one_line_errors(full_model, tmp_path, change, message):
-    model, _ = full_model
-    spec = model.to_dict() | change
-    path = tmp_path / "damaged.json"
-    path.write_text(json.dumps(spec))
-    with pytest.raises(DatasetError, match=message) as err:
-        models.load(path)
-    assert "\n" not in str(err.value)
-
-
-def test_model_file_of_an_earlier_version_has_no_terms(tmp_path):
-    """A geometric model file written before the error terms (no harmonics, temperature,
-    drift or reference keys) reads back as the same model without terms."""
-    robot, true_model = true_robot(seed=12)
-    samples = measure(true_model, general_joints(np.random.default_rng(13), 60))
-    model = GeometricModel.fit(samples, robot)
-    spec = model.to_dict()
-    for key in ("harmonics", "temperature", "drift", "reference_temperature_c", "reference_time_s"):
-        del spec[key]
-    path = tmp_path / "earlier.json"
-    path.write_text(json.dumps(spec))
-    again = models.load(path)
-    assert (again.harmonics, again.temperature, again.drift) == ((), False, False)
-    np.testing.assert_array_equal(again.predict(samples.q), model.predict(samples.q))
 
 
 def test_heldout_predictions_use_the_heldout_temperature():

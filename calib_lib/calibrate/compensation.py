@@ -302,4 +302,13 @@ def compensate_targets(
             nearest_rotation_vector(r, w)
             for r, w in zip(commanded[:, :3, :3], rotation_vectors[reached], strict=True)
         ]
-    return CompensationResult(q, q_nominal, positions, vectors, residual, turn, sigma, status)
+    return CompensationResult(
+        q=q,
+        q_nominal=q_nominal,
+        positions=positions,
+        rotation_vectors=vectors,
+        residual_m=residual,
+        orientation_residual_rad=turn,
+        sigma_min=sigma,
+        status=status,
+    )

@@ -218,13 +218,13 @@ def analyse(jac, names, subset=None, tol: float = DEFAULT_TOL, n_poses=None) -> 
         )
     n = n_poses if n_poses is not None else a.shape[0] // 3
     return Analysis(
-        tuple(used),
-        s,
-        rank,
-        float(s[0] / s[rank - 1]) if rank else float("inf"),
-        float(s[0] / s[-1]) if s[-1] > 0 else float("inf"),
-        observability(s, n),
-        directions,
+        names=tuple(used),
+        singular_values=s,
+        rank=rank,
+        condition=float(s[0] / s[rank - 1]) if rank else float("inf"),
+        condition_all=float(s[0] / s[-1]) if s[-1] > 0 else float("inf"),
+        indices=observability(s, n),
+        directions=directions,
     )
 
 

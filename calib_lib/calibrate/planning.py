@@ -241,7 +241,11 @@ def plan(
     full, _ = identification_jacobian(robot, candidates[index], compliance, orientation)
     analysis = identifiability.analyse(full, names, selection.free, tol)
     return Plan(
-        index, candidates[index], tuple(selection.free_names), analysis.indices, analysis.rank
+        index=index,
+        q=candidates[index],
+        parameters=tuple(selection.free_names),
+        observability=analysis.indices,
+        rank=analysis.rank,
     )
 
 

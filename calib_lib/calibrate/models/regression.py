@@ -90,7 +90,15 @@ class RegressionModel:
                 phi, samples.xyz, samples.group, search, cv, seed, samples.path
             )
         estimator = MLSSVR(gamma=gamma, lam=lam, kernel="linear").fit(phi, samples.xyz)
-        return cls(robot, estimator.coef_, estimator.b_, float(gamma), float(lam), search, table)
+        return cls(
+            robot=robot,
+            coef=estimator.coef_,
+            bias=estimator.b_,
+            gamma=float(gamma),
+            lam=float(lam),
+            search=search,
+            search_table=table,
+        )
 
     def predict(self, q) -> np.ndarray:
         """Tool positions (N, 3) in m in the tracker frame for q (N, n) in rad."""
@@ -123,10 +131,10 @@ class RegressionModel:
         if fields.value(spec, "regressors") != names:
             raise fields.ModelFileError("regressors: do not match its robot's derivation")
         return cls(
-            robot,
-            fields.array(spec, "coef_m", (len(names), 3), fields.MAX_POSITION_M),
-            fields.array(spec, "bias_m", (3,), fields.MAX_POSITION_M),
-            fields.number(spec, "gamma", 0.0, np.inf),
-            fields.number(spec, "lam", 0.0, np.inf),
-            fields.choice(spec, "search", SEARCHES),
+            robot=robot,
+            coef=fields.array(spec, "coef_m", (len(names), 3), fields.MAX_POSITION_M),
+            bias=fields.array(spec, "bias_m", (3,), fields.MAX_POSITION_M),
+            gamma=fields.number(spec, "gamma", 0.0, np.inf),
+            lam=fields.number(spec, "lam", 0.0, np.inf),
+            search=fields.choice(spec, "search", SEARCHES),
         )
