@@ -22,6 +22,7 @@ from threadpoolctl import threadpool_limits
 
 from calib_lib.calibrate import models, selection
 from calib_lib.calibrate.models.auto import AutoModel, fit_terms
+from calib_lib.calibrate.terms import Terms
 from calib_lib.evaluate import heldout_spread, metrics
 from calib_lib.io import StaticSamples
 
@@ -32,23 +33,23 @@ def families_of(samples: StaticSamples, kernel: bool = True) -> list[str]:
     return out + (["kernel"] if kernel else [])
 
 
-def variants(terms: selection.Terms, families) -> dict[str, selection.Terms]:
+def variants(terms: Terms, families) -> dict[str, Terms]:
     """{row label: terms} of the ablation rows for the terms ``auto`` chose."""
-    rows = {"geometric": selection.Terms(), "auto": terms}
+    rows = {"geometric": Terms(), "auto": terms}
     for family in families:
         rows[f"auto without {family}"] = _without(terms, family)
         rows[f"geometric + {family}"] = _only(terms, family)
     return rows
 
 
-def _without(terms: selection.Terms, family: str) -> selection.Terms:
+def _without(terms: Terms, family: str) -> Terms:
     return replace(terms, **{family: () if family == "harmonics" else False})
 
 
-def _only(terms: selection.Terms, family: str) -> selection.Terms:
+def _only(terms: Terms, family: str) -> Terms:
     if family == "harmonics":
-        return selection.Terms(harmonics=terms.harmonics)
-    return selection.Terms(**{family: True})
+        return Terms(harmonics=terms.harmonics)
+    return Terms(**{family: True})
 
 
 def ablation(samples: StaticSamples, robot, folds, seed: int = 0, kernel: bool = True):
@@ -65,7 +66,7 @@ def ablation(samples: StaticSamples, robot, folds, seed: int = 0, kernel: bool =
             train = samples.subset(np.setdiff1d(np.arange(len(samples)), test))
             held = samples.subset(test)
             auto = AutoModel.fit(train, robot, seed, kernel=kernel)
-            fitted: dict[selection.Terms, object] = {auto.terms: auto.model}
+            fitted: dict[Terms, object] = {auto.terms: auto.model}
             for label, terms in variants(auto.terms, families).items():
                 if terms not in fitted:
                     hyper = auto.selection.kernel if auto.terms.kernel else None
