@@ -89,6 +89,32 @@ def test_flange_rotation_matches_a_chain_of_4x4_matrices(rng):
     np.testing.assert_allclose(kinematics.fk_params(q, params), tool[:, :3], atol=1e-14)
 
 
+def _full_pose_problem(model, samples, **conditions) -> Residuals:
+    """The residuals of full-pose samples, stated sigmas 10 um and 0.1 mrad per axis."""
+    n = len(samples)
+    return Residuals(
+        model=model,
+        q=samples.q,
+        xyz=samples.xyz,
+        measured=orientation.measured_rotations(samples),
+        sigma_pos=np.full(n, 1e-5),
+        sigma_rot=np.full(n, 1e-4),
+        **conditions,
+    )
+
+
+def _assert_central_differences(problem: Residuals, x, steps) -> None:
+    """The analytic Jacobian at x equals central differences of steps (P,) to 1e-6 relative."""
+    analytic = problem.jacobian(x)
+    numeric = np.empty_like(analytic)
+    for j, h in enumerate(steps):
+        step = np.zeros_like(x)
+        step[j] = h
+        numeric[:, j] = (problem.vector(x + step) - problem.vector(x - step)) / (2 * h)
+    scale = np.abs(analytic).max(axis=0)
+    assert np.all(np.abs(analytic - numeric).max(axis=0) <= 1e-6 * np.maximum(scale, 1.0))
+
+
 def test_residual_jacobian_matches_central_differences(rng):
     """Analytic d(position, orientation residual)/dx, compliance included, away from the optimum."""
     robot, true_model = true_robot(seed=1)
@@ -102,25 +128,11 @@ def test_residual_jacobian_matches_central_differences(rng):
     )
     x = model.initial(q, samples.xyz) + 0.02 * rng.normal(size=len(model.names))
     x[-5:-3] = [2e-6, -1e-6]  # compliances, rad/(N m)
-    measured = orientation.measured_rotations(samples)
-    problem = Residuals(
-        model=model,
-        q=q,
-        xyz=samples.xyz,
-        measured=measured,
-        sigma_pos=np.full(12, 1e-5),
-        sigma_rot=np.full(12, 1e-4),
-    )
+    problem = _full_pose_problem(model, samples)
     assert np.abs(problem.per_sample(x)[:, 3:]).max() * 1e-4 > 0.01  # large residuals (rad)
-    analytic = problem.jacobian(x)
-    numeric = np.empty_like(analytic)
-    for j in range(len(x)):
-        h = 1e-8 if j in (len(x) - 5, len(x) - 4) else 1e-6  # compliances are ~1e-6
-        step = np.zeros_like(x)
-        step[j] = h
-        numeric[:, j] = (problem.vector(x + step) - problem.vector(x - step)) / (2 * h)
-    scale = np.abs(analytic).max(axis=0)
-    assert np.all(np.abs(analytic - numeric).max(axis=0) <= 1e-6 * np.maximum(scale, 1.0))
+    steps = np.full(len(x), 1e-6)
+    steps[-5:-3] = 1e-8  # compliances are ~1e-6
+    _assert_central_differences(problem, x, steps)
 
 
 def test_residual_jacobian_with_every_error_term_matches_central_differences(rng):
@@ -142,27 +154,9 @@ def test_residual_jacobian_with_every_error_term_matches_central_differences(rng
     x[blocks["harmonics"]] = 1e-3 * rng.normal(size=4)
     x[blocks["thermal"]] = 2e-5
     x[blocks["drift"]] = 1e-3 * rng.normal(size=6)
-    measured = orientation.measured_rotations(samples)
     temperature, time = rng.uniform(18, 26, 10), rng.uniform(0, 7200, 10)
-    problem = Residuals(
-        model=model,
-        q=q,
-        xyz=samples.xyz,
-        measured=measured,
-        sigma_pos=np.full(10, 1e-5),
-        sigma_rot=np.full(10, 1e-4),
-        temperature=temperature,
-        time=time,
-    )
-    analytic = problem.jacobian(x)
-    numeric = np.empty_like(analytic)
-    for j in range(len(x)):
-        h = 1e-6 * max(abs(x[j]), 1e-3)
-        step = np.zeros_like(x)
-        step[j] = h
-        numeric[:, j] = (problem.vector(x + step) - problem.vector(x - step)) / (2 * h)
-    scale = np.abs(analytic).max(axis=0)
-    assert np.all(np.abs(analytic - numeric).max(axis=0) <= 1e-6 * np.maximum(scale, 1.0))
+    problem = _full_pose_problem(model, samples, temperature=temperature, time=time)
+    _assert_central_differences(problem, x, 1e-6 * np.maximum(np.abs(x), 1e-3))
 
 
 def test_probe_rotation_recovered_within_two_standard_errors(general):
