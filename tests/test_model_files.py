@@ -15,7 +15,8 @@ from calib_lib.calibrate import models
 from calib_lib.calibrate.terms import Terms
 from calib_lib.errors import DatasetError
 
-DATA = Path(__file__).parent / "data" / "models"
+#: tests/data/models, wherever below tests/ this file lives
+DATA = next(p / "data/models" for p in Path(__file__).parents if (p / "data/models").is_dir())
 RECORD = json.loads((DATA / "predictions-v1.json").read_text())
 CONDITIONS = tuple(np.array(RECORD[key]) for key in ("q", "temperature_c", "time_s"))
 #: where a key of version 1 lives in version 2

@@ -9,6 +9,10 @@
 - ``hybrid``: the geometric model plus an rbf MLS-SVR on its residuals;
 - ``auto``: the error terms (compliance, thermal growth, drift, joint-periodic
   errors, the kernel residual) chosen by grouped CV inside the training data.
+
+Files: ``save`` writes a model's ``to_dict`` as JSON, a geometric part as
+version 2 of ``geometric_file`` (its structure and its fit apart); ``load``
+also reads the files of version 1 (``tests/data/models``).
 """
 
 from __future__ import annotations
