@@ -104,7 +104,8 @@ def _cholesky_pair(K: np.ndarray, gamma: float, systems) -> list[np.ndarray]:
 
     a K + I/gamma = a (K + I/(a gamma)): the first system is factorised in the lower
     triangle and the second in the upper one, which the first left untouched, so
-    both share one N x N buffer. LinAlgError when a matrix is not positive definite.
+    both share one N x N buffer. LinAlgError when a matrix is not positive definite,
+    also when its smallest pivot is below N eps times its trace (singular to rounding).
 
     The factorisation runs on one thread: OpenBLAS's threaded dpotrf (0.3.30 in
     scipy's wheels) segfaults from N of about 16000 with two threads (as in
@@ -120,6 +121,9 @@ def _cholesky_pair(K: np.ndarray, gamma: float, systems) -> list[np.ndarray]:
             factor = scipy.linalg.cho_factor(
                 Kf, lower=index == 0, overwrite_a=True, check_finite=False
             )
+        pivots = np.diag(factor[0]) ** 2  # whether rounding let a singular matrix through:
+        if pivots.min() <= len(diag) * np.finfo(float).eps * pivots.sum():  # N eps trace
+            raise LinAlgError("a K + I/gamma is not positive definite to working precision")
         solutions.append(scipy.linalg.cho_solve(factor, R, check_finite=False) / a)
     return solutions
 
