@@ -14,10 +14,11 @@ import json
 import time
 
 from calib_lib import config, io
+from calib_lib.calibrate.models import specs
 from calib_lib.evaluate import model_comparison, noise_floor, pose_count, validation
 from calib_lib.simulate import simulate
 
-LABELS = ("nominal", "mlssvr", "geometric", "geometric+compliance", "hybrid", "auto")
+LABELS = specs.LABELS
 KEYS = ("mean3d_um", "p95_um", "max_um")
 
 

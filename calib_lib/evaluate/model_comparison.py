@@ -3,8 +3,8 @@
 ``compare`` scores each model on the fitting rows (training statistics: the
 model scored on the samples it was fitted to) and on every held-out fold
 predicted by a model fitted without it (held-out statistics), with the
-options of ``method_options`` (hyperparameters always chosen inside the
-training part); models and predictions a caller already has are reused.
+options of its label (``models.specs``; hyperparameters always chosen
+inside the training part); models and predictions a caller already has are reused.
 For simulated data, ``noise_floor`` is the true model's error on the same
 held-out measurements.
 """
@@ -16,34 +16,16 @@ import pandas as pd
 from threadpoolctl import threadpool_limits
 
 from calib_lib.calibrate import models
+from calib_lib.calibrate.models import specs
 from calib_lib.evaluate import metrics, validation
 from calib_lib.io import StaticSamples
-
-#: the methods of the comparison, as (label, method, options builder)
-METHOD_LABELS = ("nominal", "mlssvr", "geometric", "geometric+compliance", "hybrid", "auto")
-
-
-def method_options(label: str, cv: int = 10, seed: int = 0) -> tuple[str, dict]:
-    """(method, fit options) of a comparison label."""
-    table = {
-        "nominal": ("nominal", {}),
-        "mlssvr": ("mlssvr", {"search": "grouped", "cv": cv, "seed": seed}),
-        "geometric": ("geometric", {}),
-        "geometric+compliance": ("geometric", {"compliance": True}),
-        "geometric+robust": ("geometric", {"robust": True}),
-        "hybrid": ("hybrid", {"compliance": True, "seed": seed}),
-        "auto": ("auto", {"seed": seed}),
-    }
-    if label not in table:
-        raise ValueError(f"model label: expected one of {', '.join(table)}, got {label!r}")
-    return table[label]
 
 
 def compare(
     samples: StaticSamples,
     robot,
     folds,
-    labels=METHOD_LABELS,
+    labels=specs.LABELS,
     cv: int = 10,
     seed: int = 0,
     fitting_rows=None,
@@ -57,7 +39,7 @@ def compare(
         samples: all static samples; fitting_rows: rows of the training fit
             (default all; a split dataset fits its train rows).
         folds: held-out test folds (``validation.folds_for``).
-        labels: comparison labels (``method_options``); cv, seed: their options.
+        labels: model labels (``specs.SPECS``); cv, seed: their options.
         true_model: a ``noise_floor.TrueModel`` for simulated data.
         fitted: {label: model already fitted to the fitting rows with the
             label's options}; heldout: {label: held-out predictions (N, 3) m
@@ -72,7 +54,7 @@ def compare(
     result = {}
     with threadpool_limits(1, user_api="blas"):  # many small fits: threads only compete
         for label in labels:
-            method, options = method_options(label, cv, seed)
+            method, options = specs.label_options(label, seed, cv)
             if label not in fitted:
                 fitted[label] = models.fit(method, train, robot, **options)
             if label not in heldout:

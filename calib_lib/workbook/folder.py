@@ -11,7 +11,10 @@ Layout (what each step writes):
 - ``beyond/``: ``figures/``, ``tables/``, ``exports/``, ``planning/`` (step 04);
 - ``iso9283.csv``, ``iso9283.md``, ``iso9283.png`` (step 05, ISO 9283 tests);
 - ``metrics.json`` (``calib_lib.workbook.metrics_file``), ``notebooks/``,
-  ``report.html`` (the pipeline).
+  ``report.html`` (the pipeline);
+- beside each result a later step reuses (``static/``, ``models/<method>.json``
+  of step 02, ``heldout/<model>.csv``): its cache key ``<stem>.key.json``
+  (``calib_lib.workbook.cache``).
 
 Every writer here goes through ``calib_lib.files`` and writes only below ``root``.
 """

@@ -7,7 +7,8 @@ predictions ``heldout/<model>.csv`` with their folds, the saved models
 - per model: training statistics (the saved model on the points it was
   fitted to) and held-out statistics with their spread across folds
   (``evaluate.heldout_spread``);
-- the recommended model: the lowest held-out mean 3D error;
+- the recommended model (``evaluate.recommendation``: the lowest held-out
+  mean 3D error as reported, a tie to the simpler model);
 - warnings: the MLS-SVR's regressor rank below its regressors (or its skip),
   held-out error above ``HELDOUT_RATIO`` times training, poses the run predicts
   for (compensation targets) outside the measured joint ranges.
@@ -27,8 +28,8 @@ import numpy as np
 import pandas as pd
 
 from calib_lib.calibrate import models
-from calib_lib.evaluate import coverage, heldout_spread, metrics
-from calib_lib.evaluate.model_comparison import METHOD_LABELS
+from calib_lib.calibrate.models.specs import LABELS
+from calib_lib.evaluate import coverage, heldout_spread, metrics, recommendation
 from calib_lib.io import StaticSamples
 from calib_lib.plots.error_vectors_3d import error_vectors
 from calib_lib.workbook import metrics_file
@@ -68,7 +69,7 @@ class Summary:
 def _labels(folder: RunFolder) -> list[str]:
     """Models with held-out predictions, in the comparison's order."""
     found = [p.stem for p in sorted(folder.heldout("x").parent.glob("*.csv"))]
-    order = {label: i for i, label in enumerate(METHOD_LABELS)}
+    order = {label: i for i, label in enumerate(LABELS)}
     return sorted(found, key=lambda label: (order.get(label, len(order)), label))
 
 
@@ -97,9 +98,7 @@ def summarise(folder: RunFolder, samples: StaticSamples, robot, fitting_rows) ->
                 models.predict_samples(models.load(path), train), train.xyz
             )
         rows.append(ModelRow(label, heldout, training, folder.relative(path) if training else ""))
-    # rounded: equal predictions (auto that chose no term is the geometric model) tie,
-    # and the tie goes to the simpler model, the earlier in the comparison's order
-    recommended = min(rows, key=lambda r: round(r.heldout["mean3d_um"], 6)).label
+    recommended = recommendation.recommended({row.label: row.heldout for row in rows})
     exports = [
         folder.relative(p) for p in sorted(folder.beyond("exports").glob("*")) if p.is_file()
     ]

@@ -11,9 +11,17 @@ from threadpoolctl import threadpool_limits
 
 from calib_lib import io
 from calib_lib.calibrate import compensation, exports, identifiability, models, planning
+from calib_lib.calibrate.models import specs
 from calib_lib.evaluate import ablation as term_ablation
 from calib_lib.evaluate import compensation as simulated_compensation
-from calib_lib.evaluate import full_pose, model_comparison, noise_floor, pose_count, validation
+from calib_lib.evaluate import (
+    full_pose,
+    model_comparison,
+    noise_floor,
+    pose_count,
+    recommendation,
+    validation,
+)
 from calib_lib.files import write_text
 from calib_lib.io.truth import read_truth
 from calib_lib.plots import accuracy
@@ -25,7 +33,7 @@ from calib_lib.workbook.settings import RunSettings
 from calib_lib.workbook.steps import inputs
 from calib_lib.workbook.steps.fit import paper_models
 
-LABELS = model_comparison.METHOD_LABELS
+GEOMETRIC_LABELS = ("geometric", "geometric+compliance", "geometric+robust", "hybrid", "auto")
 
 
 @dataclass(frozen=True)
@@ -68,8 +76,10 @@ class Beyond:
     flags: dict = field(default_factory=dict)  # model -> {parameter: why it is implausible}
 
     def best_model(self) -> str:
-        labels = [k for k in self.comparison if k != "noise_floor"]
-        return min(labels, key=lambda k: self.comparison[k]["holdout"]["mean3d_um"])
+        """The recommended model of the comparison (``evaluate.recommendation``)."""
+        return recommendation.recommended(
+            {k: v["holdout"] for k, v in self.comparison.items() if k != "noise_floor"}
+        )
 
     def floor_ratio(self) -> float | None:
         """Geometric held-out MAE over the noise floor's (simulated data), else None."""
@@ -96,14 +106,16 @@ class Beyond:
         return "\n".join(lines)
 
     def comparison_summary(self) -> str:
-        """The noise-floor ratio, what was skipped or extended, and the best held-out model."""
+        """The noise-floor ratio, what was skipped or extended, and the recommended model."""
         ratio = self.floor_ratio()
         best = self.best_model()
         lines = [
             f"geometric held-out MAE / noise floor MAE = {ratio:.3f}" if ratio is not None else "",
             self.skipped,
             self.kernel_note,
-            f"best held-out model: {best}, {self.comparison[best]['holdout']['mean3d_um']:.1f} um",
+            f"recommended model: {best}, held-out mean 3D error "
+            f"{self.comparison[best]['holdout']['mean3d_um']:.1f} um (the lowest; ties to the "
+            "simpler model)",
         ]
         return "\n".join(line for line in lines if line)
 
@@ -130,13 +142,11 @@ def implausible(fitted: dict) -> dict:
 
 def fit_geometric_models(train, robot, seed: int) -> dict:
     """{label: model} of the comparison's geometric labels, and the robust option."""
-    return {
-        "geometric": models.fit("geometric", train, robot),
-        "geometric+compliance": models.fit("geometric", train, robot, compliance=True),
-        "geometric+robust": models.fit("geometric", train, robot, robust=True),
-        "hybrid": models.fit("hybrid", train, robot, compliance=True, seed=seed),
-        "auto": models.fit("auto", train, robot, seed=seed),
-    }
+    fitted = {}
+    for label in GEOMETRIC_LABELS:
+        method, options = specs.label_options(label, seed)
+        fitted[label] = models.fit(method, train, robot, **options)
+    return fitted
 
 
 def identifiability_study(robot, train, folder: RunFolder, settings: RunSettings):
@@ -256,13 +266,14 @@ def beyond(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> Beyond
     ident, selection = identifiability_study(robot, train, folder, settings)
     folds = validation.folds_for(samples, protocol, k=settings.cv, seed=settings.seed)
     skipped = inputs.mlssvr_skip_reason(robot, train)
-    labels = [label for label in LABELS if not (skipped and label == "mlssvr")]
+    labels = [label for label in specs.LABELS if not (skipped and label == "mlssvr")]
     ablation = None
     if settings.ablation:  # its auto and geometric rows are the comparison's
         ablation, predicted = term_ablation.ablation(samples, robot, folds, settings.seed)
         save_csv(ablation, folder.beyond("tables", "ablation.csv"))
         for label in ("auto", "geometric"):
-            inputs.save_heldout(label, predicted[label], folds, folder)
+            key = inputs.heldout_key(label, samples, robot, folds, settings)
+            inputs.save_heldout(label, predicted[label], folds, folder, key)
     with threadpool_limits(1, user_api="blas"):  # many small fits: threads only compete
         heldout = {
             label: inputs.heldout_predictions(label, samples, robot, folds, folder, settings)

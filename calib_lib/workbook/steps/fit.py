@@ -9,10 +9,17 @@ import pandas as pd
 
 from calib_lib import io
 from calib_lib.calibrate import models
+from calib_lib.calibrate.models import specs
 from calib_lib.io import StaticSamples
+from calib_lib.workbook import cache
 from calib_lib.workbook.folder import RunFolder, save_csv
 from calib_lib.workbook.settings import RunSettings
-from calib_lib.workbook.steps.inputs import fitting_rows, mlssvr_skip_reason, static_samples
+from calib_lib.workbook.steps.inputs import (
+    fitting_rows,
+    mlssvr_skip_reason,
+    model_key,
+    static_samples,
+)
 
 
 @dataclass(frozen=True)
@@ -61,30 +68,47 @@ def grid_edges(table: pd.DataFrame) -> tuple[str, ...]:
     )
 
 
+def paper_keys(fitting: StaticSamples, robot, settings: RunSettings) -> dict:
+    """{"nominal", "mlssvr"}: (fit options, cache key) of step 02's models on ``fitting``."""
+    options = {
+        "nominal": specs.options("nominal"),
+        "mlssvr": specs.options(
+            "mlssvr", seed=settings.seed, search=settings.search, cv=settings.cv
+        ),
+    }
+    return {m: (o, model_key(m, o, fitting, robot)) for m, o in options.items()}
+
+
 def fit_paper_models(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> PaperFit:
-    """Fit nominal and MLS-SVR to the fitting rows; write models/ and tables/."""
+    """Fit nominal and MLS-SVR to the fitting rows; write models/ (with their cache keys)
+    and tables/."""
     static, samples = static_samples(data, folder, settings)
     fitting = samples.subset(fitting_rows(samples))
-    nominal = models.fit("nominal", fitting, static.robot)
+    keys = paper_keys(fitting, static.robot, settings)
+    for method in keys:
+        cache.forget(folder.model(method))
+    nominal = models.fit("nominal", fitting, static.robot, **keys["nominal"][0])
     models.save(nominal, folder.model("nominal"))
+    cache.remember(folder.model("nominal"), keys["nominal"][1])
     split = samples.split is not None
     skipped = mlssvr_skip_reason(static.robot, fitting)
     if skipped:
         return PaperFit(data, fitting, split, nominal, None, (), skipped)
-    mlssvr = models.fit(
-        "mlssvr", fitting, static.robot, search=settings.search, cv=settings.cv, seed=settings.seed
-    )
+    mlssvr = models.fit("mlssvr", fitting, static.robot, **keys["mlssvr"][0])
     models.save(mlssvr, folder.model("mlssvr"))
+    cache.remember(folder.model("mlssvr"), keys["mlssvr"][1])
     save_csv(mlssvr.search_table, folder.table("hyperparameters.csv"), index=False)
     save_csv(mlssvr.coefficients(), folder.table("coefficients.csv"))
     return PaperFit(data, fitting, split, nominal, mlssvr, grid_edges(mlssvr.search_table))
 
 
 def paper_models(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> dict:
-    """{"nominal", "mlssvr"}: step 02's models, loaded when saved, else fitted here;
-    "mlssvr" is None when these samples cannot identify it (``mlssvr_skip_reason``)."""
-    nominal, mlssvr = folder.model("nominal"), folder.model("mlssvr")
-    if nominal.is_file() and mlssvr.is_file():
-        return {"nominal": models.load(nominal), "mlssvr": models.load(mlssvr)}
+    """{"nominal", "mlssvr"}: step 02's models, loaded when their cache keys match these
+    samples and settings, else fitted here (and saved); "mlssvr" is None when these
+    samples cannot identify it (``mlssvr_skip_reason``)."""
+    static, samples = static_samples(data, folder, settings)
+    keys = paper_keys(samples.subset(fitting_rows(samples)), static.robot, settings)
+    if all(cache.fresh(folder.model(m), key) for m, (_, key) in keys.items()):
+        return {m: models.load(folder.model(m)) for m in keys}
     step = fit_paper_models(data, folder, settings)
     return {"nominal": step.nominal, "mlssvr": step.mlssvr}

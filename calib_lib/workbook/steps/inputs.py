@@ -1,23 +1,28 @@
 """What the steps share: the run's dataset and folder, and earlier steps' results.
 
 A step that needs an earlier step's output gets it here: loaded from the run
-folder when it is there (and was made with the same settings), computed and
-saved when it is not. So every notebook also runs on its own.
+folder when its key file says it was made from the same inputs and settings
+(``workbook.cache``), computed and saved when it was not. So every notebook
+also runs on its own, and one run by hand with other settings recomputes.
 """
 
 from __future__ import annotations
 
 import json
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from calib_lib import config, io, sync
+from calib_lib.calibrate.models import specs
 from calib_lib.evaluate import validation
 from calib_lib.files import write_text
 from calib_lib.io import StaticSamples
+from calib_lib.workbook import cache
 from calib_lib.workbook.folder import RunFolder, save_csv
+from calib_lib.workbook.provenance import input_hashes
 from calib_lib.workbook.settings import RunSettings
 
 DEFAULT_DATASET = "sim-paper-seed0"  # the paper scenario, seed 0
@@ -80,15 +85,16 @@ def sync_settings(settings: RunSettings) -> sync.SyncSettings:
 
 
 def synchronised(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> sync.SyncResult:
-    """The recording's synchronisation: loaded from ``static/`` when made with these settings,
-    else computed and saved there."""
+    """The recording's synchronisation: loaded from ``static/`` when made from these input
+    files with these settings (its key ``static.key.json``), else computed and saved there."""
     wanted = sync_settings(settings)
-    if (folder.static / sync.ARRAYS).is_file():
-        saved = sync.load(folder.static)
-        if saved.settings == wanted:
-            return saved
+    key = {"sync": asdict(wanted), "inputs": input_hashes(data)}
+    if cache.fresh(folder.static, key):
+        return sync.load(folder.static)
+    cache.forget(folder.static)
     result = sync.synchronize(data.joints, data.tracker, data.robot, wanted)
     sync.save(result, data, folder.static)
+    cache.remember(folder.static, key)
     return result
 
 
@@ -140,31 +146,49 @@ def protocol_of(data: io.Dataset, samples: StaticSamples, settings: RunSettings)
     return settings.protocol or validation.default_protocol(samples, data.kind == "timeseries")
 
 
+def model_key(method: str, options: dict, samples: StaticSamples, robot) -> dict:
+    """The cache key of a model fitted to ``samples`` (``models.fit(method, ..., **options)``)."""
+    return {
+        "method": method,
+        "options": options,
+        "samples": cache.digest(samples),
+        "robot": cache.digest(robot),
+    }
+
+
+def heldout_key(label: str, samples: StaticSamples, robot, folds, settings: RunSettings) -> dict:
+    """The cache key of a label's held-out predictions on ``folds`` of ``samples``."""
+    method, options = specs.label_options(label, settings.seed, settings.cv)
+    key = model_key(method, options, samples, robot)
+    return {"label": label, **key, "folds": cache.digest(_folds_json(folds))}
+
+
 def heldout_predictions(
     label: str, samples: StaticSamples, robot, folds, folder: RunFolder, settings: RunSettings
 ) -> np.ndarray:
-    """Held-out predictions (N, 3) m of a comparison label; NaN rows were never held out.
+    """Held-out predictions (N, 3) m of a model label; NaN rows were never held out.
 
-    Read from ``heldout/<label>.csv`` when ``heldout/<label>.folds.json`` says it
-    was made on the same folds, else computed (``validation.heldout_predictions``)
-    and saved with its folds.
+    Read from ``heldout/<label>.csv`` when its key (``heldout_key``: the label's
+    options, the samples, the robot and the folds) matches, else computed
+    (``validation.heldout_predictions``) and saved with its folds and key.
     """
-    from calib_lib.evaluate.model_comparison import method_options
-
-    folds_file, path = folder.heldout(f"{label}.folds.json"), folder.heldout(label)
-    if path.is_file() and folds_file.is_file() and folds_file.read_text() == _folds_json(folds):
-        return pd.read_csv(path).to_numpy(dtype=float)
-    method, options = method_options(label, settings.cv, settings.seed)
+    key = heldout_key(label, samples, robot, folds, settings)
+    if cache.fresh(folder.heldout(label), key):
+        return pd.read_csv(folder.heldout(label)).to_numpy(dtype=float)
+    method, options = specs.label_options(label, settings.seed, settings.cv)
     predicted = validation.heldout_predictions(method, samples, robot, folds, **options)
-    save_heldout(label, predicted, folds, folder)
+    save_heldout(label, predicted, folds, folder, key)
     return predicted
 
 
-def save_heldout(label: str, predicted, folds, folder: RunFolder) -> None:
-    """Write held-out predictions (N, 3) m of a label as ``heldout/<label>.csv`` with its folds."""
+def save_heldout(label: str, predicted, folds, folder: RunFolder, key: dict) -> None:
+    """Write held-out predictions (N, 3) m of a label as ``heldout/<label>.csv`` with its
+    folds (``<label>.folds.json``) and its cache key (``heldout_key``)."""
+    cache.forget(folder.heldout(label))
     write_text(folder.heldout(f"{label}.folds.json"), _folds_json(folds))
     frame = pd.DataFrame(predicted, columns=["x_m", "y_m", "z_m"])
     save_csv(frame, folder.heldout(label), index=False, float_format="%.17g")
+    cache.remember(folder.heldout(label), key)
 
 
 def _folds_json(folds) -> str:
