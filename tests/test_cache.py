@@ -194,8 +194,6 @@ def by_hand(tmp_path_factory):
 
 def test_notebook_04_by_hand_with_other_settings_refits_step_02s_models(by_hand):
     raw, run, after_02 = by_hand
-    key = json.loads((run / "models" / "mlssvr.key.json").read_text())
-    assert key["options"] == {"search": DEFAULTS.search, "cv": 4, "seed": 1}
     data = io.load_dataset(raw)
     saved = models.load(run / "models" / "mlssvr.json")
     refit = models.fit("mlssvr", data.poses, data.robot, search=DEFAULTS.search, cv=4, seed=1)
@@ -205,6 +203,8 @@ def test_notebook_04_by_hand_with_other_settings_refits_step_02s_models(by_hand)
     assert (run / "models" / "mlssvr.json").read_bytes() != after_02["mlssvr.json"]
     q = data.poses.q
     np.testing.assert_allclose(saved.predict(q), refit.predict(q), rtol=0, atol=1e-12)
+    key = json.loads((run / "models" / "mlssvr.key.json").read_text())
+    assert key["options"] == {"search": DEFAULTS.search, "cv": 4, "seed": 1}
     # the nominal model depends on neither seed nor cv: 04 kept 02's key
     nominal_key = json.loads((run / "models" / "nominal.key.json").read_text())
     assert nominal_key == json.loads(after_02["nominal.key.json"])
