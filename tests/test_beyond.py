@@ -140,7 +140,12 @@ def test_notebook_04_adds_its_models_to_the_report(beyond_run):
     printed = _printed(out / "notebooks" / "04_beyond_the_paper.ipynb")
     table = pd.read_csv(out / "beyond" / "tables" / "models.csv", header=[0, 1], index_col=0)
     held_out = table[("holdout", "mean3d")].drop("noise_floor")
-    assert f"best held-out model: {held_out.idxmin()}, {held_out.min():.1f} um" in printed
+    # the lowest error as printed, a tie to the simpler model
+    simpler = ("nominal", "geometric", "geometric+compliance", "auto", "hybrid", "mlssvr")
+    best = next(
+        k for k in simpler if k in held_out and round(held_out[k], 1) == held_out.round(1).min()
+    )
+    assert f"recommended model: {best}, held-out mean 3D error {held_out[best]:.1f} um" in printed
     mae = table[("holdout", "mae_mean")]
     assert f"noise floor MAE = {mae['geometric'] / mae['noise_floor']:.3f}" in printed
     assert f"{m['beyond']['identifiability']['rank']} of " in printed

@@ -72,13 +72,16 @@ def test_calib_run_is_quiet_and_tells_progress_and_result(runs, dataset, umask):
     assert (folder / "report.html").is_file()
     metrics = metrics_file.read(folder / "metrics.json")
     errors = {method: stats["mean3d_um"] for method, stats in metrics["holdout"].items()}
-    nominal = errors.pop("nominal")
-    best = min(errors, key=errors.get)
+    errors["geometric+compliance"] = metrics["beyond"]["geometric_compliance_holdout"]["mean3d_um"]
+    # the lowest error as printed, a tie to the simpler model
+    printed = {label: float(f"{value:.1f}") for label, value in errors.items()}
+    simpler = ("nominal", "geometric", "geometric+compliance", "auto", "hybrid", "mlssvr")
+    best = next(label for label in simpler if printed.get(label) == min(printed.values()))
     assert lines[-1] == (
-        f"held-out mean 3D error ({metrics['holdout_protocol']}): nominal {nominal:.1f} um, "
-        f"best calibrated model {best} {errors[best]:.1f} um"
+        f"held-out mean 3D error ({metrics['holdout_protocol']}): nominal "
+        f"{errors['nominal']:.1f} um, recommended model {best} {errors[best]:.1f} um"
     )
-    assert errors[best] < nominal  # a calibration that helps, on simulated errors
+    assert errors[best] < errors["nominal"]  # a calibration that helps, on simulated errors
 
 
 @pytest.mark.parametrize("umask", MODES)

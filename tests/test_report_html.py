@@ -268,8 +268,10 @@ def test_summary_numbers_against_the_run_folder(hostile_run):
             assert cells[1] == pytest.approx(models_table.loc[label, ("training", "mean3d")], 0.05)
         if not np.isnan(cells[1]):
             ratios[label] = stats["mean3d_um"] / cells[1]
-    order = list(rows)  # the comparison's order: the simpler model first
-    best = min(order, key=lambda k: round(heldout[k]["mean3d_um"], 6))
+    # the lowest error as printed, a tie to the simpler model
+    printed = {k: float(f"{v['mean3d_um']:.1f}") for k, v in heldout.items()}
+    simpler = ("nominal", "geometric", "geometric+compliance", "auto", "hybrid", "mlssvr")
+    best = next(k for k in simpler if printed.get(k) == min(printed.values()))
     summary = soup.find(id="summary")
     assert summary.find("tr", class_="recommended").td.get_text() == best
     recommendation = next(p for p in summary.find_all("p") if "Recommended" in p.get_text())

@@ -76,3 +76,14 @@ def update(path, **sections) -> Path:
         else:
             content[key] = value
     return write_text(path, json.dumps(content, indent=2, sort_keys=True) + "\n")
+
+
+def compared(metrics: dict) -> dict:
+    """{model: held-out statistics} of every model the run compared (um): ``holdout`` and
+    step 04's geometric+compliance (in ``beyond``), the candidates of
+    ``evaluate.recommendation``."""
+    found = dict(metrics.get("holdout") or {})
+    extra = (metrics.get("beyond") or {}).get("geometric_compliance_holdout")
+    if extra is not None:
+        found["geometric+compliance"] = extra
+    return found
