@@ -1,77 +1,135 @@
-"""The settings of one pipeline run, each with its single default.
+"""The settings of one pipeline run, each with its single name, default and check.
 
-``calib run``, ``calib fit``, ``calib batch``, the notebooks' parameter cells and
-the provenance record all take their defaults from ``RunSettings``; nothing else
-in the workbook writes a default for these values.
+``calib run``, ``report``, ``batch`` and ``fit`` generate their options from the
+fields' metadata (``calib_lib.workbook.cli.options``), the notebooks' parameter
+cells take the field names and their defaults from ``DEFAULTS``, and the
+provenance record lists them: a knob's flag is its field name with ``_`` ->
+``-`` (a boolean that is on by default: ``--no-<name>``), and
+``RunSettings.__post_init__`` is its one check. Field metadata:
+
+- ``help``: the option's help text (of a ``--no-<name>`` flag: what it goes without);
+- ``fit``: ``calib fit`` takes it too (besides run, report and batch);
+- ``sync``: a synchronisation setting (``sync.SyncSettings``), also of ``calib sync``;
+  its value is the SyncSettings field named ``sync`` (``sync_values``);
+- ``aliases``: other accepted flags (older command lines);
+- ``choices``, ``type``, ``metavar``: of the option.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, field, fields
 
 from calib_lib.errors import UsageError
 from calib_lib.paper import STATIC_SPEED_MM_S
 
 SEARCHES = ("shuffled", "grouped")
+# calib_lib.evaluate.validation.PROTOCOLS, spelled out so that calib --help imports no SymPy
+PROTOCOLS = ("leave-one-group-out", "group-kfold", "split")
+
+
+def pose_counts_text(text: str) -> tuple[int, ...]:
+    """'10,38,75' -> (10, 38, 75); '' -> () (no pose-count study); the option's type."""
+    import argparse
+
+    try:
+        return tuple(int(n) for n in text.split(",") if n.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected whole numbers separated by commas, got {text!r}"
+        ) from None
+
+
+def _knob(default, help: str, **metadata):
+    """A settings field: its one default and its option's metadata."""
+    return field(default=default, metadata={"help": help, **metadata})
 
 
 @dataclass(frozen=True)
 class RunSettings:
-    """Every parameter of a run.
+    """Every parameter of a run (the help texts, with units, are in the fields' metadata).
 
     seed: seed of the shuffled folds, the planner's candidates and the
         compensation targets.
     search: MLS-SVR hyperparameter search of the paper protocol (notebook 02):
         "shuffled" k-fold over all static points (the toolbox's) or "grouped".
-    cv: folds of the searches and of the group-kfold protocol.
-    threshold_mm_s: static when the tool speed is below this (mm/s).
     protocol: held-out protocol (``validation.PROTOCOLS``); "" chooses by
         dataset kind (leave-one-group-out for recordings, the split column or
         group-kfold for static datasets).
     pose_counts: waypoint counts of notebook 04's simulated pose-count study
-        (empty: no study;
-        ``calib_lib.evaluate.pose_count.FULL_COUNTS`` is the full one).
-    pose_scenario: simulated scenario of that study.
-    candidates: random candidate poses of the measurement plan.
-    compensation_targets: targets of the compensation study.
+        (empty: no study; ``calib_lib.evaluate.pose_count.FULL_COUNTS`` is the full one).
     model: a calibrated model JSON (``calib fit``); an ISO 9283 test dataset is
         evaluated with it after calibration too ("": before calibration only).
     ablation: notebook 04's ablation of the ``auto`` method (every error-term
         family added and removed, each variant cross-validated; a few minutes on
         1000 poses).
+    threshold_mm_s, min_static, estimate_drift, average_dwells: the
+        synchronisation of a recording (``sync.SyncSettings``, whose defaults
+        these are; tests/test_cli_knobs.py holds them equal).
     """
 
-    seed: int = 0
-    search: str = "shuffled"
-    cv: int = 10
-    threshold_mm_s: float = STATIC_SPEED_MM_S
-    protocol: str = ""
-    pose_counts: tuple[int, ...] = (10, 38, 75)
-    pose_scenario: str = "paper"
-    candidates: int = 500
-    compensation_targets: int = 200
-    model: str = ""
-    ablation: bool = True
+    seed: int = _knob(0, "seed of the shuffled folds, the candidates and the targets", fit=True)
+    search: str = _knob(
+        "shuffled",
+        "MLS-SVR hyperparameter search of the paper protocol",
+        fit=True,
+        choices=SEARCHES,
+    )
+    cv: int = _knob(10, "folds of the searches and of the group-kfold protocol", fit=True)
+    threshold_mm_s: float = _knob(
+        STATIC_SPEED_MM_S,
+        "static when the tool speed is below this (mm/s)",
+        fit=True,
+        sync="speed_threshold_mm_s",
+        aliases=("--threshold",),
+    )
+    min_static: int = _knob(
+        0, "fewer static points of a recording is an error", fit=True, sync="min_static"
+    )
+    estimate_drift: bool = _knob(
+        True,
+        "the fit of the tracker clock's drift (its offset is always fitted)",
+        fit=True,
+        sync="estimate_drift",
+        aliases=("--no-drift",),
+    )
+    average_dwells: bool = _knob(
+        False, "one mean static sample per dwell", fit=True, sync="average_dwells"
+    )
+    protocol: str = _knob(
+        "", "held-out protocol (default: by dataset kind)", choices=("", *PROTOCOLS)
+    )
+    pose_counts: tuple[int, ...] = _knob(
+        (10, 38, 75),
+        "waypoint counts of the simulated pose-count study ('' skips it)",
+        type=pose_counts_text,
+    )
+    pose_scenario: str = _knob("paper", "simulated scenario of the pose-count study")
+    candidates: int = _knob(500, "random candidate poses of the measurement plan")
+    compensation_targets: int = _knob(200, "targets of the compensation study")
+    model: str = _knob(
+        "",
+        "calibrated model JSON: an ISO 9283 test dataset is also evaluated after "
+        "calibration with it",
+    )
+    ablation: bool = _knob(True, "the ablation of the auto method's error terms")
 
     def __post_init__(self):
         object.__setattr__(self, "pose_counts", tuple(int(n) for n in self.pose_counts))
         if self.search not in SEARCHES:
             raise UsageError(f"search: expected one of {', '.join(SEARCHES)}, got {self.search!r}")
-        if self.protocol:  # imported only then: a bare RunSettings stays cheap to import
-            from calib_lib.evaluate.validation import PROTOCOLS
-
-            if self.protocol not in PROTOCOLS:
-                raise UsageError(
-                    f"protocol: expected one of {', '.join(PROTOCOLS)} or empty, "
-                    f"got {self.protocol!r}"
-                )
+        if self.protocol and self.protocol not in PROTOCOLS:
+            raise UsageError(
+                f"protocol: expected one of {', '.join(PROTOCOLS)} or empty, got {self.protocol!r}"
+            )
         if int(self.cv) < 2:
             raise UsageError(f"cv: at least 2 folds are needed, got {self.cv}")
         if not 0 < float(self.threshold_mm_s) < 1e3:
             raise UsageError(
-                f"threshold: a static speed in mm/s above 0 and below 1000, got "
+                f"threshold_mm_s: a static speed in mm/s above 0 and below 1000, got "
                 f"{self.threshold_mm_s}"
             )
+        if int(self.min_static) < 0:
+            raise UsageError(f"min_static: 0 or more, got {self.min_static}")
         for name in ("candidates", "compensation_targets"):
             if int(getattr(self, name)) < 1:
                 raise UsageError(f"{name}: at least 1, got {getattr(self, name)}")
@@ -83,6 +141,12 @@ class RunSettings:
         values = asdict(self)
         values["pose_counts"] = list(self.pose_counts)
         return values
+
+    def sync_values(self) -> dict:
+        """The keyword arguments of ``sync.SyncSettings`` that these settings set."""
+        return {
+            f.metadata["sync"]: getattr(self, f.name) for f in fields(self) if "sync" in f.metadata
+        }
 
     @classmethod
     def from_parameters(cls, values: dict) -> RunSettings:

@@ -19,7 +19,7 @@ from calib_lib.workbook.steps.figures import paper_figures
 from calib_lib.workbook.steps.fit import fit_paper_models
 from calib_lib.workbook.steps.inputs import default_iso_test, open_run
 from calib_lib.workbook.steps.iso9283 import iso9283
-from calib_lib.workbook.steps.synchronise import synchronise
+from calib_lib.workbook.steps.synchronise import synchronise, synchronise_into
 
 __all__ = [
     "beyond",
@@ -30,4 +30,5 @@ __all__ = [
     "open_run",
     "paper_figures",
     "synchronise",
+    "synchronise_into",
 ]

@@ -76,7 +76,8 @@ def open_run(dataset="", output_dir="", default=default_dataset) -> tuple[io.Dat
 
 
 def sync_settings(settings: RunSettings) -> sync.SyncSettings:
-    return sync.SyncSettings(speed_threshold_mm_s=settings.threshold_mm_s)
+    """The synchronisation settings of a run (``RunSettings.sync_values``)."""
+    return sync.SyncSettings(**settings.sync_values())
 
 
 def synchronised(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> sync.SyncResult:

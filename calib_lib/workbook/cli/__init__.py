@@ -1,0 +1,160 @@
+"""The ``calib`` command: one subcommand per stage of the workbook.
+
+One module per command group (``run``: run, report, batch; ``fit``: fit,
+predict, compensate; ``sync``: sync, simulate, simulate-fleet; ``plan``: plan,
+iso9283); a handler reads its arguments, makes one library call and prints
+that result's summary line. The run settings' options are generated from
+``RunSettings`` (``options``).
+
+Exit status and messages on stderr:
+
+- 2, user input: a DatasetError prints ``error: <file>: <what is wrong>``, a
+  UsageError (a bad argument) ``error: <what is wrong>``; argparse's own
+  checks print its usage line and exit 2 too;
+- 2 too when the system refuses to write an output (a full disk, a
+  read-only or protected folder, a name too long, a file where a folder is
+  needed): ``error: <output path>: <what>``;
+- 130, Ctrl-C: one line; the output being written is removed, none is left
+  half-written;
+- 1, any other exception: a defect in calib_lib, one line that says so;
+- ``--debug`` prints the full traceback before that line.
+
+Every output goes through ``calib_lib.files`` (staged, then renamed) and is
+checked to be apart from the command's inputs (``files.check_apart``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import errno
+import re
+import sys
+import traceback
+
+from calib_lib import __version__
+from calib_lib.errors import DatasetError, UsageError
+from calib_lib.files import name_problem, published_path
+from calib_lib.workbook.cli import fit, plan, run, sync
+from calib_lib.workbook.cli.options import settings_of as _settings
+from calib_lib.workbook.settings import PROTOCOLS
+
+__all__ = ["PROTOCOLS", "_settings", "build_parser", "main"]
+
+INTERNAL_ERROR = "calib: internal error (a defect in calib_lib, please report it)"
+INTERRUPTED = "calib: interrupted; the output being written was removed"
+# the system refusing to write an output: a problem of the user's output path, not a defect
+OUTPUT_ERRNOS = {
+    errno.ENOSPC,
+    errno.EDQUOT,
+    errno.EROFS,
+    errno.EACCES,
+    errno.EPERM,
+    errno.ENAMETOOLONG,
+    errno.EEXIST,
+    errno.ENOTDIR,
+    errno.EISDIR,
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="calib",
+        description="Calibrate robot forward kinematics from laser-tracker measurements.",
+    )
+    parser.add_argument("--version", action="version", version=f"calib {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show full tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for add in (
+        run.add_run,
+        run.add_report,
+        fit.add_fit,
+        fit.add_predict,
+        fit.add_compensate,
+        sync.add_sync,
+        sync.add_simulate,
+        plan.add_plan,
+        run.add_batch,
+        sync.add_simulate_fleet,
+        plan.add_iso9283,
+    ):
+        add(sub)
+    return parser
+
+
+def _check_args(args) -> None:
+    """UsageError for option values that no dataset can satisfy."""
+    if getattr(args, "workers", None) is not None and args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: give at least 1")
+    if args.command == "batch" and not args.datasets and not args.glob:
+        raise UsageError("no datasets: give dataset folders or --glob PATTERN")
+    if args.command == "simulate-fleet" and args.n < 1:
+        raise UsageError(f"--n {args.n}: simulate at least 1 robot")
+    if args.command == "simulate" and args.name is not None and name_problem(args.name):
+        raise UsageError(f"--name {args.name!r}: {name_problem(args.name)}")
+    if args.command == "fit" and args.exports and args.method not in ("geometric", "hybrid"):
+        raise UsageError("--exports: only geometric and hybrid models have parameters")
+
+
+def _one_line(err: BaseException) -> str:
+    """The exception's message on one line; a failed notebook cell's own error only."""
+    if hasattr(err, "ename") and hasattr(err, "evalue"):  # papermill's PapermillExecutionError
+        return f"in a notebook cell: {err.ename}: {' '.join(str(err.evalue).split())}"
+    return " ".join(str(err).split())
+
+
+def _refused_write(err: BaseException) -> str:
+    """``<output path>: <what>`` when the system refused to write an output, else ""."""
+    if isinstance(err, OSError):
+        number, what, path = err.errno, err.strerror or _one_line(err), err.filename
+        if number is None and not path:  # raised by calib_lib.files with its own message
+            return _one_line(err)
+    else:  # an OSError in a notebook cell: papermill's ename and evalue
+        found = re.match(r"\[Errno (\d+)\] ([^:]+)(?:: '(.*)')?", str(getattr(err, "evalue", "")))
+        if getattr(err, "ename", None) is None or found is None:
+            return ""
+        number, what, path = int(found[1]), found[2], found[3]
+        if number not in OUTPUT_ERRNOS:
+            return ""
+    return f"{published_path(path)}: {what}" if path else what
+
+
+def _interrupted(err: BaseException) -> bool:
+    """Ctrl-C, in this process or in a notebook's kernel."""
+    return isinstance(err, KeyboardInterrupt) or getattr(err, "ename", "") == "KeyboardInterrupt"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one ``calib`` command; returns the exit status (0, 2 bad input, 130 Ctrl-C, 1 defect)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    try:
+        _check_args(args)
+        args.func(args)
+    except (DatasetError, UsageError) as err:
+        if args.debug:
+            traceback.print_exc()
+        print(f"error: {_one_line(err)}", file=sys.stderr)
+        return 2
+    except BaseException as err:
+        if isinstance(err, SystemExit):
+            raise
+        if args.debug:
+            traceback.print_exc()
+        if _interrupted(err):
+            import logging
+
+            # the interrupted kernel's pending tasks, reported at exit, are not news
+            logging.getLogger("asyncio").setLevel(logging.CRITICAL)
+            print(INTERRUPTED, file=sys.stderr)
+            return 130
+        refused = _refused_write(err)
+        if refused:  # a path of the user's that the system refuses (full, read-only, too long)
+            print(f"error: {refused}", file=sys.stderr)
+            return 2
+        hint = "" if args.debug else "; run with --debug for the traceback"
+        print(f"{INTERNAL_ERROR}: {type(err).__name__}: {_one_line(err)}{hint}", file=sys.stderr)
+        return 1
+    return 0
