@@ -128,6 +128,10 @@ COMMANDS = {
         ["plan", "--robot", "{w}/robots/r.yaml", "--n", "8", "--candidates", "40", "--out", "OUT"],
         "folder",
     ),
+    "iso9283-plan": (
+        ["iso9283", "plan", "--robot", "{w}/robots/r.yaml", "--cycles", "2", "--out", "OUT"],
+        "folder",
+    ),
     "simulate": (["simulate", "--scenario", "quick", "--out", "OUT"], "parent"),
     "simulate-fleet": (["simulate-fleet", "--n", "1", "--out", "OUT"], "parent"),
 }
@@ -161,6 +165,7 @@ OVERLAPS = {
     "fit-exports": ["DATA/raw/s", "DATA/raw", "DATA/raw/s/exports"],
     "predict": ["j.csv", "m.json", "link/../../j.csv"],
     "plan": ["robots", "robots/r.yaml", "."],
+    "iso9283-plan": ["robots", "robots/r.yaml", "."],
 }
 
 
@@ -205,12 +210,28 @@ def test_a_file_output_replaces_its_earlier_self(world, tmp_path, capsys, comman
     assert out.read_bytes() == first and sorted(tmp_path.iterdir()) == [out]
 
 
-@pytest.mark.parametrize("command", ["fit-exports", "plan"])
+@pytest.mark.parametrize("command", ["fit-exports", "plan", "iso9283-plan"])
 def test_a_folder_output_never_replaces_a_users_folder_or_file(world, capsys, command):
     (world / "users").mkdir(exist_ok=True)
     (world / "users" / "notes.txt").write_text("mine\n")
     assert_refused(world, command, world / "users", capsys, "not an output of calib")
     assert_refused(world, command, world / "afile", capsys, "afile")
+
+
+def test_a_plan_folder_replaces_only_an_earlier_plan_of_its_kind(world, tmp_path, capsys):
+    """calib plan and calib iso9283 plan each replace their own earlier folder, and
+    neither replaces the other's (the .calib-output markers plan, iso9283-plan)."""
+    plan, test = tmp_path / "plan", tmp_path / "test"
+    for command, out, kind in (("plan", plan, "plan"), ("iso9283-plan", test, "iso9283-plan")):
+        assert calib(world, command, out, capsys)[0] == 0
+        assert (out / ".calib-output").read_text() == f"{kind}\n"
+        (out / "plan.json").write_text("{}\n")
+        assert calib(world, command, out, capsys)[0] == 0  # its earlier self: replaced
+        assert json.loads((out / "plan.json").read_text())["robot"] == "r"
+    names = sorted(p.name for p in test.iterdir())
+    assert names == [".calib-output", "commanded.csv", "plan.json", "program.script"]
+    assert_refused(world, "plan", test, capsys, "not 'plan'")
+    assert_refused(world, "iso9283-plan", plan, capsys, "not 'iso9283-plan'")
 
 
 def test_simulate_never_replaces_a_users_dataset(world, capsys):
