@@ -20,7 +20,8 @@ Remove a folder's marker to protect it from being replaced.
 
 Two checks for the callers: ``name_problem`` (a name read from a file, e.g. a
 dataset's or a robot's, must be one path component) and ``check_apart`` (an
-output is never, contains no and lies inside no input); ``published_path``
+output is never, contains no and lies inside no input), ``check_file_output`` (a
+file output replaces only an earlier output of its kind); ``published_path``
 names a staging path as the user will see it, for error messages.
 """
 
@@ -87,6 +88,17 @@ def check_apart(out: str | Path, inputs, option: str = "--out", what: str = "the
         raise UsageError(
             f"{option} {out}: {relation} {what} {item}; an output never goes into or "
             "over an input or another output: choose a path apart from them"
+        )
+
+
+def check_file_output(path: str | Path, kind: str, is_earlier) -> None:
+    """UsageError when the file ``path`` exists and ``is_earlier(path)`` says it is not an
+    earlier output of this ``kind`` (e.g. "a model file of calib fit")."""
+    path = Path(path)
+    if path.is_file() and not is_earlier(path):
+        raise UsageError(
+            f"--out {path}: exists and is not {kind}; it is not replaced: "
+            "move it away or choose another name"
         )
 
 

@@ -1,67 +1,31 @@
 """calib fit, predict and compensate: a calibration model, its positions, its corrections.
 
-A file output replaces only an earlier output of its own kind (``check_file_output``).
+A file output replaces only an earlier output of its own kind
+(``files.check_file_output``); ``calib fit`` is ``workbook.fitting.fit_dataset``.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from calib_lib.errors import DatasetError, UsageError
-from calib_lib.files import check_apart, staged_folder
+from calib_lib.errors import UsageError
+from calib_lib.files import check_apart, check_file_output
 from calib_lib.workbook.cli.options import add_settings, settings_of
-
-EXPORTS_KIND = "exports"  # the .calib-output marker of calib fit --exports
 
 
 def _fit(args) -> None:
-    from calib_lib import io
-    from calib_lib.calibrate import models
-    from calib_lib.workbook.steps import inputs
+    from calib_lib.workbook.fitting import fit_dataset
 
-    dataset = io.load_dataset(args.dataset)
-    sources = [dataset.folder, *dataset.input_files]
-    check_apart(args.out, sources)
-    check_file_output(Path(args.out), "a model file of calib fit", _is_model)
-    if args.exports:
-        check_apart(args.exports, sources, "--exports")
-        check_apart(args.out, [args.exports], what="the --exports folder")
-    samples = inputs.samples_of(dataset, settings_of(args))
-    samples = samples.subset(inputs.fitting_rows(samples))
-    options = {}
-    if args.method == "mlssvr":
-        options = {"search": args.search, "cv": args.cv, "seed": args.seed}
-    elif args.method in ("geometric", "hybrid"):
-        options = {"robust": args.robust or False, "compliance": args.compliance}
-        if args.method == "hybrid":
-            options["seed"] = args.seed
-    elif args.method == "auto":
-        options = {"seed": args.seed}
-    model = models.fit(args.method, samples, dataset.robot, **options)
-    written = _write_exports(model, Path(args.exports)) if args.exports else []
-    path = models.save(model, args.out)
-    print(
-        f"{args.method} model of {dataset.name} fitted to {len(samples)} static samples -> {path}"
+    fitted = fit_dataset(
+        args.dataset,
+        args.out,
+        args.method,
+        settings_of(args),
+        robust=args.robust,
+        compliance=args.compliance,
+        exports_dir=args.exports,
     )
-    geometric = getattr(model, "geometric", model)
-    if args.method == "auto":
-        print(f"auto chose: {model.terms.label()} (by grouped CV inside the samples)")
-    if args.method in ("geometric", "hybrid", "auto"):
-        fixed = [n for n, f in zip(geometric.names, geometric.free, strict=True) if not f]
-        print(f"{int(geometric.free.sum())} parameters identified; fixed: {', '.join(fixed)}")
-        if geometric.robust:
-            print(f"{len(geometric.outliers)} outliers flagged: rows {geometric.outliers.tolist()}")
-    if written:
-        print("exports: " + ", ".join(str(f) for f in written))
-
-
-def _write_exports(model, folder: Path) -> list[Path]:
-    """The exports of a geometric or hybrid model, published as ``folder``; their paths."""
-    from calib_lib.calibrate import exports
-
-    with staged_folder(folder, EXPORTS_KIND, replace=True) as tmp:
-        names = [path.name for path in exports.write_all(model, tmp).values()]
-    return [folder / name for name in names]
+    print(*fitted.summary_lines(), sep="\n")
 
 
 def add_fit(sub) -> None:
@@ -102,31 +66,12 @@ def _predict(args) -> None:
     from calib_lib.calibrate import models
 
     check_apart(args.out, [args.model, args.joints])
-    check_file_output(Path(args.out), "a positions CSV of calib predict", _is_positions)
+    check_file_output(args.out, "a positions CSV of calib predict", _is_positions)
     model = models.load(args.model)
     q = io.read_joint_angles(args.joints, args.angle_unit, model.robot.n_joints)
     conditions = io.read_joint_conditions(args.joints)  # temperature_c, time: for a model's terms
     path = io.write_positions(args.out, models.predict_at(model, q, **conditions), "mm")
     print(f"{len(q)} positions (mm, {model.method} model frame) -> {path}")
-
-
-def check_file_output(path: Path, kind: str, is_earlier) -> None:
-    """UsageError when the file ``path`` exists and is not an earlier output of this kind."""
-    if path.is_file() and not is_earlier(path):
-        raise UsageError(
-            f"--out {path}: exists and is not {kind}; it is not replaced: "
-            "move it away or choose another name"
-        )
-
-
-def _is_model(path: Path) -> bool:
-    from calib_lib.calibrate import models
-
-    try:
-        models.load(path)
-    except DatasetError:
-        return False
-    return True
 
 
 def _is_compensated_program(path: Path) -> bool:
@@ -166,9 +111,9 @@ def _compensate(args) -> None:
     check_apart(args.out, inputs)
     if args.program:
         earlier = "a program written by calib compensate (with its .changes.csv)"
-        check_file_output(Path(args.out), earlier, _is_compensated_program)
+        check_file_output(args.out, earlier, _is_compensated_program)
     else:
-        check_file_output(Path(args.out), "a CSV of calib compensate", _is_compensated_targets)
+        check_file_output(args.out, "a CSV of calib compensate", _is_compensated_targets)
     model = models.load(args.model)
     if args.program:
         if args.frame != "base":
