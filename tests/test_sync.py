@@ -379,7 +379,7 @@ def test_calib_sync_writes_a_static_dataset_and_leaves_raw_untouched(tmp_path, c
     _, data, truth = _recorded(tmp_path / "raw", "quick", 1, drift_ppm=10.0)
     before = _hashes(data.folder)
     assert main(["sync", str(data.folder), "--out", str(tmp_path / "interim")]) == 0
-    assert "static in 10 groups" in capsys.readouterr().out
+    assert "static samples in 10 groups" in capsys.readouterr().out  # step 01's line
     assert _hashes(data.folder) == before
     out = tmp_path / "interim" / data.name
     summary = json.loads((out / "sync.json").read_text())

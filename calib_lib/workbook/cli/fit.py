@@ -1,15 +1,11 @@
 """calib fit, predict and compensate: a calibration model, its positions, its corrections.
 
-A file output replaces only an earlier output of its own kind
-(``files.check_file_output``); ``calib fit`` is ``workbook.fitting.fit_dataset``.
+``calib fit`` is ``workbook.fitting.fit_dataset``; predict and compensate are
+``workbook.model_files``'s.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from calib_lib.errors import UsageError
-from calib_lib.files import check_apart, check_file_output
 from calib_lib.workbook.cli.options import add_settings, settings_of
 
 
@@ -62,30 +58,9 @@ def add_fit(sub) -> None:
 
 
 def _predict(args) -> None:
-    from calib_lib import io
-    from calib_lib.calibrate import models
+    from calib_lib.workbook.model_files import predict_file
 
-    check_apart(args.out, [args.model, args.joints])
-    check_file_output(args.out, "a positions CSV of calib predict", _is_positions)
-    model = models.load(args.model)
-    q = io.read_joint_angles(args.joints, args.angle_unit, model.robot.n_joints)
-    conditions = io.read_joint_conditions(args.joints)  # temperature_c, time: for a model's terms
-    path = io.write_positions(args.out, models.predict_at(model, q, **conditions), "mm")
-    print(f"{len(q)} positions (mm, {model.method} model frame) -> {path}")
-
-
-def _is_compensated_program(path: Path) -> bool:
-    return path.with_name(path.name + ".changes.csv").is_file()
-
-
-def _is_compensated_targets(path: Path) -> bool:
-    with open(path, "rb") as lines:
-        return lines.readline(64).startswith(b"q1,q2,q3,q4,q5,q6,")
-
-
-def _is_positions(path: Path) -> bool:
-    with open(path, "rb") as lines:
-        return lines.readline(64).rstrip(b"\r\n") == b"x,y,z"
+    print(predict_file(args.model, args.joints, args.angle_unit, args.out).summary_line())
 
 
 def add_predict(sub) -> None:
@@ -103,41 +78,17 @@ def add_predict(sub) -> None:
 
 
 def _compensate(args) -> None:
-    from collections import Counter
+    from calib_lib.workbook import model_files
 
-    from calib_lib.calibrate import compensation_files, models
-
-    inputs = [args.model, args.targets or args.program, *filter(None, [args.seed_joints])]
-    check_apart(args.out, inputs)
     if args.program:
-        earlier = "a program written by calib compensate (with its .changes.csv)"
-        check_file_output(args.out, earlier, _is_compensated_program)
+        written = model_files.compensate_program(
+            args.model, args.program, args.frame, args.seed_joints, args.out
+        )
     else:
-        check_file_output(args.out, "a CSV of calib compensate", _is_compensated_targets)
-    model = models.load(args.model)
-    if args.program:
-        if args.frame != "base":
-            raise UsageError("--frame tracker: a URScript program's poses are in the base frame")
-        seed = (
-            None
-            if args.seed_joints is None
-            else compensation_files.read_seed(args.seed_joints, None)
+        written = model_files.compensate_targets(
+            args.model, args.targets, args.frame, args.seed_joints, args.out
         )
-        text = compensation_files.read_program(args.program)
-        new, table = compensation_files.compensate_program(model, text, args.program, seed)
-        out, side = compensation_files.write_program(args.out, new, table)
-        counts = Counter(table["status"])
-        print(
-            f"{counts['compensated']} pose literals compensated, {counts['left as written']} "
-            f"targets left as written (reasons in {side}) -> {out}"
-        )
-        return
-    targets, result = compensation_files.compensate_file(
-        model, args.targets, args.frame, args.seed_joints
-    )
-    path = compensation_files.write_targets(args.out, result, targets)
-    counts = ", ".join(f"{n} {status}" for status, n in Counter(result.status).items())
-    print(f"{len(targets)} targets: {counts} -> {path}")
+    print(written.summary_line())
 
 
 def add_compensate(sub) -> None:

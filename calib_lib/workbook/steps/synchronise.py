@@ -35,8 +35,8 @@ class Synchronisation:
         return (
             f"offset {clock.offset_s:.4f} s, drift {clock.drift_ppm:.2f} ppm, peak ratio "
             f"{clock.peak_ratio:.2f}; {c['matched']} of {c['tracker_read']} tracker samples "
-            f"matched ({c['dropped']} dropped), {c['static']} static in {self.result.groups} "
-            "groups"
+            f"matched ({c['dropped']} dropped), {c['static']} static samples in "
+            f"{self.result.groups} groups"
         )
 
 

@@ -1,0 +1,89 @@
+"""``calib predict`` and ``calib compensate``: a saved model applied to the files of a cell.
+
+Each output file replaces only an earlier output of its kind
+(``files.check_file_output``: a positions CSV with the header ``x,y,z``, a
+targets CSV with ``q1..q6`` first, a program with its ``.changes.csv``) and is
+never, contains no and lies inside no input (``check_apart``).
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+from calib_lib import io
+from calib_lib.calibrate import compensation_files, models
+from calib_lib.errors import UsageError
+from calib_lib.files import check_apart, check_file_output
+
+
+def _is_positions(path: Path) -> bool:
+    with open(path, "rb") as lines:
+        return lines.readline(64).rstrip(b"\r\n") == b"x,y,z"
+
+
+def _is_compensated_targets(path: Path) -> bool:
+    with open(path, "rb") as lines:
+        return lines.readline(64).startswith(b"q1,q2,q3,q4,q5,q6,")
+
+
+def _is_compensated_program(path: Path) -> bool:
+    return path.with_name(path.name + ".changes.csv").is_file()
+
+
+@dataclass(frozen=True)
+class Written:
+    """An output file and its one-line summary."""
+
+    path: Path
+    summary: str
+
+    def summary_line(self) -> str:
+        return f"{self.summary} -> {self.path}"
+
+
+def predict_file(model_file, joints, angle_unit: str, out) -> Written:
+    """Tool positions (mm, the model's frame) at the joint angles of the CSV ``joints``
+    (``angle_unit`` rad or deg; its time and temperature_c columns feed a model's terms)."""
+    check_apart(out, [model_file, joints])
+    check_file_output(out, "a positions CSV of calib predict", _is_positions)
+    model = models.load(model_file)
+    q = io.read_joint_angles(joints, angle_unit, model.robot.n_joints)
+    conditions = io.read_joint_conditions(joints)
+    path = io.write_positions(out, models.predict_at(model, q, **conditions), "mm")
+    return Written(path, f"{len(q)} positions (mm, {model.method} model frame)")
+
+
+def compensate_targets(model_file, targets, frame: str, seed_joints, out) -> Written:
+    """Joint targets that bring the model's tool to the CSV ``targets`` (x, y, z mm; rx, ry,
+    rz rad) given in ``frame`` (base or tracker), IK branches seeded by ``seed_joints``."""
+    check_apart(out, [model_file, targets, *filter(None, [seed_joints])])
+    check_file_output(out, "a CSV of calib compensate", _is_compensated_targets)
+    model = models.load(model_file)
+    points, result = compensation_files.compensate_file(model, targets, frame, seed_joints)
+    path = compensation_files.write_targets(out, result, points)
+    counts = ", ".join(f"{n} {status}" for status, n in Counter(result.status).items())
+    return Written(path, f"{len(points)} targets: {counts}")
+
+
+def compensate_program(model_file, program, frame: str, seed_joints, out) -> Written:
+    """The URScript ``program`` with its pose literals compensated, and beside it
+    ``<out>.changes.csv``: what changed and why a target was left as written. Its poses
+    are in the base frame: ``frame`` must be "base"."""
+    check_apart(out, [model_file, program, *filter(None, [seed_joints])])
+    earlier = "a program written by calib compensate (with its .changes.csv)"
+    check_file_output(out, earlier, _is_compensated_program)
+    model = models.load(model_file)
+    if frame != "base":
+        raise UsageError("--frame tracker: a URScript program's poses are in the base frame")
+    seed = None if seed_joints is None else compensation_files.read_seed(seed_joints, None)
+    text = compensation_files.read_program(program)
+    new, table = compensation_files.compensate_program(model, text, program, seed)
+    path, side = compensation_files.write_program(out, new, table)
+    counts = Counter(table["status"])
+    return Written(
+        path,
+        f"{counts['compensated']} pose literals compensated, {counts['left as written']} "
+        f"targets left as written (reasons in {side})",
+    )
