@@ -9,10 +9,13 @@ provenance record lists them: a knob's flag is its field name with ``_`` ->
 
 - ``help``: the option's help text (of a ``--no-<name>`` flag: what it goes without);
 - ``fit``: ``calib fit`` takes it too (besides run, report and batch);
-- ``sync``: a synchronisation setting (``sync.SyncSettings``), also of ``calib sync``;
-  its value is the SyncSettings field named ``sync`` (``sync_values``);
+- ``sync``: the ``sync.SyncSettings`` field it sets (``sync_values``): a
+  synchronisation setting, also an option of ``calib sync``;
 - ``aliases``: other accepted flags (older command lines);
 - ``choices``, ``type``, ``metavar``: of the option.
+
+This module imports neither NumPy nor ``calib_lib.sync``: building ``calib``'s
+parser stays cheap.
 """
 
 from __future__ import annotations
