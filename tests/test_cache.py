@@ -77,7 +77,7 @@ def test_synchronisation_is_recomputed_for_changed_inputs_or_a_garbled_key(tmp_p
     folder = RunFolder(tmp_path / "run")
     inputs.synchronised(data, folder, DEFAULTS)
     key = tmp_path / "run" / "static.key.json"
-    assert json.loads(key.read_text())["sync"]["speed_threshold_mm_s"] == DEFAULTS.threshold_mm_s
+    assert json.loads(key.read_text())["sync"]["threshold_mm_s"] == DEFAULTS.threshold_mm_s
     calls = []
     real = sync.synchronize
     monkeypatch.setattr(sync, "synchronize", lambda *a, **k: calls.append(1) or real(*a, **k))

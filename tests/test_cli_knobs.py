@@ -110,7 +110,7 @@ def test_the_sync_knobs_default_to_the_sync_settings_and_reach_them():
     """RunSettings's synchronisation defaults are SyncSettings's (and the paper's 2 mm/s)."""
     values = DEFAULTS.sync_values()
     assert sync.SyncSettings(**values) == sync.SyncSettings()
-    assert set(values) == {"speed_threshold_mm_s", "min_static", "estimate_drift", "average_dwells"}
+    assert set(values) == {"threshold_mm_s", "min_static", "estimate_drift", "average_dwells"}
     assert DEFAULTS.threshold_mm_s == STATIC_SPEED_MM_S == 2.0
     from calib_lib.workbook.steps.inputs import sync_settings
 
@@ -118,7 +118,7 @@ def test_the_sync_knobs_default_to_the_sync_settings_and_reach_them():
         threshold_mm_s=3.0, min_static=7, estimate_drift=False, average_dwells=True
     )
     assert sync_settings(chosen) == sync.SyncSettings(
-        speed_threshold_mm_s=3.0, min_static=7, estimate_drift=False, average_dwells=True
+        threshold_mm_s=3.0, min_static=7, estimate_drift=False, average_dwells=True
     )
 
 

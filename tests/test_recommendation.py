@@ -69,7 +69,7 @@ def test_each_label_means_the_method_and_options_of_the_comparison():
         "geometric": ("geometric", {"robust": False, "compliance": False}),
         "geometric+compliance": ("geometric", {"robust": False, "compliance": True}),
         "geometric+robust": ("geometric", {"robust": True, "compliance": False}),
-        "hybrid": ("hybrid", {"robust": False, "compliance": True, "seed": seed}),
+        "hybrid": ("hybrid", {"robust": False, "compliance": True}),
         "auto": ("auto", {"seed": seed}),
     }
     assert {label: specs.label_options(label, seed, cv) for label in specs.SPECS} == want
@@ -83,7 +83,7 @@ def test_method_options_take_only_what_each_method_uses():
     assert specs.options("nominal", **values) == {}
     assert specs.options("mlssvr", **values) == {"search": "grouped", "cv": 5, "seed": 3}
     assert specs.options("geometric", **values) == {"robust": "huber", "compliance": True}
-    assert specs.options("hybrid", **values) == {"robust": "huber", "compliance": True, "seed": 3}
+    assert specs.options("hybrid", **values) == {"robust": "huber", "compliance": True}
     assert specs.options("auto", **values) == {"seed": 3}
     with pytest.raises(ValueError, match="method"):
         specs.options("svm")

@@ -288,7 +288,7 @@ def test_the_kernel_residual_of_given_hyperparameters_and_its_heldout_folds():
     assert mse == pytest.approx(search.table["mse"].min(), rel=0.01)
     robot, samples = _samples(n=60)
     given = {"gamma": 2.0**3, "lam": 2.0**-2, "p": 2.0**1}
-    model = fit_terms(samples, robot, selection.Terms(kernel=True), 0, kernel=given)
+    model = fit_terms(samples, robot, selection.Terms(kernel=True), kernel=given)
     assert model.search is None and model.hyperparameters == given
     auto = AutoModel(selection.Selection(selection.Terms(), []), model.geometric)
     assert auto.robot is model.geometric.robot and auto.geometric is model.geometric

@@ -156,7 +156,7 @@ def test_static_threshold_at_its_edge():
     xyz = np.column_stack([x, np.zeros(30), np.zeros(30)])
     speed = sync.static_speed(t, xyz)
     static, group = sync.static_runs(
-        t, speed, sync.SyncSettings().speed_threshold_mm_s * 1e-3, 0, 3
+        t, speed, sync.SyncSettings().threshold_mm_s * 1e-3, 0, 3
     )
     # the move's first sample still sees the creep behind it (the smaller one-sided speed)
     assert np.flatnonzero(static).tolist() == list(range(11))
@@ -283,7 +283,7 @@ def test_dwells_of_three_samples_are_kept(tmp_path):
 def test_no_static_point_is_no_error_by_default(tmp_path):
     """min_static is 0 by default: a threshold no sample meets gives an empty result."""
     _, data, _ = _recorded(tmp_path, "quick", 1)
-    slow = sync.SyncSettings(speed_threshold_mm_s=1e-9)
+    slow = sync.SyncSettings(threshold_mm_s=1e-9)
     result = sync.synchronize(data.joints, data.tracker, data.robot, slow)
     assert result.counts["static"] == 0 and result.groups == 0 == result.summary()["groups"]
 
@@ -518,7 +518,7 @@ def test_a_saved_synchronisation_loads_back_as_it_was(tmp_path):
     assert again.counts == result.counts and again.settings == settings
     written = json.loads((folder / "sync.json").read_text())["settings"]
     assert written == {  # the documented defaults (SyncSettings), min_run as given
-        "speed_threshold_mm_s": 2.0,
+        "threshold_mm_s": 2.0,
         "trim_samples": 0,
         "min_run": 4,
         "max_joint_gap_s": 0.05,
@@ -535,6 +535,10 @@ def test_a_saved_synchronisation_loads_back_as_it_was(tmp_path):
         np.testing.assert_array_equal(getattr(again.clock, name), getattr(result.clock, name))
     for name in ("time", "q", "xyz", "group", "tracker_speed", "static"):
         np.testing.assert_array_equal(getattr(again, name), getattr(result, name), err_msg=name)
+    summary = json.loads((folder / "sync.json").read_text())  # as written before issue 25
+    summary["settings"]["speed_threshold_mm_s"] = summary["settings"].pop("threshold_mm_s")
+    (folder / "sync.json").write_text(json.dumps(summary))
+    assert sync.load(folder).settings == settings
     channels = result.channels.as_dict()
     assert channels["temperature"] is not None
     for name, values in channels.items():
@@ -890,11 +894,11 @@ def test_the_coarse_grids_need_20_points(points, message):
 @pytest.mark.parametrize(
     ("name", "value"),
     [
-        ("speed_threshold_mm_s", -1.0),
-        ("speed_threshold_mm_s", 0.0),
-        ("speed_threshold_mm_s", 1e3),
-        ("speed_threshold_mm_s", float("nan")),
-        ("speed_threshold_mm_s", "5"),
+        ("threshold_mm_s", -1.0),
+        ("threshold_mm_s", 0.0),
+        ("threshold_mm_s", 1e3),
+        ("threshold_mm_s", float("nan")),
+        ("threshold_mm_s", "5"),
         ("trim_samples", -1),
         ("trim_samples", 1.5),
         ("min_run", 0),
@@ -921,4 +925,4 @@ def test_settings_accept_their_bounds():
     """The closed ends of the ranges are accepted: a correlation of 1, a peak ratio of 1, no
     trimming, runs of one sample, no static minimum."""
     edge = dict(min_correlation=1.0, min_peak_ratio=1.0, trim_samples=0, min_run=1, min_static=0)
-    assert sync.SyncSettings(**edge, speed_threshold_mm_s=999.9).min_correlation == 1.0
+    assert sync.SyncSettings(**edge, threshold_mm_s=999.9).min_correlation == 1.0

@@ -118,7 +118,7 @@ def select_terms(
             terms = _recheck_switches(fits, terms, switches, evidence)
     hyperparameters = None
     if kernel and "kernel" in allowed:
-        terms, hyperparameters = _select_kernel(samples, robot, terms, seed, evidence)
+        terms, hyperparameters = _select_kernel(samples, robot, terms, evidence)
     return Selection(terms, evidence.steps, hyperparameters)
 
 
@@ -301,7 +301,7 @@ def _exchange(chosen: list[int], pairs, errors) -> list[int]:
     return chosen
 
 
-def _select_kernel(samples, robot, terms, seed, evidence: _Evidence):
+def _select_kernel(samples, robot, terms, evidence: _Evidence):
     """Stage 3: (terms, its gamma, lam, p or None): the kernel residual, kept when its
     held-out errors at the search's best point pass the evidence rule (the
     search's grid points count as the candidates tried)."""
@@ -309,7 +309,7 @@ def _select_kernel(samples, robot, terms, seed, evidence: _Evidence):
 
     model = GeometricModel.fit(samples, robot, **terms.geometric_options())
     residual = samples.xyz - predict_samples(model, samples)
-    search = kernel_search(samples.q, residual, samples.group, seed)
+    search = kernel_search(samples.q, residual, samples.group)
     best = {k: float(search.best[k]) for k in ("gamma", "lam", "p")}
     predicted = kernel_heldout(samples.q, residual, samples.group, best)
     before = np.linalg.norm(residual, axis=1)

@@ -70,7 +70,7 @@ def ablation(samples: StaticSamples, robot, folds, seed: int = 0, kernel: bool =
             for label, terms in variants(auto.terms, families).items():
                 if terms not in fitted:
                     hyper = auto.selection.kernel if auto.terms.kernel else None
-                    fitted[terms] = fit_terms(train, robot, terms, seed, hyper)
+                    fitted[terms] = fit_terms(train, robot, terms, hyper)
                 out = predictions.setdefault(label, np.full((len(samples), 3), np.nan))
                 out[test] = models.predict_samples(fitted[terms], held)
                 used.setdefault(label, []).append(terms.label())

@@ -78,11 +78,11 @@ def static_timeline(tracker, result: sync.SyncResult):
         label=f"static ({result.counts['static']})",
     )
     ax.axhline(
-        result.settings.speed_threshold_mm_s,
+        result.settings.threshold_mm_s,
         color="C0",
         ls="--",
         lw=0.8,
-        label=f"threshold {result.settings.speed_threshold_mm_s} mm/s",
+        label=f"threshold {result.settings.threshold_mm_s} mm/s",
     )
     ax.set_xlabel("time since the first tracker sample (s)")
     ax.set_ylabel("speed (mm/s)")

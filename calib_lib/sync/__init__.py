@@ -23,7 +23,7 @@ window is timed when at least 20 of its tracker samples move faster than
 Joint angles are then resampled at the tracker's timestamps (unwrapped,
 linear, never extrapolated, never across a gap in the joint stream longer
 than ``max_joint_gap_s``), and the static points are the tracker samples whose
-tool speed is below ``speed_threshold_mm_s`` by both witnesses: the tracker
+tool speed is below ``threshold_mm_s`` by both witnesses: the tracker
 (the smaller of its backward and forward one-sided speeds, ``static_speed``)
 and the robot (the nominal-FK speed of the joint stream, a local slope over
 +-16 ms, ``local_speed``). At 10 Hz the tracker alone cannot tell the last

@@ -14,7 +14,7 @@ from calib_lib.paper import STATIC_SPEED_MM_S
 class SyncSettings:
     """Settings of the synchronisation and static extraction.
 
-    speed_threshold_mm_s: static when the tracker speed is below this (mm/s).
+    threshold_mm_s: static when the tracker speed is below this (mm/s).
     trim_samples: samples dropped at each edge of a static run (settling);
         0 by default: the robot's speed is local to +-16 ms, so the edge
         samples of a dwell are already at rest.
@@ -32,7 +32,7 @@ class SyncSettings:
     average_dwells: replace each static run by its mean (one sample per group).
     """
 
-    speed_threshold_mm_s: float = STATIC_SPEED_MM_S
+    threshold_mm_s: float = STATIC_SPEED_MM_S
     trim_samples: int = 0
     min_run: int = 3
     max_joint_gap_s: float = 0.05
@@ -45,7 +45,7 @@ class SyncSettings:
 
     def __post_init__(self):
         """UsageError naming the first field out of its range."""
-        _number("speed_threshold_mm_s", self.speed_threshold_mm_s, 0.0, 1e3, "a speed in mm/s")
+        _number("threshold_mm_s", self.threshold_mm_s, 0.0, 1e3, "a speed in mm/s")
         _whole("trim_samples", self.trim_samples, 0)
         _whole("min_run", self.min_run, 1)
         _number("max_joint_gap_s", self.max_joint_gap_s, 0.0, math.inf, "a time in s")

@@ -135,7 +135,7 @@ def synchronize(joints, tracker, robot, settings: SyncSettings = DEFAULTS) -> Sy
     static, group = static_runs(
         tracker.t,
         speed,
-        settings.speed_threshold_mm_s * 1e-3,
+        settings.threshold_mm_s * 1e-3,
         settings.trim_samples,
         settings.min_run,
     )
@@ -159,7 +159,7 @@ def synchronize(joints, tracker, robot, settings: SyncSettings = DEFAULTS) -> Sy
         raise DatasetError(
             path,
             f"found {counts['static']} static points (speed below "
-            f"{settings.speed_threshold_mm_s} mm/s), {settings.min_static} "
+            f"{settings.threshold_mm_s} mm/s), {settings.min_static} "
             "are needed",
         )
     speed_read = np.full(len(kept), np.nan)

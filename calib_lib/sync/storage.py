@@ -105,7 +105,10 @@ def load(folder) -> SyncResult:
                 for k in ("lags_s", "correlation", "window_centres_s", "window_offsets_s")
             ),
         )
-        settings = SyncSettings(**summary["settings"])
+        saved = dict(summary["settings"])
+        if "speed_threshold_mm_s" in saved:  # sync.json written before the knob had one name
+            saved["threshold_mm_s"] = saved.pop("speed_threshold_mm_s")
+        settings = SyncSettings(**saved)
         return SyncResult(
             clock,
             arrays["time"],

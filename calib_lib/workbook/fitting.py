@@ -15,6 +15,7 @@ from pathlib import Path
 
 from calib_lib import io
 from calib_lib.calibrate import exports, models
+from calib_lib.calibrate.models import specs
 from calib_lib.errors import DatasetError
 from calib_lib.files import check_apart, check_file_output, staged_folder
 from calib_lib.workbook.settings import RunSettings
@@ -100,15 +101,14 @@ def fit_dataset(
         check_apart(out, [exports_dir], what="the --exports folder")
     samples = inputs.samples_of(data, settings)
     samples = samples.subset(inputs.fitting_rows(samples))
-    options = {}
-    if method == "mlssvr":
-        options = {"search": settings.search, "cv": settings.cv, "seed": settings.seed}
-    elif method in ("geometric", "hybrid"):
-        options = {"robust": robust or False, "compliance": compliance}
-        if method == "hybrid":
-            options["seed"] = settings.seed
-    elif method == "auto":
-        options = {"seed": settings.seed}
+    options = specs.options(
+        method,
+        seed=settings.seed,
+        search=settings.search,
+        cv=settings.cv,
+        robust=robust or False,
+        compliance=compliance,
+    )
     model = models.fit(method, samples, data.robot, **options)
     written = _write_exports(model, Path(exports_dir)) if exports_dir else ()
     path = models.save(model, out)

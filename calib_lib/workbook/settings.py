@@ -82,7 +82,7 @@ class RunSettings:
         STATIC_SPEED_MM_S,
         "static when the tool speed is below this (mm/s)",
         fit=True,
-        sync="speed_threshold_mm_s",
+        sync="threshold_mm_s",
         aliases=("--threshold",),
     )
     min_static: int = _knob(

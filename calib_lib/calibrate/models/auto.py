@@ -91,7 +91,7 @@ class AutoModel:
             kernel=kernel,
             allowed=selection.FAMILIES if allowed is None else tuple(allowed),
         )
-        return cls(chosen, fit_terms(samples, robot, chosen.terms, seed, chosen.kernel))
+        return cls(chosen, fit_terms(samples, robot, chosen.terms, chosen.kernel))
 
     def predict(self, q, temperature=None, time=None) -> np.ndarray:
         """Tool positions (N, 3) in m in the tracker frame for q (N, n) in rad.
@@ -123,12 +123,12 @@ class AutoModel:
         return cls(selection.Selection(terms, steps), model)
 
 
-def fit_terms(samples: StaticSamples, robot: Robot, terms: Terms, seed: int, kernel=None):
+def fit_terms(samples: StaticSamples, robot: Robot, terms: Terms, kernel=None):
     """The GeometricModel (or HybridModel with the kernel) of ``terms`` fitted to samples.
 
     kernel: the kernel residual's gamma, lam and p (None: searched here).
     """
     options = terms.geometric_options()
     if terms.kernel:
-        return HybridModel.fit(samples, robot, seed=seed, **(kernel or {}), **options)
+        return HybridModel.fit(samples, robot, **(kernel or {}), **options)
     return GeometricModel.fit(samples, robot, **options)

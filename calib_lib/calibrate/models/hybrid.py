@@ -58,12 +58,12 @@ class KernelSearch:
     extended: str
 
 
-def kernel_search(q, residual_m, groups, seed: int = 0, cv: int = 3) -> KernelSearch:
+def kernel_search(q, residual_m, groups, cv: int = 3) -> KernelSearch:
     """Grouped-CV grid search of the rbf MLS-SVR on residuals (m), extending edge optima.
 
     Args:
         q: (N, n) joint angles in rad; residual_m: (N, 3) m; groups: (N,) labels.
-        seed, cv: the grouped folds.
+        cv: the grouped folds (contiguous groups: no seed).
     """
     if cv < 2:
         raise UsageError(f"cv={cv}: the hybrid model's search needs at least 2 folds")
@@ -169,7 +169,6 @@ class HybridModel:
         compliance: bool = False,
         robust: bool | str = False,
         cv: int = 3,
-        seed: int = 0,
         gamma: float | None = None,
         lam: float | None = None,
         p: float | None = None,
@@ -180,7 +179,7 @@ class HybridModel:
         Args:
             compliance, robust: options of the geometric model; ``terms``: its
                 error terms (harmonics, temperature, drift).
-            cv, seed: grouped CV folds of the hyperparameter search.
+            cv: grouped CV folds of the hyperparameter search.
             gamma, lam, p: give all three to skip the search.
         """
         require_samples(samples, 10, "the hybrid model")
@@ -190,16 +189,16 @@ class HybridModel:
             geometric = GeometricModel.fit(
                 samples, robot, robust=robust, compliance=compliance, **terms
             )
-            return cls._fit(geometric, samples, cv, seed, gamma, lam, p)
+            return cls._fit(geometric, samples, cv, gamma, lam, p)
 
     @classmethod
-    def _fit(cls, geometric, samples, cv, seed, gamma, lam, p) -> HybridModel:
+    def _fit(cls, geometric, samples, cv, gamma, lam, p) -> HybridModel:
         inliers = samples.subset(np.setdiff1d(np.arange(len(samples)), geometric.outliers))
         q = inliers.q
         residual_m = inliers.xyz - predict_samples(geometric, inliers)
         search = None
         if gamma is None or lam is None or p is None:
-            search = kernel_search(q, residual_m, inliers.group, seed, cv)
+            search = kernel_search(q, residual_m, inliers.group, cv)
             gamma, lam, p = search.best["gamma"], search.best["lam"], search.best["p"]
         svr = MLSSVR(gamma=gamma, lam=lam, kernel="rbf", p=p).fit(q, residual_m * SCALE)
         return cls(geometric, svr, search)

@@ -65,7 +65,7 @@ def options(
 ) -> dict:
     """The fit options of ``method`` (``models.fit``) from plain values.
 
-    seed: the method's random folds (mlssvr, hybrid, auto); search, cv: the
+    seed: the method's random folds (mlssvr, auto); search, cv: the
     MLS-SVR hyperparameter search; robust (False, True, "soft_l1", "huber"),
     compliance: the geometric and hybrid options.
     """
@@ -75,8 +75,8 @@ def options(
         return {"search": search, "cv": cv, "seed": seed}
     if method == "geometric":
         return {"robust": robust, "compliance": compliance}
-    if method == "hybrid":
-        return {"robust": robust, "compliance": compliance, "seed": seed}
+    if method == "hybrid":  # its grouped folds are contiguous: no seed
+        return {"robust": robust, "compliance": compliance}
     if method == "auto":
         return {"seed": seed}
     methods = sorted({spec.method for spec in SPECS.values()})

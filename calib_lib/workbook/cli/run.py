@@ -18,7 +18,7 @@ def _run_pipeline(dataset, args) -> None:
 
 
 def _headline(metrics: dict) -> str:
-    """The held-out mean 3D error of the nominal model and of the best calibrated one, or an
+    """The held-out mean 3D error of the nominal model and of the recommended one, or an
     ISO 9283 test's largest AP_p and RP_l per stage."""
     if "iso9283" in metrics:
         stages = {}
@@ -28,12 +28,15 @@ def _headline(metrics: dict) -> str:
         return "ISO 9283, largest over the poses: " + "; ".join(
             f"{stage} AP_p {ap:.4f} mm, RP_l {rp:.4f} mm" for stage, (ap, rp) in stages.items()
         )
-    errors = {method: stats["mean3d_um"] for method, stats in metrics["holdout"].items()}
-    nominal = errors.pop("nominal")
-    best = min(errors, key=errors.get)
+    from calib_lib.evaluate.recommendation import recommended
+    from calib_lib.workbook import metrics_file
+
+    errors = metrics_file.compared(metrics)
+    best = recommended(errors)
     return (
-        f"held-out mean 3D error ({metrics['holdout_protocol']}): nominal {nominal:.1f} um, "
-        f"best calibrated model {best} {errors[best]:.1f} um"
+        f"held-out mean 3D error ({metrics['holdout_protocol']}): nominal "
+        f"{errors['nominal']['mean3d_um']:.1f} um, recommended model {best} "
+        f"{errors[best]['mean3d_um']:.1f} um"
     )
 
 
