@@ -155,9 +155,7 @@ def test_static_threshold_at_its_edge():
     x = np.concatenate([[0.0], np.cumsum(speeds[:-1] * 0.1)])
     xyz = np.column_stack([x, np.zeros(30), np.zeros(30)])
     speed = sync.static_speed(t, xyz)
-    static, group = sync.static_runs(
-        t, speed, sync.SyncSettings().threshold_mm_s * 1e-3, 0, 3
-    )
+    static, group = sync.static_runs(t, speed, sync.SyncSettings().threshold_mm_s * 1e-3, 0, 3)
     # the move's first sample still sees the creep behind it (the smaller one-sided speed)
     assert np.flatnonzero(static).tolist() == list(range(11))
     assert set(group[:11]) == {0} and set(group[11:]) == {-1}
