@@ -45,10 +45,11 @@ WORKBOOK_LAYERS = (
         "html_safety",
         "mathml",
         "kernels",
+        "cache",
         "summary_page",
     },
     {"steps"},
-    {"pipeline"},
+    {"pipeline", "fitting", "model_files", "plans"},  # one command's work each
     {"batch"},
     {"cli"},
 )
