@@ -33,25 +33,30 @@ MIN_STATIC = 10  # fewest static samples a run calibrates (the hybrid's residual
 def default_dataset() -> Path:
     """The default dataset (paper scenario, seed 0), simulated into data/raw/ if missing
     or written by another version of the simulator."""
-    from calib_lib.simulate import simulate, write_recording
+    from calib_lib.simulate import write_recording
 
-    folder = config.RAW_DIR / DEFAULT_DATASET
-    if _needs_simulation(folder):
-        print(f"simulating the default dataset into {folder}")
-        write_recording(simulate("paper", seed=0), config.RAW_DIR, overwrite=True)
-    return folder
+    return _simulated_default(DEFAULT_DATASET, "paper", "the default dataset", write_recording)
 
 
 def default_iso_test() -> Path:
     """The default ISO 9283 test (simulated, seed 0), simulated into data/raw/ if missing
     or written by another version of the simulator."""
-    from calib_lib.simulate import simulate
     from calib_lib.simulate.iso9283 import write_iso_test
 
-    folder = config.RAW_DIR / DEFAULT_ISO_TEST
+    return _simulated_default(
+        DEFAULT_ISO_TEST, "iso9283", "the default ISO 9283 test", write_iso_test
+    )
+
+
+def _simulated_default(name: str, scenario: str, what: str, write) -> Path:
+    """data/raw/<name>: the scenario's seed 0, written by ``write`` when it is missing or
+    another simulator wrote it."""
+    from calib_lib.simulate import simulate
+
+    folder = config.RAW_DIR / name
     if _needs_simulation(folder):
-        print(f"simulating the default ISO 9283 test into {folder}")
-        write_iso_test(simulate("iso9283", seed=0), config.RAW_DIR, overwrite=True)
+        print(f"simulating {what} into {folder}")
+        write(simulate(scenario, seed=0), config.RAW_DIR, overwrite=True)
     return folder
 
 
