@@ -9,7 +9,7 @@ GLOB ?=
 WORKERS ?=
 
 .DEFAULT_GOAL := help
-.PHONY: help venv report report-real test lint format bench lab lock clean batch mutate
+.PHONY: help venv report report-real test test-fast lint format bench lab lock clean batch mutate
 
 help: ## List every target with one line each
 	@awk 'BEGIN {FS = ":.*## "} /^[a-zA-Z_-]+:.*## / {printf "  %-12s %s\n", $$1, $$2}' $(MAKEFILE_LIST)
@@ -33,8 +33,15 @@ batch: $(STAMP) ## calib run on many datasets: DATASETS='a b' or GLOB='data/raw/
 	$(BIN)/calib batch $(DATASETS) $(if $(GLOB),--glob '$(GLOB)',$(if $(DATASETS),,--glob 'data/raw/*')) \
 		$(if $(WORKERS),--workers $(WORKERS)) --out reports
 
-test: $(STAMP) lint ## Run ruff and the test suite
-	$(BIN)/python -m pytest
+# pytest-xdist: TEST_WORKERS processes (one BLAS thread each); the tests of an xdist_group share a worker
+TEST_WORKERS ?= 2
+PYTEST = OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadgroup
+
+test: $(STAMP) lint ## Run ruff and the whole test suite (TEST_WORKERS=2 processes)
+	$(PYTEST)
+
+test-fast: $(STAMP) ## The edit-test loop: every test but the end-to-end runs (-m "not e2e"), no lint
+	$(PYTEST) -m "not e2e"
 
 # mutation testing: each module with the fast tests that cover it (tests/mutation/run.py)
 MUTATION_SAMPLE ?= 1

@@ -7,8 +7,10 @@ environment) never read or write the user's cache.
 
 import os
 import shutil
+import subprocess
 import sys
 import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +23,17 @@ os.environ["CALIB_CACHE"] = SESSION_CACHE
 
 def pytest_unconfigure(config):
     shutil.rmtree(SESSION_CACHE, ignore_errors=True)
+
+
+E2E = Path(__file__).resolve().parent / "e2e"
+
+
+@pytest.hookimpl(tryfirst=True)  # before -m deselects by marker
+def pytest_collection_modifyitems(config, items):
+    """Every test under tests/e2e/ is marked ``e2e`` (``make test-fast`` leaves them out)."""
+    for item in items:
+        if E2E in item.path.resolve().parents:
+            item.add_marker(pytest.mark.e2e)
 
 
 @pytest.fixture
@@ -51,3 +64,53 @@ def chain_positions(d, a, alpha, theta, tool, q):
 
 def robot_positions(robot, q):
     return chain_positions(robot.d, robot.a, robot.alpha, robot.theta_offset, robot.tool, q)
+
+
+@pytest.fixture(scope="session")
+def quick_dataset(tmp_path_factory):
+    """The quick simulated recording (seed 11) that the end-to-end runs share."""
+    from calib_lib.simulate import simulate, write_recording
+
+    return write_recording(simulate("quick", seed=11), tmp_path_factory.mktemp("raw"))
+
+
+@pytest.fixture(scope="session")
+def quick_calib_run(quick_dataset, tmp_path_factory):
+    """``calib run quick_dataset --cv 5`` in a child process with a umask, once per umask in
+    a session: umask -> (reports folder, exit status, stdout, stderr). Its users carry
+    ``pytest.mark.xdist_group("quick-run")``, so that one xdist worker runs them all."""
+    done = {}
+
+    def run(umask: int):
+        if umask not in done:
+            out = tmp_path_factory.mktemp(f"umask{umask:03o}") / "reports"
+            child = subprocess.run(
+                [sys.executable, "-m", "calib_lib.workbook.cli", "run", str(quick_dataset)]
+                + ["--out", str(out), "--cv", "5"],
+                capture_output=True,
+                text=True,
+                umask=umask,
+                timeout=1800,  # a hang guard only
+            )
+            done[umask] = (out, child.returncode, child.stdout, child.stderr)
+        return done[umask]
+
+    return run
+
+
+@pytest.fixture(scope="session")
+def iso9283_simulated(tmp_path_factory):
+    """The simulated ISO test (seed 0) and a geometric model calibrated on the factory
+    scenario of the same seed and tracker frame, through the command line."""
+    from calib_lib.workbook import cli
+
+    out = tmp_path_factory.mktemp("iso")
+    for args in (
+        ["simulate", "--scenario", "iso9283", "--out", str(out)],
+        ["simulate", "--scenario", "factory", "--tracker-frame", "aligned", "--out", str(out)],
+        ["fit", str(out / "sim-factory-seed0"), "--method", "geometric"],
+    ):
+        if args[0] == "fit":
+            args += ["--out", str(out / "geometric.json")]
+        assert cli.main(args) == 0
+    return out

@@ -8,15 +8,12 @@ import asyncio
 import re
 import signal
 import stat
-import subprocess
-import sys
 
 import nbformat
 import pytest
 from jupyter_client.manager import AsyncKernelManager
 
 from calib_lib import config
-from calib_lib.simulate import simulate, write_recording
 from calib_lib.workbook import metrics_file, pipeline
 from calib_lib.workbook.batch import kernels
 from calib_lib.workbook.cli import main
@@ -26,32 +23,19 @@ PROGRESS = re.compile(r"^(\d\d_\w+): (.+) \.\.\. (\d+\.\d) s$")
 MODES = {0o022: (0o644, 0o755), 0o027: (0o640, 0o750)}  # umask: (files, folders)
 
 
-@pytest.fixture(scope="module")
-def dataset(tmp_path_factory):
-    return write_recording(simulate("quick", seed=11), tmp_path_factory.mktemp("raw"))
-
-
-def calib_run(dataset, out, umask):
-    """``calib run`` in a child process with this umask: (exit status, stdout, stderr)."""
-    done = subprocess.run(
-        [sys.executable, "-m", "calib_lib.workbook.cli", "run", str(dataset), "--out", str(out)]
-        + ["--cv", "5"],
-        capture_output=True,
-        text=True,
-        umask=umask,
-        timeout=1800,  # a hang guard only
-    )
-    return done.returncode, done.stdout, done.stderr
+pytestmark = pytest.mark.xdist_group("quick-run")  # its runs are shared with test_pipeline_runs
 
 
 @pytest.fixture(scope="module")
-def runs(dataset, tmp_path_factory):
-    """One run per umask of MODES: {umask: (out folder, status, stdout, stderr)}."""
-    result = {}
-    for umask in MODES:
-        out = tmp_path_factory.mktemp(f"umask{umask:03o}") / "reports"
-        result[umask] = (out, *calib_run(dataset, out, umask))
-    return result
+def dataset(quick_dataset):
+    return quick_dataset
+
+
+@pytest.fixture(scope="module")
+def runs(quick_calib_run):
+    """One ``calib run`` per umask of MODES (conftest's quick_calib_run): {umask: (out folder,
+    status, stdout, stderr)}."""
+    return {umask: quick_calib_run(umask) for umask in MODES}
 
 
 @pytest.mark.parametrize("umask", MODES)

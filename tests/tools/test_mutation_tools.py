@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent / "mutation"))
+sys.path.insert(0, str(Path(__file__).parents[1] / "mutation"))
 from run import warm_pytest  # noqa: E402
 
-SERVER = Path(__file__).parent / "mutation" / "server.py"
+SERVER = Path(__file__).parents[1] / "mutation" / "server.py"
 TESTS = """
 def test_passes():
     assert 1 + 1 == 2

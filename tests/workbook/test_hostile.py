@@ -25,7 +25,7 @@ from calib_lib import io
 from calib_lib.calibrate import models
 from calib_lib.workbook.cli import main
 
-BAD = Path(__file__).parent / "data" / "bad"
+BAD = Path(__file__).parents[1] / "data" / "bad"
 HANG_GUARD_S = 120  # generous: each command finishes in seconds
 UR5_YAML = """name: my-ur5
 joint_names: [j1, j2, j3, j4, j5, j6]
@@ -141,7 +141,7 @@ def test_a_fifo_in_every_input_slot_gives_one_line_and_no_hang(tmp_path):
             capture_output=True,
             text=True,
             timeout=HANG_GUARD_S,
-            env=os.environ | {"PYTHONPATH": str(Path(__file__).parent.parent)},
+            env=os.environ | {"PYTHONPATH": str(Path(__file__).parents[2])},
         )
         lines = result.stderr.splitlines()
         assert result.returncode == 2 and len(lines) == 1, (slot, result.stderr)

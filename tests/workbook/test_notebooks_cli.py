@@ -1,6 +1,5 @@
-"""The derivation notebook under papermill, and the calib command's basics."""
+"""The notebooks as committed (parameters cell, no outputs), and the calib command's basics."""
 
-import json
 import subprocess
 import sys
 
@@ -8,7 +7,6 @@ import nbformat
 import pytest
 
 from calib_lib import __version__, config
-from calib_lib.workbook import pipeline
 from calib_lib.workbook.cli import main
 
 
@@ -20,19 +18,6 @@ def test_every_notebook_has_a_parameters_cell_and_no_outputs():
         tags = [c.metadata.get("tags", []) for c in nb.cells]
         assert any("parameters" in t for t in tags), path.name
         assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), path.name
-
-
-def test_derivation_notebook_runs_under_papermill(tmp_path):
-    out = pipeline.run_kinematics_report("ur10e", tmp_path)
-    assert out == tmp_path / "kinematics-ur10e"
-    executed = nbformat.read(out / "notebooks" / "00_derive_kinematics.ipynb", as_version=4)
-    text = json.dumps([c.get("outputs", []) for c in executed.cells])
-    assert "robot: ur10e" in text
-    assert "Phi is 2000 x 40" in text
-    assert "two regressors run together" in text
-    html = (out / "report.html").read_text()
-    assert "Symbolic forward kinematics" in html and "def " not in html  # code hidden
-    assert not list(tmp_path.glob(".kinematics-*"))  # no temporary folder left
 
 
 def test_version_and_help(capsys):

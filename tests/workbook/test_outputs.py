@@ -406,7 +406,7 @@ def _as_from_a_terminal() -> None:
 
 
 def start_run(world: Path, out: Path) -> subprocess.Popen:
-    env = os.environ | {"PYTHONPATH": str(Path(__file__).parents[1])}
+    env = os.environ | {"PYTHONPATH": str(Path(__file__).parents[2])}
     command = [*CALIB, "run", str(world / "DATA/raw/x"), "--cv", "3", "--out", str(out)]
     return subprocess.Popen(
         command,

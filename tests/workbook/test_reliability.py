@@ -21,7 +21,7 @@ from calib_lib.workbook.cli import main
 from calib_lib.workbook.folder import RunFolder
 from calib_lib.workbook.settings import RunSettings
 
-BAD = Path(__file__).parent / "data" / "bad"
+BAD = Path(__file__).parents[1] / "data" / "bad"
 CASES = sorted(p.name for p in BAD.iterdir() if p.is_dir() and not p.name.startswith("_"))
 CORPUS_SIZE = 50  # README, "Reliability and provenance"
 

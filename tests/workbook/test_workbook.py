@@ -19,8 +19,8 @@ from calib_lib.workbook.folder import RunFolder
 from calib_lib.workbook.settings import DEFAULTS, RunSettings
 from calib_lib.workbook.steps import inputs
 
-PACKAGE = Path(__file__).resolve().parent.parent / "calib_lib"
-EXPECTED = Path(__file__).resolve().parent / "data" / "expected"
+PACKAGE = Path(__file__).resolve().parents[2] / "calib_lib"
+EXPECTED = Path(__file__).resolve().parents[1] / "data" / "expected"
 # low to high; a module may import from its own layer or below
 LAYERS = (
     {"config", "errors", "files", "folds", "paper", "reading"},

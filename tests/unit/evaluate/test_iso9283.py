@@ -1,6 +1,5 @@
 """ISO 9283 pose accuracy and repeatability: statistics, test plan, program, simulation."""
 
-import json
 import math
 import re
 
@@ -207,19 +206,8 @@ def test_pose_cycle_columns_round_trip_and_reject_bad_labels(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def simulated(tmp_path_factory):
-    """The simulated ISO test (seed 0) and a geometric model calibrated on the factory
-    scenario of the same seed and tracker frame, through the command line."""
-    out = tmp_path_factory.mktemp("iso")
-    for args in (
-        ["simulate", "--scenario", "iso9283", "--out", str(out)],
-        ["simulate", "--scenario", "factory", "--tracker-frame", "aligned", "--out", str(out)],
-        ["fit", str(out / "sim-factory-seed0"), "--method", "geometric"],
-    ):
-        if args[0] == "fit":
-            args += ["--out", str(out / "geometric.json")]
-        assert cli.main(args) == 0
-    return out
+def simulated(iso9283_simulated):
+    return iso9283_simulated  # conftest: shared with tests/e2e/test_iso9283_run.py
 
 
 def test_simulated_iso_test_recovers_the_repeatability(simulated):
@@ -261,22 +249,3 @@ def test_evaluate_rejects_a_dataset_without_pose_cycle(simulated, tmp_path, caps
     args = ["iso9283", "evaluate", str(simulated / "sim-factory-seed0"), "--out", str(tmp_path)]
     assert cli.main(args) == 2
     assert "not an ISO 9283 test" in capsys.readouterr().err
-
-
-def test_calib_run_on_an_iso_test_reports_it_before_and_after(simulated, tmp_path, capsys):
-    """The report section: calib run on an ISO 9283 test runs notebooks 00 and 05."""
-    folder = simulated / "sim-iso9283-seed0"
-    args = ["run", str(folder), "--model", str(simulated / "geometric.json")]
-    assert cli.main(args + ["--out", str(tmp_path)]) == 0
-    capsys.readouterr()
-    run = tmp_path / "sim-iso9283-seed0"
-    names = sorted(p.name for p in (run / "notebooks").iterdir())
-    assert names == ["00_derive_kinematics.ipynb", "05_iso9283.ipynb"]
-    metrics = json.loads((run / "metrics.json").read_text())
-    rows = {(r["pose"], r["stage"]): r for r in metrics["iso9283"]}
-    direct = evaluate_iso9283(io.load_dataset(folder), models.load(simulated / "geometric.json"))
-    for _, row in direct.table.iterrows():
-        for column in ("AP_p", "RP_l"):
-            assert rows[(row["pose"], row["stage"])][column] == pytest.approx(row[column], 1e-12)
-    html = (run / "report.html").read_text()
-    assert "ISO 9283 pose accuracy and repeatability" in html and "after calibration" in html

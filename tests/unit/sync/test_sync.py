@@ -5,7 +5,6 @@ import hashlib
 import json
 import re
 
-import nbformat
 import numpy as np
 import pytest
 import yaml
@@ -412,18 +411,6 @@ def test_calib_sync_error_is_one_line(tmp_path, capsys):
     code = main(["sync", str(data.folder), "--out", str(tmp_path / "o"), "--min-static", "9999"])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "9999 are needed" in err
-
-
-def test_sync_notebook_runs_under_papermill(tmp_path):
-    from calib_lib.workbook import pipeline
-
-    _, data, _ = _recorded(tmp_path / "raw", "quick", 1)
-    params = {"dataset": str(data.folder), "output_dir": str(tmp_path / "run")}
-    executed = pipeline.execute_notebook("01_synchronize", tmp_path / "nb", params)
-    text = json.dumps([c.get("outputs", []) for c in nbformat.read(executed, 4).cells])
-    assert "static samples in 10 groups" in text
-    assert text.count("image/png") == 3  # correlation, speeds, static timeline
-    assert (tmp_path / "run" / "static" / "sync.json").is_file()
 
 
 def test_values_on_the_correlation_grid_stop_at_gaps_and_ends():

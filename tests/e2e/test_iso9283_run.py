@@ -1,0 +1,34 @@
+"""calib run on an ISO 9283 test: notebooks 00 and 05, the report's section."""
+
+import json
+
+import pytest
+
+from calib_lib import io
+from calib_lib.calibrate import models
+from calib_lib.evaluate.iso9283 import evaluate_iso9283
+from calib_lib.workbook import cli
+
+
+@pytest.fixture(scope="module")
+def simulated(iso9283_simulated):
+    return iso9283_simulated
+
+
+def test_calib_run_on_an_iso_test_reports_it_before_and_after(simulated, tmp_path, capsys):
+    """The report section: calib run on an ISO 9283 test runs notebooks 00 and 05."""
+    folder = simulated / "sim-iso9283-seed0"
+    args = ["run", str(folder), "--model", str(simulated / "geometric.json")]
+    assert cli.main(args + ["--out", str(tmp_path)]) == 0
+    capsys.readouterr()
+    run = tmp_path / "sim-iso9283-seed0"
+    names = sorted(p.name for p in (run / "notebooks").iterdir())
+    assert names == ["00_derive_kinematics.ipynb", "05_iso9283.ipynb"]
+    metrics = json.loads((run / "metrics.json").read_text())
+    rows = {(r["pose"], r["stage"]): r for r in metrics["iso9283"]}
+    direct = evaluate_iso9283(io.load_dataset(folder), models.load(simulated / "geometric.json"))
+    for _, row in direct.table.iterrows():
+        for column in ("AP_p", "RP_l"):
+            assert rows[(row["pose"], row["stage"])][column] == pytest.approx(row[column], 1e-12)
+    html = (run / "report.html").read_text()
+    assert "ISO 9283 pose accuracy and repeatability" in html and "after calibration" in html
