@@ -46,22 +46,21 @@ test-fast: $(STAMP) ## The edit-test loop: every test but the end-to-end runs (-
 # mutation testing: each module with the fast tests that cover it (tests/mutation/run.py)
 MUTATION_SAMPLE ?= 1
 MUTATE = MUTATION_SAMPLE=$(MUTATION_SAMPLE) OMP_NUM_THREADS=1 $(BIN)/python tests/mutation/run.py
-SYNC_TESTS = tests/test_sync.py tests/test_faults.py \
-	--deselect tests/test_sync.py::test_sync_notebook_runs_under_papermill \
-	--deselect tests/test_faults.py::test_pipeline_completes_on_a_faulty_recording_and_says_so
-MODEL_TESTS = tests/test_geometric.py tests/test_selection.py tests/test_terms.py \
-	tests/test_full_pose.py tests/test_metrics.py tests/test_mlssvr.py tests/test_samples.py \
-	tests/test_hostile.py tests/test_compensation.py tests/test_compensate_cli.py \
-	tests/test_reliability.py \
-	--deselect tests/test_hostile.py::test_a_fifo_in_every_input_slot_gives_one_line_and_no_hang \
-	--deselect "tests/test_reliability.py::test_calib_run_on_the_corpus[extra-unknown-column]"
+SYNC_TESTS = tests/unit/sync/test_sync.py tests/unit/sync/test_faults.py
+MODEL_TESTS = tests/unit/calibrate/test_geometric.py tests/unit/calibrate/test_selection.py \
+	tests/unit/calibrate/test_terms.py tests/unit/calibrate/test_full_pose.py \
+	tests/unit/evaluate/test_metrics.py tests/unit/mlssvr/test_mlssvr.py tests/unit/io/test_samples.py \
+	tests/workbook/test_hostile.py tests/unit/calibrate/test_compensation.py \
+	tests/workbook/test_compensate_cli.py tests/workbook/test_reliability.py \
+	--deselect tests/workbook/test_hostile.py::test_a_fifo_in_every_input_slot_gives_one_line_and_no_hang \
+	--deselect "tests/workbook/test_reliability.py::test_calib_run_on_the_corpus[extra-unknown-column]"
 
 mutate: $(STAMP) ## Mutation testing (mutmut) of the core modules (MUTATION_SAMPLE=0.3: a fixed 30 % of the mutants); hours, not in CI
 	rm -f .mutmut-cache
-	$(MUTATE) calib_lib/evaluate/metrics.py tests/test_metrics.py
-	$(MUTATE) calib_lib/evaluate/validation.py tests/test_metrics.py
-	$(MUTATE) calib_lib/workbook/metrics_file.py tests/test_metrics.py
-	$(MUTATE) calib_lib/calibrate/identifiability.py tests/test_identifiability.py
+	$(MUTATE) calib_lib/evaluate/metrics.py tests/unit/evaluate/test_metrics.py
+	$(MUTATE) calib_lib/evaluate/validation.py tests/unit/evaluate/test_metrics.py
+	$(MUTATE) calib_lib/workbook/metrics_file.py tests/unit/evaluate/test_metrics.py
+	$(MUTATE) calib_lib/calibrate/identifiability.py tests/unit/calibrate/test_identifiability.py
 	$(MUTATE) calib_lib/sync.py $(SYNC_TESTS)
 	$(MUTATE) calib_lib/calibrate/models $(MODEL_TESTS)
 	$(BIN)/python tests/mutation/score.py

@@ -431,6 +431,7 @@ def staging(out: Path) -> list[Path]:
     return sorted(out.glob(".x.staging-*")) if out.is_dir() else []
 
 
+@pytest.mark.e2e  # a calib run in a child process, interrupted
 def test_ctrl_c_during_a_notebook(world):
     out = world / "interrupted"
     before = snapshot(world)
@@ -448,6 +449,7 @@ def test_ctrl_c_during_a_notebook(world):
     out.rmdir()
 
 
+@pytest.mark.e2e  # a calib run in a child process, interrupted
 def test_a_killed_runs_staging_is_removed_by_the_next_run(world, capsys):
     out = world / "killed"
     before = snapshot(world)

@@ -24,6 +24,8 @@ from calib_lib.workbook.settings import RunSettings
 BAD = Path(__file__).parents[1] / "data" / "bad"
 CASES = sorted(p.name for p in BAD.iterdir() if p.is_dir() and not p.name.startswith("_"))
 CORPUS_SIZE = 50  # README, "Reliability and provenance"
+# a case expected to succeed is a whole calib run: an end-to-end test (make test-fast skips it)
+RUNS = [c for c in CASES if (BAD / c / "expected_error.txt").read_text().strip() == "ok"]
 
 
 def _tree_hashes(root: Path) -> dict[str, str]:
@@ -46,7 +48,9 @@ def test_corpus_is_large_and_matches_its_generator(tmp_path):
     assert _tree_hashes(tmp_path / "bad") == _tree_hashes(BAD)
 
 
-@pytest.mark.parametrize("case", CASES)
+@pytest.mark.parametrize(
+    "case", [pytest.param(c, marks=pytest.mark.e2e) if c in RUNS else c for c in CASES]
+)
 def test_calib_run_on_the_corpus(case, tmp_path, capsys):
     folder = BAD / case
     expected = (folder / "expected_error.txt").read_text().strip()
