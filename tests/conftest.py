@@ -26,14 +26,20 @@ def pytest_unconfigure(config):
 
 
 E2E = Path(__file__).resolve().parent / "e2e"
+SHARED = {"quick_calib_run": "quick-run", "iso9283_simulated": "iso9283"}  # fixture: xdist group
 
 
-@pytest.hookimpl(tryfirst=True)  # before -m deselects by marker
+@pytest.hookimpl(tryfirst=True)  # before -m deselects by marker and xdist groups
 def pytest_collection_modifyitems(config, items):
-    """Every test under tests/e2e/ is marked ``e2e`` (``make test-fast`` leaves them out)."""
+    """Every test under tests/e2e/ is marked ``e2e`` (``make test-fast`` leaves them out);
+    the users of each session fixture of SHARED form one xdist group, so that one worker
+    computes it (``--dist loadgroup``)."""
     for item in items:
         if E2E in item.path.resolve().parents:
             item.add_marker(pytest.mark.e2e)
+        for fixture, group in SHARED.items():
+            if fixture in getattr(item, "fixturenames", ()):
+                item.add_marker(pytest.mark.xdist_group(group))
 
 
 @pytest.fixture
@@ -77,8 +83,8 @@ def quick_dataset(tmp_path_factory):
 @pytest.fixture(scope="session")
 def quick_calib_run(quick_dataset, tmp_path_factory):
     """``calib run quick_dataset --cv 5`` in a child process with a umask, once per umask in
-    a session: umask -> (reports folder, exit status, stdout, stderr). Its users carry
-    ``pytest.mark.xdist_group("quick-run")``, so that one xdist worker runs them all."""
+    a session: umask -> (reports folder, exit status, stdout, stderr). Its users form one
+    xdist group (SHARED): one worker runs them all."""
     done = {}
 
     def run(umask: int):

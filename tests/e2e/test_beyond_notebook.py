@@ -5,18 +5,15 @@ import json
 import pandas as pd
 import pytest
 
-from calib_lib.simulate import simulate, write_recording
-from calib_lib.workbook import pipeline
-from calib_lib.workbook.settings import RunSettings
-
 STAT_KEYS = {"mae_um", "mean3d_um", "rms_um", "p95_um", "max_um", "n"}
 
 
 @pytest.fixture(scope="module")
-def beyond_run(tmp_path_factory):
-    root = tmp_path_factory.mktemp("beyond")
-    folder = write_recording(simulate("quick", seed=4), root / "raw")
-    return folder, pipeline.run(folder, root / "reports", RunSettings(cv=5, pose_counts=[10]))
+def beyond_run(quick_dataset, quick_calib_run):
+    """(dataset, run folder) of ``calib run --cv 5`` on the quick recording (conftest)."""
+    reports, status, _, stderr = quick_calib_run(0o022)
+    assert status == 0, stderr
+    return quick_dataset, reports / quick_dataset.name
 
 
 def test_notebook_04_adds_its_models_to_the_report(beyond_run):

@@ -23,9 +23,6 @@ PROGRESS = re.compile(r"^(\d\d_\w+): (.+) \.\.\. (\d+\.\d) s$")
 MODES = {0o022: (0o644, 0o755), 0o027: (0o640, 0o750)}  # umask: (files, folders)
 
 
-pytestmark = pytest.mark.xdist_group("quick-run")  # its runs are shared with test_pipeline_runs
-
-
 @pytest.fixture(scope="module")
 def dataset(quick_dataset):
     return quick_dataset

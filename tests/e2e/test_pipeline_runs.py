@@ -142,9 +142,6 @@ def check_run_against_independent_numbers(out, samples, robot, recomputed_heldou
     return m
 
 
-pytestmark = pytest.mark.xdist_group("quick-run")  # its run is shared with test_console
-
-
 @pytest.fixture(scope="module")
 def quick_run(quick_dataset, quick_calib_run):
     """A quick simulated recording and the pipeline's output for it (``calib run --cv 5``)."""

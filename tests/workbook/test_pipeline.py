@@ -18,7 +18,7 @@ EXPECTED = Path(__file__).resolve().parents[1] / "data" / "expected"
 
 def test_readme_numbers_of_the_default_run():
     """The README's default-run figures at its precision, against the committed expected
-    metrics.json (which tests/test_workbook.py ties to a fresh default run to 1e-9)."""
+    metrics.json (which tests/e2e/test_default_run.py ties to a fresh default run to 1e-9)."""
     text = " ".join(README.read_text().split())
     m = json.loads((EXPECTED / "default-metrics.json").read_text())
     mae = re.search(r"Table 3 MAE \(mean of x, y, z\): ([\d.]+) / ([\d.]+) um", text)
@@ -34,7 +34,7 @@ def test_readme_numbers_of_the_default_run():
     )
     sync_line = re.search(r"seed 0: offset within ([\d.]+) ms, (\d+) static samples in (\d+)", text)
     assert sync_line.groups()[1:] == (str(m["sync"]["static_count"]), "38")
-    assert float(sync_line.group(1)) == 0.15  # tests/test_sync.py checks it against the truth
+    assert float(sync_line.group(1)) == 0.15  # unit/sync/test_sync.py checks it against the truth
 
 
 def test_predict_errors_name_the_file(tmp_path, capsys):

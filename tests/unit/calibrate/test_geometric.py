@@ -181,7 +181,7 @@ def test_real_ur5_heldout_error(real):
     No independent reference exists for these numbers: the dataset's authors report
     0.1549 mm for another method (MDH plus a graph network, no registration), so the
     bands come from this code's run and guard against regressions only. The independent
-    checks of the real-data pipeline are in tests/test_pipeline.py (the uncalibrated
+    checks of the real-data pipeline are in tests/e2e/test_pipeline_runs.py (the uncalibrated
     model by a second FK and registration, every statistic by plain numpy)."""
     _, dataset, samples = real
     folds = validation.folds_for(samples, "group-kfold", 10, 0)
