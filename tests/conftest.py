@@ -29,17 +29,30 @@ E2E = Path(__file__).resolve().parent / "e2e"
 SHARED = {"quick_calib_run": "quick-run", "iso9283_simulated": "iso9283"}  # fixture: xdist group
 
 
+def _xdist_group(item) -> str | None:
+    """The users of a session fixture of SHARED, or of a module-scoped fixture of one module,
+    share a worker under ``--dist loadgroup``: each such fixture is computed once."""
+    names = getattr(item, "fixturenames", ())
+    for fixture, group in SHARED.items():
+        if fixture in names:
+            return group
+    info = getattr(item, "_fixtureinfo", None)
+    defs = info.name2fixturedefs.values() if info else ()
+    if any(d[-1].scope in ("module", "class") for d in defs if d):
+        return item.nodeid.split("::")[0]
+    return None
+
+
 @pytest.hookimpl(tryfirst=True)  # before -m deselects by marker and xdist groups
 def pytest_collection_modifyitems(config, items):
     """Every test under tests/e2e/ is marked ``e2e`` (``make test-fast`` leaves them out);
-    the users of each session fixture of SHARED form one xdist group, so that one worker
-    computes it (``--dist loadgroup``)."""
+    tests that share an expensive fixture get one xdist group (_xdist_group)."""
     for item in items:
         if E2E in item.path.resolve().parents:
             item.add_marker(pytest.mark.e2e)
-        for fixture, group in SHARED.items():
-            if fixture in getattr(item, "fixturenames", ()):
-                item.add_marker(pytest.mark.xdist_group(group))
+        group = _xdist_group(item)
+        if group and not item.get_closest_marker("xdist_group"):
+            item.add_marker(pytest.mark.xdist_group(group))
 
 
 @pytest.fixture
