@@ -1,66 +1,28 @@
-"""calib batch: a local pool and a Dask LocalCluster on quick simulated robots, and its parts.
+"""calib batch on kernels: a local pool and a Dask LocalCluster on quick simulated robots.
 
 Full pipeline runs are few (each takes 12-25 s): one batch of 4 fleet robots
 plus 1 broken dataset on 2 workers, a second run of it that skips the 4, and
-a Dask LocalCluster batch of 2 datasets. Everything else is cheap.
+a Dask LocalCluster batch of 2 datasets; and worker kernels on probe notebooks.
 """
 
-import csv
 import json
 import os
 import shutil
 import subprocess
 import sys
-import threading
 from pathlib import Path
 
 import pytest
-import yaml
+from batch_data import BROKEN, PARAMETERS, PEAK, batch_cli, fleet_datasets, read_summary
 
-from calib_lib import config, io
-from calib_lib.errors import DatasetError
-from calib_lib.simulate import fleet_members, simulate_fleet
+from calib_lib import io
 from calib_lib.workbook import provenance
-from calib_lib.workbook.batch import code_fingerprint, jobs, kernels, run_batch, summary, up_to_date
-from calib_lib.workbook.cli import main
-from calib_lib.workbook.settings import RunSettings
-
-PARAMETERS = RunSettings(cv=5, pose_counts=(), ablation=False).parameters()  # quick runs
-BROKEN = "broken-run"
-PEAK = "no clear correlation peak"
-
-
-def read_summary(out: Path) -> dict[str, dict]:
-    with open(out / "summary.csv", newline="") as handle:
-        return {r["dataset"]: r for r in csv.DictReader(handle)}
-
-
-def batch_cli(*args) -> int:
-    """calib batch ... through main(); its exit status (SystemExit(1) when a dataset failed)."""
-    try:
-        quick = ["--cv", "5", "--pose-counts", "", "--no-ablation"]
-        return main(["batch", "--no-progress", *quick, *map(str, args)])
-    except SystemExit as stop:
-        return stop.code
-
-
-def broken_dataset(raw: Path, joints_of: Path, tracker_of: Path) -> Path:
-    """A dataset whose tracker file belongs to another run: its synchronisation must fail."""
-    folder = raw / BROKEN
-    folder.mkdir()
-    shutil.copy(joints_of / "joints.csv", folder)
-    shutil.copy(tracker_of / "tracker.csv", folder)
-    spec = yaml.safe_load((joints_of / "dataset.yaml").read_text())
-    spec["name"] = BROKEN
-    (folder / "dataset.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
-    return folder
+from calib_lib.workbook.batch import code_fingerprint, kernels, up_to_date
 
 
 @pytest.fixture(scope="module")
 def fleet(tmp_path_factory):
-    root = tmp_path_factory.mktemp("batch")
-    robots = simulate_fleet(4, seed=5, out=root / "raw", scenario="quick")
-    return root, robots, broken_dataset(root / "raw", robots[0], robots[1])
+    return fleet_datasets(tmp_path_factory.mktemp("batch"))
 
 
 @pytest.fixture(scope="module")
@@ -74,22 +36,6 @@ def first(fleet):
     for name in ("summary.csv", "summary.html"):
         shutil.copy(out / name, kept)
     return out, status, kept
-
-
-def test_fleet_robots_differ_and_are_reproducible(fleet, tmp_path):
-    root, robots, _ = fleet
-    assert [r.name for r in robots] == [f"fleet-5-{k}" for k in range(4)]
-    members = fleet_members(12, seed=5)
-    assert len({m.name for m in members}) == 12 and members[0].name == "fleet-5-00"
-    assert len({m.offset_s for m in members}) == 12 and len({m.drift_ppm for m in members}) == 12
-    assert {m.noise for m in members} == {"typical", "mpe"}
-    truths = [yaml.safe_load((root / "raw" / f"{r.name}.truth.yaml").read_text()) for r in robots]
-    offsets = {t["clock"]["offset_s"] for t in truths}
-    assert len(offsets) == 4
-    assert main(["simulate-fleet", "--n", "1", "--seed", "5", "--out", str(tmp_path)]) == 0
-    for name in ("dataset.yaml", "joints.csv", "tracker.csv"):
-        assert (tmp_path / "fleet-5-0" / name).read_bytes() == (robots[0] / name).read_bytes()
-    assert main(["simulate-fleet", "--n", "1", "--seed", "5", "--out", str(tmp_path)]) == 2
 
 
 def test_four_complete_outputs_and_one_failure(first, fleet):
@@ -193,59 +139,6 @@ def test_dask_local_cluster(first, fleet):
     assert dask["table3"] == pool["table3"] and dask["holdout"] == pool["holdout"]
 
 
-def test_duplicate_names_stop_the_batch_before_it_starts(fleet, tmp_path):
-    _, robots, _ = fleet
-    twin = tmp_path / "elsewhere" / robots[0].name
-    shutil.copytree(robots[0], twin)
-    with pytest.raises(DatasetError, match="names must be unique"):
-        run_batch([robots[0], twin], tmp_path / "out", progress=False)
-    assert not (tmp_path / "out" / "summary.csv").exists()
-    assert batch_cli(robots[0], twin, "--out", tmp_path / "out") == 2
-
-
-def test_unreadable_dataset_fails_without_a_kernel(fleet, tmp_path, capfd):
-    _, robots, _ = fleet
-    folder = tmp_path / "no-tracker"
-    shutil.copytree(robots[0], folder)
-    (folder / "tracker.csv").unlink()
-    result = run_batch([folder], tmp_path / "out", workers=2, progress=True)
-    assert result.exit_status == 1 and result.counts == {"ok": 0, "failed": 1, "skipped": 0}
-    assert "tracker.csv" in result.rows[0]["error"]
-    assert read_summary(tmp_path / "out")["no-tracker"]["status"] == "failed"
-    assert "1/1" in capfd.readouterr().err  # the progress bar, on stderr
-
-
-def test_glob_keeps_dataset_folders(fleet):
-    root, robots, broken = fleet
-    from calib_lib.workbook.batch import find_datasets
-
-    found = find_datasets([robots[0]], [str(root / "raw" / "*")])
-    assert found[0] == robots[0] and sorted(found[1:]) == sorted([*robots[1:], broken])
-    with pytest.raises(DatasetError, match="matches no dataset"):
-        find_datasets([], [str(root / "raw" / "*.truth.yaml")])
-    with pytest.raises(ValueError, match="no datasets"):
-        find_datasets([], [])
-
-
-def test_missing_dask_says_how_to_install(monkeypatch, fleet, tmp_path):
-    monkeypatch.setitem(sys.modules, "distributed", None)
-    with pytest.raises(ValueError, match=r"pip install calib_lib\[dask\]"):
-        run_batch([fleet[1][0]], tmp_path, scheduler="local", progress=False)
-
-
-def test_one_line_messages():
-    err = DatasetError("/data/x/tracker.csv", "no clear correlation peak")
-    assert jobs.one_line(err) == "/data/x/tracker.csv: no clear correlation peak"
-    assert jobs.one_line(RuntimeError("first\n  second\n")) == "RuntimeError: first second"
-
-    class CellError(Exception):  # what papermill.PapermillExecutionError carries
-        ename, evalue = "ZeroDivisionError", "division by zero"
-
-    assert jobs.one_line(CellError("traceback...")) == "ZeroDivisionError: division by zero"
-    columns = summary.columns_of([{"holdout_mlssvr_mean3d_um": 1, "holdout_nominal_mean3d_um": 2}])
-    assert columns.index("holdout_nominal_mean3d_um") < columns.index("holdout_mlssvr_mean3d_um")
-
-
 PROBE = r"""
 import json, nbformat, papermill
 from calib_lib.workbook.batch import kernels
@@ -321,58 +214,3 @@ def test_worker_kernels_ipc_one_thread_and_retried_startups(tmp_path):
     assert result["cell_error"] == "ValueError" and result["cell_error_starts"] == 1
     assert "Kernel died" in result["gave_up"] and result["gave_up_starts"] == kernels.ATTEMPTS
     assert not Path(result["private_dir"]).exists()  # removed when the worker exits
-
-
-def test_a_dead_worker_fails_only_its_own_dataset(fleet, tmp_path, monkeypatch):
-    """A worker killed mid-run breaks the pool: its jobs run again, one process each.
-
-    The kills are synchronised on the pools themselves: a worker of the first pool is
-    killed right after both jobs were submitted to it, and the worker of the first
-    isolated re-run right after its job was; each job takes seconds, so neither can
-    have finished."""
-    from calib_lib.workbook.batch import engines
-    from calib_lib.workbook.batch.jobs import Job
-
-    broken = str(fleet[2])
-    batch_jobs = [Job(broken, name, str(tmp_path), PARAMETERS) for name in ("first", "second")]
-    real_pool, lock, pools, killed = engines._pool, threading.Lock(), [], []
-
-    def pool_that_loses_a_worker(workers, scratch):
-        pool = real_pool(workers, scratch)
-        with lock:
-            pools.append(pool)
-            index = len(pools)  # 1: the pool of both jobs, 2: the first isolated re-run
-        submitted, real_submit = [], pool.submit
-
-        def submit(*args, **kwargs):
-            future = real_submit(*args, **kwargs)
-            submitted.append(future)
-            if index <= 2 and len(submitted) == (2 if index == 1 else 1):
-                victim = next(iter(pool._processes.values()))
-                victim.kill()
-                killed.append(victim.pid)
-            return future
-
-        pool.submit = submit
-        return pool
-
-    monkeypatch.setattr(engines, "_pool", pool_that_loses_a_worker)
-    rows = list(engines.run_local(batch_jobs, 2))
-    assert len(killed) == 2 and len(pools) == 3  # the pool, then one per job
-    errors = sorted(r["error"] for r in rows)
-    assert sorted(r["dataset"] for r in rows) == ["first", "second"]
-    assert {r["status"] for r in rows} == {"failed"}
-    assert errors[0].startswith(broken) and PEAK in errors[0]  # ran again: its own error
-    assert errors[1] == engines.CRASHED
-
-
-def test_the_code_fingerprint_covers_the_whole_package_and_the_notebooks():
-    """Every file of calib_lib counts (a change to the sync or a model reruns a batch), by its
-    path below the project, and every notebook."""
-    names = {name for name, _ in jobs.fingerprinted_files()}
-    package = Path(jobs.__file__).resolve().parents[2]
-    every = {f"calib_lib/{p.relative_to(package)}" for p in package.rglob("*.py")}
-    assert every <= names and "calib_lib/sync/clock.py" in names
-    assert {n for n in names if n.startswith("notebooks/")} == {
-        f"notebooks/{p.name}" for p in config.NOTEBOOKS_DIR.glob("*.ipynb")
-    }

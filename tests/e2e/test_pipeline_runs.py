@@ -1,4 +1,5 @@
-"""The whole pipeline through papermill on small simulated data, and calib fit / predict."""
+"""The whole pipeline through papermill on small simulated data and the real UR5 data, and
+calib fit / predict on its outputs."""
 
 import json
 from pathlib import Path
@@ -10,7 +11,7 @@ import yaml
 from clock_truth import CLOCK_S
 from conftest import robot_positions
 
-from calib_lib import config, io, paper
+from calib_lib import config, io
 from calib_lib.calibrate import models
 from calib_lib.errors import DatasetError
 from calib_lib.evaluate import metrics
@@ -21,8 +22,10 @@ from calib_lib.workbook.cli import main
 from calib_lib.workbook.settings import RunSettings
 
 AXES_KEYS = {"x", "y", "z", "mean"}
+
+
 STAT_KEYS = {"mae_um", "mean3d_um", "rms_um", "p95_um", "max_um", "n"}
-BENCH = Path(__file__).resolve().parent.parent / "benchmarks" / "results"
+BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "results"
 
 
 def _horn_registration(src, dst):
@@ -142,12 +145,11 @@ def check_run_against_independent_numbers(out, samples, robot, recomputed_heldou
 
 
 @pytest.fixture(scope="module")
-def quick_run(tmp_path_factory):
-    """A quick simulated recording and the pipeline's output for it."""
-    root = tmp_path_factory.mktemp("pipeline")
-    folder = write_recording(simulate("quick", seed=11), root / "raw")
-    out = pipeline.run(folder, root / "reports", RunSettings(cv=5))
-    return folder, out, root
+def quick_run(quick_dataset, quick_calib_run):
+    """A quick simulated recording and the pipeline's output for it (``calib run --cv 5``)."""
+    reports, status, _, stderr = quick_calib_run(0o022)
+    assert status == 0, stderr
+    return quick_dataset, reports / quick_dataset.name, reports.parent
 
 
 def test_pipeline_writes_every_output(quick_run):
@@ -336,43 +338,13 @@ def test_split_column_fits_only_train_rows(quick_run, tmp_path, capsys):
     assert f"fitted to {int((split == 'train').sum())} static samples" in capsys.readouterr().out
 
 
-def test_predict_errors_name_the_file(tmp_path, capsys):
-    assert (
-        main(
-            [
-                "predict",
-                str(tmp_path / "missing.json"),
-                "--joints",
-                "x.csv",
-                "--out",
-                str(tmp_path / "p.csv"),
-            ]
-        )
-        == 2
-    )
-    assert "missing.json: file not found" in capsys.readouterr().err
-
-
-def test_table3_sigma_mean_is_quadratic():
-    """The paper's per-axis sigma reproduce its Mean row as a quadratic mean."""
-    for column in ("calibrated", "uncalibrated"):
-        sigma = paper.TABLE3[column]["sigma_um"]
-        quadratic = np.sqrt(np.mean([sigma[a] ** 2 for a in "xyz"]))
-        assert quadratic == pytest.approx(sigma["mean"], abs=0.15)
-    errors = np.array([[3.0, -4.0, 0.0], [-3.0, 4.0, 12.0]]) * 1e-6
-    stats = metrics.axis_stats(errors, np.zeros((2, 3)))
-    assert stats["mae_um"] == pytest.approx({"x": 3.0, "y": 4.0, "z": 6.0, "mean": 13 / 3})
-    assert stats["sigma_um"]["z"] == pytest.approx(np.sqrt(72.0))
-    assert stats["sigma_um"]["mean"] == pytest.approx(np.sqrt((9 + 16 + 72) / 3))
-    full = metrics.error_stats(errors, np.zeros((2, 3)))
-    assert full["mean3d_um"] == pytest.approx((5.0 + 13.0) / 2)
-    assert full["max_um"] == pytest.approx(13.0)
-
-
-def test_same_inputs_and_seed_give_the_same_bytes(quick_run, tmp_path):
-    """Determinism: Table 3, metrics.json (it holds no times) and every figure, byte by byte."""
+def test_same_inputs_and_seed_give_the_same_bytes(quick_run, quick_calib_run):
+    """Determinism: Table 3, metrics.json (it holds no times) and every figure, byte by byte,
+    of a second run in another process (test_console's run with another umask)."""
     folder, out, _ = quick_run
-    again = pipeline.run(folder, tmp_path, RunSettings(cv=5))
+    reports, status, _, stderr = quick_calib_run(0o027)
+    assert status == 0, stderr
+    again = reports / folder.name
     files = ["table3.csv", "table3.md", "metrics.json"] + [
         f"figures/fig{n:02d}.png" for n in range(6, 12)
     ]

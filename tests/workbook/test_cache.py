@@ -192,6 +192,7 @@ def by_hand(tmp_path_factory):
     return raw, run, after_02
 
 
+@pytest.mark.e2e  # two notebooks run
 def test_notebook_04_by_hand_with_other_settings_refits_step_02s_models(by_hand):
     raw, run, after_02 = by_hand
     data = io.load_dataset(raw)

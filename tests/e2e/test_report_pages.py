@@ -16,33 +16,37 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-import sympy as sp
 import yaml
-from bs4 import BeautifulSoup
+from html_checks import JOINT_FILE, assert_no_injection, page_of
 
 from calib_lib import config, io
-from calib_lib.evaluate import heldout_spread
-from calib_lib.robot import symbolic
 from calib_lib.robot.robots import load_robot
 from calib_lib.simulate import simulate, write_recording
-from calib_lib.workbook import html_safety, mathml, pipeline
-from calib_lib.workbook.batch import summary as batch_summary
+from calib_lib.workbook import pipeline
 from calib_lib.workbook.settings import RunSettings
 
 CHROMIUM = Path("/usr/bin/chromium")
+
+
 ARTIFACTS = config.REPORTS_DIR / "test-artifacts"
+
+
 # every hostile string carries XSS- (never in base64): the marker must only ever appear as text
 CITATION = (
     "<script>alert('XSS-c1')</script> <img src=\"http://example.invalid/XSS-c0.png\" "
     "onerror=\"alert('XSS-c2')\"> [XSS-c3](javascript:alert(3)) ![XSS-c4](http://example."
     'invalid/i.png) <b class="XSS-c5">bold</b> & `tick` | pipe'
 )
+
+
 # a robot name is one path component (no slash), so its markup cannot close tags
 ROBOT_NAME = "<script>alert('XSS-r1')<i onclick=alert(1)>XSS-r2<img src=x onerror=alert(2)>"
+
+
 ROBOT_SOURCE = '<iframe src="http://example.invalid/XSS-r3"></iframe>'
+
+
 JOINT_NAMES = [f"j{i}<b onmouseover=alert({i})>XSS-j{i}</b>" for i in range(1, 7)]
-JOINT_FILE = "joints<img src=x onerror=alert('XSS-f1')>.csv"
-TEXT_CONTAINERS = {"p", "td", "th", "pre", "code", "li", "title", "strong", "span", "div"}
 
 
 @pytest.fixture(scope="module")
@@ -71,22 +75,6 @@ def hostile_run(tmp_path_factory):
     return folder, out
 
 
-def page_of(path) -> BeautifulSoup:
-    return BeautifulSoup(Path(path).read_text(encoding="utf-8"), "html.parser")
-
-
-def assert_no_injection(soup: BeautifulSoup) -> None:
-    """The XSS marker only as text inside plain text containers, never in markup."""
-    for element in soup.find_all(True):
-        for name, value in element.attrs.items():
-            text = " ".join(value) if isinstance(value, list) else str(value)
-            assert "XSS-" not in text, (element.name, name, text)
-            assert not name.lower().startswith("on"), (element.name, name)
-        assert not (element.name in ("a", "img", "iframe", "b", "i") and "XSS-" in element.text)
-    for node in soup.find_all(string=re.compile("XSS-")):
-        assert node.parent.name in TEXT_CONTAINERS, (node.parent.name, str(node)[:80])
-
-
 def test_user_text_is_escaped_in_the_report(hostile_run):
     _, out = hostile_run
     soup = page_of(out / "report.html")
@@ -97,22 +85,6 @@ def test_user_text_is_escaped_in_the_report(hostile_run):
     text = " ".join(soup.get_text(" ").split())
     assert " ".join(CITATION.split()) in text  # shown as typed
     assert ROBOT_NAME in text and JOINT_FILE in text
-
-
-def test_user_text_is_escaped_in_the_batch_summary(tmp_path):
-    rows = [
-        {"dataset": "ok-1", "status": "ok", "error": "", "static_count": 10},
-        {
-            "dataset": "<script>alert('XSS-b1')</script>",
-            "status": "failed",
-            "error": f'error: {JOINT_FILE}: <b onclick=alert(1)>XSS-b2</b> & "quoted"',
-        },
-    ]
-    path = batch_summary.write_html(rows, tmp_path / "summary.html", notes="<i>XSS-b3</i>")
-    soup = page_of(path)
-    assert not soup.find_all("script")
-    assert_no_injection(soup)
-    assert rows[1]["error"] in soup.get_text()
 
 
 def browse(report: Path, screenshot: Path) -> dict:
@@ -162,6 +134,7 @@ def browse(report: Path, screenshot: Path) -> dict:
     return seen
 
 
+@pytest.mark.browser
 def test_report_renders_completely_offline(hostile_run):
     _, out = hostile_run
     shot = ARTIFACTS / "report-summary.png"
@@ -173,51 +146,6 @@ def test_report_renders_completely_offline(hostile_run):
     assert len(seen["images"]) >= 12 and all(c and w > 0 for c, w in seen["images"])
     assert len(seen["math"]) >= 9 and min(seen["math"]) > 0  # notebook 00's displays at least
     assert (out / "report.html").stat().st_size < 8e6
-
-
-def _entry_text(expr) -> str:
-    """A SymPy matrix entry as MathML shows it: no braces, underscores or spaces."""
-    text = sp.latex(expr).replace("{", "").replace("}", "").replace("_", "")
-    return text.replace(" ", "").replace("-", "\u2212")
-
-
-def test_link_transforms_convert_to_mathml_tables():
-    derivation = symbolic.derive(load_robot("ur5"))
-    equations = mathml.Equations()
-    for i, transform in enumerate(derivation.transforms, start=1):
-        html = equations.restore(equations.latex_output(f"$T_{i} = {sp.latex(transform)}$"))
-        table = BeautifulSoup(html, "html.parser").find("mtable")
-        cells = [[td.get_text() for td in tr.find_all("mtd")] for tr in table.find_all("mtr")]
-        expected = [[_entry_text(transform[r, c]) for c in range(4)] for r in range(4)]
-        assert cells == expected
-
-
-def test_markdown_math_outside_code_spans_only():
-    equations = mathml.Equations()
-    source = "cost `$x$` and $\\gamma = 2^{-5}$ and $$\\Pi$$, a \\$ sign"
-    protected = equations.markdown(source)
-    assert "`$x$`" in protected and "\\gamma" not in protected and "\\$ sign" in protected
-    html = BeautifulSoup(equations.restore(protected), "html.parser")
-    assert [m["display"] for m in html.find_all("math")] == ["inline", "block"]
-    assert html.find("math").find("mi").get_text() == "\u03b3"
-
-
-def test_sanitise_keeps_content_and_drops_active_parts():
-    soup = BeautifulSoup(
-        '<meta charset="utf-8"><meta http-equiv="refresh" content="0;url=http://h/">'
-        '<p onclick="x()">kept<script>x()</script></p><img src="http://h/a.png" alt="a">'
-        '<img src="data:image/png;base64,AA"><a href="javascript:x()">j</a>'
-        '<a href="https://h/">web</a><style>@import "http://h/c.css"; p {color: red}</style>'
-        '<link rel="stylesheet" href="http://h/s.css"><a href="figures/f.png">local</a>',
-        "html.parser",
-    )
-    html_safety.sanitise(soup)
-    assert str(soup) == (
-        '<meta charset="utf-8"/><p>kept</p><img alt="a"/><img src="data:image/png;base64,AA"/>'
-        "<a>j</a>"
-        '<a href="https://h/">web</a><style>none "http://h/c.css"; p {color: red}</style>'
-        '<a href="figures/f.png">local</a>'
-    )
 
 
 def _summary_rows(soup) -> dict:
@@ -314,12 +242,3 @@ def test_kinematics_report_is_offline_too(tmp_path):
     soup = page_of(out / "report.html")
     assert not soup.find_all(["script", "link"])
     assert len(soup.find_all("math")) >= 9 and "\\begin{" not in soup.get_text()
-
-
-def test_spread_of_one_fold_is_none():
-    rng = np.random.default_rng(0)
-    measured = rng.normal(size=(20, 3))
-    predicted = measured + 1e-6
-    result = heldout_spread.spread(predicted, measured, [np.arange(5, 20)])
-    assert result["fold_sd_um"] is None and result["folds"] == 1 and result["n"] == 15
-    assert result["mean3d_um"] == pytest.approx(np.sqrt(3))

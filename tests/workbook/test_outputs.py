@@ -427,7 +427,7 @@ def _as_from_a_terminal() -> None:
 
 
 def start_run(world: Path, out: Path) -> subprocess.Popen:
-    env = os.environ | {"PYTHONPATH": str(Path(__file__).parents[1])}
+    env = os.environ | {"PYTHONPATH": str(Path(__file__).parents[2])}
     command = [*CALIB, "run", str(world / "DATA/raw/x"), "--cv", "3", "--out", str(out)]
     return subprocess.Popen(
         command,
@@ -452,6 +452,7 @@ def staging(out: Path) -> list[Path]:
     return sorted(out.glob(".x.staging-*")) if out.is_dir() else []
 
 
+@pytest.mark.e2e  # a calib run in a child process, interrupted
 def test_ctrl_c_during_a_notebook(world):
     out = world / "interrupted"
     before = snapshot(world)
@@ -469,6 +470,7 @@ def test_ctrl_c_during_a_notebook(world):
     out.rmdir()
 
 
+@pytest.mark.e2e  # a calib run in a child process, interrupted
 def test_a_killed_runs_staging_is_removed_by_the_next_run(world, capsys):
     out = world / "killed"
     before = snapshot(world)
