@@ -2,7 +2,7 @@
 
 A line ``<!-- results: NAME -->`` in a page becomes the table NAME of ``TABLES``, built at
 build time from committed result files: ``tests/data/expected/`` (the default run's
-metrics.json and table3.csv, which tests/test_workbook.py ties to a fresh default run) and
+metrics.json and table3.csv, which tests/e2e/test_default_run.py ties to a fresh default run) and
 ``benchmarks/results/accuracy.json`` (benchmarks/bench_accuracy.py), so no figure is typed
 twice.
 Values in um, rounded to 0.1 um (Table 3 as written in its CSV).

@@ -61,7 +61,7 @@ from calib_lib.sync.speeds import central_speed, local_speed, static_speed
 from calib_lib.sync.static import SyncResult, resample_joints, static_runs, synchronize
 from calib_lib.sync.storage import ARRAYS, OUTPUT_KIND, load, save
 
-# the white-box tests' helpers (tests/test_sync.py), by their names in the former sync.py
+# the white-box tests' helpers (tests/unit/sync/test_sync.py), by their names in the former sync.py
 _drift_start, _fit_offset, _on_grid = clock._drift_start, clock._fit_offset, clock._on_grid
 _peak_ratio, _window_offsets = clock._peak_ratio, clock._window_offsets
 _robot_speed, _robot_speed_at = speeds._robot_speed, clock._robot_speed_at

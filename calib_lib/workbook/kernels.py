@@ -14,6 +14,8 @@ runner, ``calib_lib.workbook.batch.kernels``, builds on this).
 
 from __future__ import annotations
 
+import errno
+import logging
 import os
 import shutil
 import tempfile
@@ -43,8 +45,19 @@ def private_dir(base: str | None = None) -> str:
     return _state["dir"]
 
 
+class ClosedSocketNoise(logging.Filter):
+    """Drops tornado's "Uncaught exception in ZMQStream callback" for a socket that a kernel's
+    shutdown has already closed (ZMQError ENOTSOCK: pyzmq's stream handles an event queued
+    before the close; nothing is lost). Every other record passes."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        error = record.exc_info[1] if record.exc_info else None
+        return not (type(error).__name__ == "ZMQError" and error.errno == errno.ENOTSOCK)
+
+
 def kernel_manager():
-    """The kernel manager class of every notebook run: IPC sockets, no SIGINT at shutdown.
+    """The kernel manager class of every notebook run: IPC sockets, no SIGINT at shutdown,
+    no log of a closed kernel socket's late event (``ClosedSocketNoise``).
 
     Built on first use (jupyter_client's imports are heavy).
     """
@@ -52,6 +65,8 @@ def kernel_manager():
         return _state["manager"]
     from jupyter_client.manager import AsyncKernelManager
     from traitlets import default
+
+    logging.getLogger("tornado.general").addFilter(ClosedSocketNoise())
 
     class IPCKernelManager(AsyncKernelManager):
         """A kernel manager whose kernel listens on Unix sockets in a private folder.

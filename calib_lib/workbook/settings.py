@@ -67,7 +67,7 @@ class RunSettings:
         1000 poses).
     threshold_mm_s, min_static, estimate_drift, average_dwells: the
         synchronisation of a recording (``sync.SyncSettings``, whose defaults
-        these are; tests/test_cli_knobs.py holds them equal).
+        these are; tests/workbook/test_cli_knobs.py holds them equal).
     """
 
     seed: int = _knob(0, "seed of the shuffled folds, the candidates and the targets", fit=True)

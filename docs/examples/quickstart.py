@@ -1,6 +1,6 @@
 """The quick start of docs/index.md: run from the project folder (about 10 s).
 
-It prints docs/examples/quickstart.txt; tests/test_docs.py checks both.
+It prints docs/examples/quickstart.txt; tests/workbook/test_docs.py checks both.
 """
 
 import numpy as np

@@ -1,9 +1,5 @@
-"""Facts behind the pipeline's results that need no run: the README's default-run numbers,
-Table 3's statistics, calib predict's errors."""
-
-import json
-import re
-from pathlib import Path
+"""Facts behind the pipeline's results that need no run: Table 3's statistics, calib
+predict's errors (the docs' figures come from committed files: tests/workbook/test_docs.py)."""
 
 import numpy as np
 import pytest
@@ -11,30 +7,6 @@ import pytest
 from calib_lib import paper
 from calib_lib.evaluate import metrics
 from calib_lib.workbook.cli import main
-
-README = Path(__file__).resolve().parents[2] / "README.md"
-EXPECTED = Path(__file__).resolve().parents[1] / "data" / "expected"
-
-
-def test_readme_numbers_of_the_default_run():
-    """The README's default-run figures at its precision, against the committed expected
-    metrics.json (which tests/e2e/test_default_run.py ties to a fresh default run to 1e-9)."""
-    text = " ".join(README.read_text().split())
-    m = json.loads((EXPECTED / "default-metrics.json").read_text())
-    mae = re.search(r"Table 3 MAE \(mean of x, y, z\): ([\d.]+) / ([\d.]+) um", text)
-    unc, cal = m["table3"]["uncalibrated"]["mae_um"], m["table3"]["calibrated"]["mae_um"]
-    assert mae.groups() == (f"{unc['mean']:.1f}", f"{cal['mean']:.1f}")
-    held = re.search(r"MAE ([\d.]+) / ([\d.]+) um, mean 3D error ([\d.]+) / ([\d.]+) um", text)
-    nominal, mlssvr = m["holdout"]["nominal"], m["holdout"]["mlssvr"]
-    assert held.groups() == (
-        f"{nominal['mae_um']['mean']:.1f}",
-        f"{mlssvr['mae_um']['mean']:.1f}",
-        f"{nominal['mean3d_um']:.0f}",
-        f"{mlssvr['mean3d_um']:.0f}",
-    )
-    sync_line = re.search(r"seed 0: offset within ([\d.]+) ms, (\d+) static samples in (\d+)", text)
-    assert sync_line.groups()[1:] == (str(m["sync"]["static_count"]), "38")
-    assert float(sync_line.group(1)) == 0.15  # unit/sync/test_sync.py checks it against the truth
 
 
 def test_predict_errors_name_the_file(tmp_path, capsys):
