@@ -3,22 +3,36 @@
 ``CALIB_CACHE`` is set before anything imports ``calib_lib`` (whose config reads
 it once), so the tests and the notebook kernels they start (which inherit the
 environment) never read or write the user's cache.
+
+The numeric kernels are pinned the same way, before anything imports numpy: on
+x86_64, numpy's AVX-512 loops (its sin, cos, exp differ in the last bits) and
+OpenBLAS's AVX-512 kernels are switched off, so every x86_64 host computes what
+an AVX2 host computes, and the committed expected results (tests/data/expected,
+tests/data/bad) compare across machines at 1e-9. Without it an AVX-512 host
+moved the default run's clock drift by 1.3e-3 relative and the simulator's
+positions in their last written digit.
 """
 
 import os
+import platform
 import shutil
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-import numpy as np
-import pytest
-
+if "numpy" in sys.modules:
+    raise RuntimeError("numpy was imported before tests/conftest.py pinned its kernels")
+if platform.machine() == "x86_64":
+    os.environ["NPY_DISABLE_CPU_FEATURES"] = "X86_V4 AVX512_ICL AVX512_SPR"
+    os.environ["OPENBLAS_CORETYPE"] = "Haswell"
 if "calib_lib" in sys.modules:
     raise RuntimeError("calib_lib was imported before tests/conftest.py set CALIB_CACHE")
 SESSION_CACHE = tempfile.mkdtemp(prefix="calib-test-cache-")
 os.environ["CALIB_CACHE"] = SESSION_CACHE
+
+import numpy as np  # noqa: E402 (after the pinning above)
+import pytest  # noqa: E402
 
 
 def pytest_unconfigure(config):
