@@ -41,7 +41,8 @@ def broken_dataset(raw: Path, joints_of: Path, tracker_of: Path) -> Path:
     return folder
 
 
-def fleet_datasets(root: Path) -> tuple[Path, list[Path], Path]:
-    """(root, the 4 quick fleet robots simulated into root/raw, a broken dataset beside them)."""
-    robots = simulate_fleet(4, seed=5, out=root / "raw", scenario="quick")
+def fleet_datasets(root: Path, count: int = 4) -> tuple[Path, list[Path], Path]:
+    """(root, ``count`` quick fleet robots simulated into root/raw, a broken dataset beside
+    them)."""
+    robots = simulate_fleet(count, seed=5, out=root / "raw", scenario="quick")
     return root, robots, broken_dataset(root / "raw", robots[0], robots[1])

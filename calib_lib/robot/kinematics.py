@@ -40,8 +40,13 @@ def _as_joints(q, n: int) -> np.ndarray:
     return q
 
 
-def _broadcast(columns, shape) -> list[np.ndarray]:
-    return [np.broadcast_to(np.asarray(c, dtype=float), shape) for c in columns]
+def _stacked(columns, shape) -> np.ndarray:
+    """The generated functions' columns (arrays of ``shape`` or constants) as one array
+    ``shape + (len(columns),)``."""
+    out = np.empty(shape + (len(columns),))
+    for k, column in enumerate(columns):
+        out[..., k] = column
+    return out
 
 
 @lru_cache(maxsize=64)
@@ -76,33 +81,31 @@ def _robot_functions(robot: Robot):
     return position, pose, phi, values
 
 
-def _evaluate(robot, q, which: int) -> tuple[list[np.ndarray], tuple]:
+def _evaluate(robot, q, which: int) -> tuple[np.ndarray, tuple]:
     robot = load_robot(robot)
     q = _as_joints(q, robot.n_joints)
     functions = _robot_functions(robot)
     columns = functions[which](q, np.asarray(robot.theta_offset), functions[3])
-    return _broadcast(columns, q.shape[:-1]), q.shape[:-1]
+    return _stacked(columns, q.shape[:-1]), q.shape[:-1]
 
 
 def fk(robot: Robot | str, q) -> np.ndarray:
     """Tool point position in the base frame, (N, 3) in m, for q (N, 6) in rad."""
-    columns, _ = _evaluate(robot, q, 0)
-    return np.stack(columns, axis=-1)
+    return _evaluate(robot, q, 0)[0]
 
 
 def pose(robot: Robot | str, q) -> np.ndarray:
     """Full tool pose as homogeneous matrices, (N, 4, 4), translation in m."""
     columns, shape = _evaluate(robot, q, 1)
     out = np.zeros(shape + (4, 4))
-    out[..., :3, :] = np.stack(columns, axis=-1).reshape(shape + (3, 4))
+    out[..., :3, :] = columns.reshape(shape + (3, 4))
     out[..., 3, 3] = 1.0
     return out
 
 
 def regressor_matrix(robot: Robot | str, q) -> np.ndarray:
     """Phi of eq. (13): regressors (9)-(11) side by side, (N, p); p = 40 for a UR5."""
-    columns, _ = _evaluate(robot, q, 2)
-    return np.stack(columns, axis=-1)
+    return _evaluate(robot, q, 2)[0]
 
 
 def regressor_names(robot: Robot | str) -> list[str]:
@@ -218,7 +221,7 @@ def fk_params(q, params) -> np.ndarray:
     n = q.shape[-1] if q.ndim else 0
     q = _as_joints(q, n)
     columns = _parametric_functions(n)[0](q, _as_params(params, n))
-    return np.stack(_broadcast(columns, q.shape[:-1]), axis=-1)
+    return _stacked(columns, q.shape[:-1])
 
 
 def jacobian_params(q, params) -> np.ndarray:
@@ -227,8 +230,8 @@ def jacobian_params(q, params) -> np.ndarray:
     n = q.shape[-1] if q.ndim else 0
     q = _as_joints(q, n)
     params = _as_params(params, n)
-    columns = _broadcast(_parametric_functions(n)[1](q, params), q.shape[:-1])
-    return np.stack(columns, axis=-1).reshape(q.shape[:-1] + (3, params.size))
+    columns = _stacked(_parametric_functions(n)[1](q, params), q.shape[:-1])
+    return columns.reshape(q.shape[:-1] + (3, params.size))
 
 
 def _axis_rotations(axis: int, angles) -> np.ndarray:

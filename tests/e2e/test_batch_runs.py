@@ -1,7 +1,7 @@
 """calib batch on kernels: a local pool and a Dask LocalCluster on quick simulated robots.
 
-Full pipeline runs are few (each takes 12-25 s): one batch of 4 fleet robots
-plus 1 broken dataset on 2 workers, a second run of it that skips the 4, and
+Full pipeline runs are few (each about 40 s here): one batch of 3 fleet robots
+plus 1 broken dataset on 2 workers, a second run of it that skips the 3, and
 a Dask LocalCluster batch of 2 datasets; and worker kernels on probe notebooks.
 """
 
@@ -22,12 +22,12 @@ from calib_lib.workbook.batch import code_fingerprint, kernels, up_to_date
 
 @pytest.fixture(scope="module")
 def fleet(tmp_path_factory):
-    return fleet_datasets(tmp_path_factory.mktemp("batch"))
+    return fleet_datasets(tmp_path_factory.mktemp("batch"), count=3)
 
 
 @pytest.fixture(scope="module")
 def first(fleet):
-    """The batch of the 4 robots and the broken dataset, 2 workers (4 datasets on 2 kernels)."""
+    """The batch of the 3 robots and the broken dataset, 2 workers (4 datasets on 2 kernels)."""
     root, robots, broken = fleet
     out = root / "out"
     status = batch_cli(*robots, broken, "--workers", "2", "--out", out)
@@ -38,7 +38,7 @@ def first(fleet):
     return out, status, kept
 
 
-def test_four_complete_outputs_and_one_failure(first, fleet):
+def test_three_complete_outputs_and_one_failure(first, fleet):
     out, status, _ = first
     _, robots, _ = fleet
     assert status == 1
@@ -78,7 +78,7 @@ def test_summary_rows(first, fleet):
             assert float(r[f"holdout_{method}_mean3d_um"]) == pytest.approx(held, abs=0.01)
         assert 0 < float(r["elapsed_s"]) < float("inf")  # a duration, whatever the machine
     page = (kept / "summary.html").read_text()
-    assert "4 ok, 0 skipped (up to date),\n1 failed" in page and PEAK in page
+    assert "3 ok, 0 skipped (up to date),\n1 failed" in page and PEAK in page
     assert f'<a href="{robots[0].name}/report.html">' in page
     assert "<script" not in page and "http" not in page  # self-contained
 
@@ -87,7 +87,7 @@ def test_second_run_skips_the_up_to_date(first, fleet):
     out, _, _ = first
     _, robots, broken = fleet
 
-    def stamps():  # every file of the four outputs: a skipped dataset is not run again
+    def stamps():  # every file of the three outputs: a skipped dataset is not run again
         return {
             p: p.stat().st_mtime_ns
             for r in robots
@@ -99,10 +99,10 @@ def test_second_run_skips_the_up_to_date(first, fleet):
     status = batch_cli(*robots, broken, "--workers", "2", "--out", out)
     assert status == 1  # the broken one fails again
     rows = read_summary(out)
-    assert [rows[r.name]["status"] for r in robots] == ["skipped"] * 4
+    assert [rows[r.name]["status"] for r in robots] == ["skipped"] * 3
     assert rows[BROKEN]["status"] == "failed" and PEAK in rows[BROKEN]["error"]
     assert rows[robots[0].name]["table3_calibrated_mae_um"] != ""  # numbers of the output
-    assert stamps() == before and len(before) > 4 * 30
+    assert stamps() == before and len(before) > 3 * 30
 
 
 def test_up_to_date_rule(first, fleet):

@@ -207,9 +207,10 @@ def test_numbers_equal_an_independent_computation(quick_run):
 
 @pytest.fixture(scope="module")
 def real_run(tmp_path_factory):
-    """The pipeline on the committed real UR5 dataset, without the simulated pose-count study."""
+    """The pipeline on the committed real UR5 dataset, without the simulated pose-count study
+    and the ablation (tests/unit/calibrate/test_selection.py covers it)."""
     out = tmp_path_factory.mktemp("real")
-    return pipeline.run(config.REAL_UR5_DIR, out, RunSettings(pose_counts=()))
+    return pipeline.run(config.REAL_UR5_DIR, out, RunSettings(pose_counts=(), ablation=False))
 
 
 def test_real_dataset_numbers_equal_an_independent_computation(real_run):

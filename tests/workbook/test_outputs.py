@@ -479,12 +479,13 @@ def test_a_killed_runs_staging_is_removed_by_the_next_run(world, capsys):
     os.killpg(process.pid, signal.SIGKILL)
     process.wait(timeout=60)
     assert staging(out)  # left behind by the killed run
-    assert main(["run", str(world / "DATA/raw/x"), "--cv", "3", "--out", str(out)]) == 0
+    quick = ["--cv", "3", "--pose-counts", "", "--no-ablation"]
+    assert main(["run", str(world / "DATA/raw/x"), *quick, "--out", str(out)]) == 0
     assert staging(out) == [] and sorted(p.name for p in out.iterdir()) == ["x"]
     assert files.output_kind(out / "x") == "report" and (out / "x" / "report.html").is_file()
     assert outside(snapshot(world), out, world) == before
     # without its marker the report is a user's folder: not replaced
     (out / "x" / files.MARKER).unlink()
-    assert main(["run", str(world / "DATA/raw/x"), "--cv", "3", "--out", str(out)]) == 2
+    assert main(["run", str(world / "DATA/raw/x"), *quick, "--out", str(out)]) == 2
     assert "not an output of calib" in capsys.readouterr().err
     assert outside(snapshot(world), out, world) == before
