@@ -194,22 +194,24 @@ def run_batch(
 
     Raises:
         DatasetError: two datasets with one name, or a glob matching nothing.
-        UsageError: no datasets, workers < 1, Dask missing or its scheduler
-            unreachable, an output folder that is, contains or lies inside an input.
+        UsageError: no datasets, workers < 1, Dask missing, a malformed scheduler
+            address or a scheduler that does not answer as one within
+            ``engines.SCHEDULER_TIMEOUT_S``, an output folder that is, contains or
+            lies inside an input.
     """
     start = time.perf_counter()
     workers = default_workers() if workers is None else int(workers)
     if workers < 1:
         raise UsageError(f"--workers {workers}: give at least 1")
     parameters = settings.parameters()
-    if scheduler:
-        engines.require_dask(scheduler)
+    if scheduler is not None:
+        engines.check_scheduler(scheduler)
     out = Path(out).resolve()
     paths = find_datasets(datasets, glob)
     plan = plan_batch(paths, out, parameters, force)
     out.mkdir(parents=True, exist_ok=True)
     rows = list(plan.rows)
-    if scheduler:
+    if scheduler is not None:
         run = engines.run_dask(plan.jobs, scheduler, workers)
     else:
         run = engines.run_local(plan.jobs, workers)

@@ -121,7 +121,8 @@ def add_batch(sub) -> None:
         "--scheduler",
         metavar="ADDRESS",
         help="run on Dask: 'local' (a LocalCluster of --workers processes) or the address "
-        "of a running scheduler, tcp://host:8786 (needs pip install calib_lib[dask])",
+        "of a running scheduler, tcp://host:8786 or tls://host:8786, which must answer "
+        "within 30 s (needs pip install calib_lib[dask])",
     )
     p.add_argument("--force", action="store_true", help="run up-to-date datasets again")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
