@@ -21,7 +21,8 @@ Remove a folder's marker to protect it from being replaced.
 Two checks for the callers: ``name_problem`` (a name read from a file, e.g. a
 dataset's or a robot's, must be one path component) and ``check_apart`` (an
 output is never, contains no and lies inside no input), ``check_file_output`` (a
-file output replaces only an earlier output of its kind); ``published_path``
+file output replaces only an earlier output of its kind); ``resolved`` (a user's
+path made absolute, its links followed, or one line naming it); ``published_path``
 names a staging path as the user will see it, for error messages.
 """
 
@@ -37,7 +38,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from calib_lib.errors import UsageError
+from calib_lib.errors import DatasetError, UsageError
 
 MARKER = ".calib-output"
 MAX_NAME_BYTES = 128  # a name's staging and truth names stay below the 255 bytes of a file name
@@ -74,9 +75,9 @@ def check_apart(out: str | Path, inputs, option: str = "--out", what: str = "the
     an input. ``option`` names the output in the message (``--out``, ``--exports``),
     ``what`` the paths it must keep apart from.
     """
-    target = Path(out).resolve()
+    target = resolved(out, option)
     for item in inputs:
-        source = Path(item).resolve()
+        source = resolved(item)
         if target == source:
             relation = "is"
         elif target.is_relative_to(source):
@@ -89,6 +90,26 @@ def check_apart(out: str | Path, inputs, option: str = "--out", what: str = "the
             f"{option} {out}: {relation} {what} {item}; an output never goes into or "
             "over an input or another output: choose a path apart from them"
         )
+
+
+def resolved(path: str | Path, option: str | None = None) -> Path:
+    """``path`` absolute, its symbolic links followed; when the system cannot (a link loop,
+    a relative path in a working directory that was deleted, a name too long, no permission)
+    a UsageError ``<option> <path>: <why>``, or without an option a DatasetError naming it."""
+    try:
+        return Path(path).resolve()
+    except RuntimeError:  # Python < 3.13: pathlib's own error for a loop
+        why = "a symbolic-link loop"
+    except OSError as err:
+        if err.errno == errno.ELOOP:
+            why = "a symbolic-link loop"
+        elif err.filename is None and not Path(path).is_absolute():
+            why = "a relative path, and the working directory no longer exists"
+        else:
+            why = err.strerror or str(err)
+    if option is None:
+        raise DatasetError(path, why)
+    raise UsageError(f"{option} {path}: {why}")
 
 
 def check_file_output(path: str | Path, kind: str, is_earlier) -> None:

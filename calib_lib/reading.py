@@ -69,8 +69,11 @@ def read_bytes(path, what: str = "file", max_bytes: int = MAX_DATA_BYTES) -> byt
     except BaseException:
         os.close(fd)
         raise
-    with os.fdopen(fd, "rb") as file:
-        data = file.read(max_bytes + 1)
+    try:
+        with os.fdopen(fd, "rb") as file:
+            data = file.read(max_bytes + 1)
+    except OSError as err:  # an I/O error of the disk or a network file system
+        raise DatasetError(path, f"cannot read it ({err.strerror or err})") from None
     if len(data) > max_bytes:
         raise DatasetError(path, f"grew beyond {max_bytes >> 20} MiB while being read")
     return data

@@ -20,6 +20,7 @@ from calib_lib.io.records import NO_CHANNELS, Channels, JointStream, TrackerStre
 from calib_lib.io.table import Table, check_units, numbered_columns, read_table, require_columns
 from calib_lib.io.validate import (
     check_angles,
+    check_times,
     joint_stream,
     tracker_stream,
     unit_factor,
@@ -114,11 +115,14 @@ def read_joint_conditions(path) -> dict:
     """The optional ``temperature_c`` (deg C) and ``time`` (s) columns of a joints CSV.
 
     {"temperature": (N,) or None, "time": (N,) or None}, rows in file order;
-    DatasetError naming the file and line for an implausible temperature.
+    DatasetError naming the file and line for an implausible temperature or a time stamp
+    beyond +-1e10 s (``validate.MAX_TIME_S``).
     """
     table = read_table(Path(path), delimiter=",")
     check_units(table, ["time"], "s", "time")
     time = table.numeric("time") if "time" in table.columns else None
+    if time is not None:
+        check_times(table.path, time, locators(table, ["time"])[1])
     return {"temperature": read_channels(table).temperature, "time": time}
 
 

@@ -124,10 +124,8 @@ def check_spread(positions: np.ndarray, path=None) -> None:
         )
 
 
-def time_order(path: Path, t: np.ndarray, locate_row: Callable[[int], str]):
-    """Row order that sorts t and drops repeated times: (index, dropped count, notes)."""
-    if len(t) < 2:
-        raise DatasetError(path, f"a stream needs at least 2 samples, this one has {len(t)}")
+def check_times(path: Path, t: np.ndarray, locate_row: Callable[[int], str]) -> None:
+    """DatasetError naming the first row whose time stamp t (s) lies beyond +-MAX_TIME_S."""
     absurd = np.flatnonzero(np.abs(t) > MAX_TIME_S)
     if absurd.size:
         raise DatasetError(
@@ -135,6 +133,13 @@ def time_order(path: Path, t: np.ndarray, locate_row: Callable[[int], str]):
             f"{locate_row(absurd[0])}: time {t[absurd[0]]:g} s lies beyond +-{MAX_TIME_S:g} s "
             "(the year 2286 in Unix time); no clock gives it",
         )
+
+
+def time_order(path: Path, t: np.ndarray, locate_row: Callable[[int], str]):
+    """Row order that sorts t and drops repeated times: (index, dropped count, notes)."""
+    if len(t) < 2:
+        raise DatasetError(path, f"a stream needs at least 2 samples, this one has {len(t)}")
+    check_times(path, t, locate_row)
     backward = np.flatnonzero(np.diff(t) < 0)
     steps = len(t) - 1
     if backward.size > MAX_BACKWARD_FRACTION * steps:

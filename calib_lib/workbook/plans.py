@@ -152,10 +152,6 @@ def write_iso9283_plan(
             cube = IsoCube(tuple(cube[:3]), cube[3])
         except ValueError as err:
             raise UsageError(f"--cube: {err}") from None
-    if not 2 <= cycles <= 1000:
-        raise UsageError(f"--cycles {cycles}: give 2 to 1000 (ISO 9283: 30)")
-    if not dwell_s > 0:
-        raise UsageError(f"--dwell {dwell_s:g}: give a positive dwell (s)")
     out = Path(out)
     robot = _robot(robot, tool, out)
     with staged_folder(out, ISO9283_PLAN_KIND, replace=True) as tmp:

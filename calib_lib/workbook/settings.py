@@ -12,7 +12,8 @@ provenance record lists them: a knob's flag is its field name with ``_`` ->
 - ``sync``: the ``sync.SyncSettings`` field it sets (``sync_values``): a
   synchronisation setting, also an option of ``calib sync``;
 - ``aliases``: other accepted flags (older command lines);
-- ``choices``, ``type``, ``metavar``: of the option.
+- ``choices``, ``type``, ``metavar``: of the option; a numeric field's ``type`` is a
+  ``calib_lib.values.Number``, its one check (of the option's text and of the field).
 
 This module imports neither NumPy nor ``calib_lib.sync``: building ``calib``'s
 parser stays cheap.
@@ -24,10 +25,14 @@ from dataclasses import asdict, dataclass, field, fields
 
 from calib_lib.errors import UsageError
 from calib_lib.paper import STATIC_SPEED_MM_S
+from calib_lib.values import SEED, Number
 
 SEARCHES = ("shuffled", "grouped")
 # calib_lib.evaluate.validation.PROTOCOLS, spelled out so that calib --help imports no SymPy
 PROTOCOLS = ("leave-one-group-out", "group-kfold", "split")
+
+
+POSE_COUNT = Number(low=2, high=1000, whole=True)  # waypoints of one study dataset
 
 
 def pose_counts_text(text: str) -> tuple[int, ...]:
@@ -35,10 +40,10 @@ def pose_counts_text(text: str) -> tuple[int, ...]:
     import argparse
 
     try:
-        return tuple(int(n) for n in text.split(",") if n.strip())
-    except ValueError:
+        return tuple(POSE_COUNT(n) for n in text.split(",") if n.strip())
+    except argparse.ArgumentTypeError:
         raise argparse.ArgumentTypeError(
-            f"expected whole numbers separated by commas, got {text!r}"
+            f"expected whole numbers separated by commas, each from 2 to 1000, got {text!r}"
         ) from None
 
 
@@ -70,23 +75,35 @@ class RunSettings:
         these are; tests/workbook/test_cli_knobs.py holds them equal).
     """
 
-    seed: int = _knob(0, "seed of the shuffled folds, the candidates and the targets", fit=True)
+    seed: int = _knob(
+        0, "seed of the shuffled folds, the candidates and the targets", fit=True, type=SEED
+    )
     search: str = _knob(
         "shuffled",
         "MLS-SVR hyperparameter search of the paper protocol",
         fit=True,
         choices=SEARCHES,
     )
-    cv: int = _knob(10, "folds of the searches and of the group-kfold protocol", fit=True)
+    cv: int = _knob(
+        10,
+        "folds of the searches and of the group-kfold protocol",
+        fit=True,
+        type=Number(low=2, high=1000, whole=True),
+    )
     threshold_mm_s: float = _knob(
         STATIC_SPEED_MM_S,
         "static when the tool speed is below this (mm/s)",
         fit=True,
         sync="threshold_mm_s",
         aliases=("--threshold",),
+        type=Number("mm/s", 0, 1000, above=True),
     )
     min_static: int = _knob(
-        0, "fewer static points of a recording is an error", fit=True, sync="min_static"
+        0,
+        "fewer static points of a recording is an error",
+        fit=True,
+        sync="min_static",
+        type=Number(low=0, high=10**9, whole=True),
     )
     estimate_drift: bool = _knob(
         True,
@@ -107,8 +124,14 @@ class RunSettings:
         type=pose_counts_text,
     )
     pose_scenario: str = _knob("paper", "simulated scenario of the pose-count study")
-    candidates: int = _knob(500, "random candidate poses of the measurement plan")
-    compensation_targets: int = _knob(200, "targets of the compensation study")
+    candidates: int = _knob(
+        500,
+        "random candidate poses of the measurement plan",
+        type=Number(low=1, high=10**6, whole=True),
+    )
+    compensation_targets: int = _knob(
+        200, "targets of the compensation study", type=Number(low=1, high=10**6, whole=True)
+    )
     model: str = _knob(
         "",
         "calibrated model JSON: an ISO 9283 test dataset is also evaluated after "
@@ -117,6 +140,8 @@ class RunSettings:
     ablation: bool = _knob(True, "the ablation of the auto method's error terms")
 
     def __post_init__(self):
+        for n in self.pose_counts:
+            POSE_COUNT.check("pose_counts", n)
         object.__setattr__(self, "pose_counts", tuple(int(n) for n in self.pose_counts))
         if self.search not in SEARCHES:
             raise UsageError(f"search: expected one of {', '.join(SEARCHES)}, got {self.search!r}")
@@ -124,20 +149,9 @@ class RunSettings:
             raise UsageError(
                 f"protocol: expected one of {', '.join(PROTOCOLS)} or empty, got {self.protocol!r}"
             )
-        if int(self.cv) < 2:
-            raise UsageError(f"cv: at least 2 folds are needed, got {self.cv}")
-        if not 0 < float(self.threshold_mm_s) < 1e3:
-            raise UsageError(
-                f"threshold_mm_s: a static speed in mm/s above 0 and below 1000, got "
-                f"{self.threshold_mm_s}"
-            )
-        if int(self.min_static) < 0:
-            raise UsageError(f"min_static: 0 or more, got {self.min_static}")
-        for name in ("candidates", "compensation_targets"):
-            if int(getattr(self, name)) < 1:
-                raise UsageError(f"{name}: at least 1, got {getattr(self, name)}")
-        if any(n < 2 for n in self.pose_counts):
-            raise UsageError(f"pose_counts: waypoint counts of at least 2, got {self.pose_counts}")
+        for f in fields(self):
+            if isinstance(f.metadata.get("type"), Number):
+                f.metadata["type"].check(f.name, getattr(self, f.name))
 
     def parameters(self) -> dict:
         """The settings as plain JSON values (the provenance record's ``parameters``)."""

@@ -44,22 +44,16 @@ def one_group_dataset(folder):
             ["fit", "{tmp}/missing", "--method", "nominal", "--out", "{tmp}/m.json"],
             "error: .*missing: dataset folder not found",
         ),
-        (
-            ["plan", "--n", "0", "--out", "{tmp}/plan"],
-            "error: --n 0: choose between 1 and --candidates",
-        ),
+        (["plan", "--n", "0", "--out", "{tmp}/plan"], "error: --n: expected a whole number"),
         (["plan", "--n", "20", "--candidates", "10", "--out", "{tmp}/p"], "error: --n 20: .*10"),
         (
             ["run", "{tmp}/missing", "--cv", "1", "--out", "{tmp}/r"],
-            "error: cv: at least 2 folds are needed, got 1",
+            "error: --cv: expected a whole number from 2 to 1000, got 1",
         ),
         (["batch", "--out", "{tmp}/r"], "error: no datasets: give dataset folders or --glob"),
-        (["batch", "{tmp}/x", "--workers", "0", "--out", "{tmp}/r"], "error: --workers 0"),
-        (["simulate-fleet", "--n", "0", "--out", "{tmp}/f"], "error: --n 0: simulate at least 1"),
-        (
-            ["simulate", "--waypoints", "1", "--out", "{tmp}/s"],
-            "error: simulation settings: waypoints",
-        ),
+        (["batch", "{tmp}/x", "--workers", "0", "--out", "{tmp}/r"], "error: --workers: .* 0$"),
+        (["simulate-fleet", "--n", "0", "--out", "{tmp}/f"], "error: --n: .* from 1 to 1000"),
+        (["simulate", "--waypoints", "1", "--out", "{tmp}/s"], "error: --waypoints: .*got 1$"),
         (["simulate", "--dwell", "100", "--out", "{tmp}/s"], "error: program too short"),
         (
             ["plan", "--n", "3", "--candidates", "30", "--out", "{tmp}/file/plan"],
@@ -69,7 +63,10 @@ def one_group_dataset(folder):
 )
 def test_bad_input_is_one_line_with_status_2(tmp_path, capsys, args, expected):
     (tmp_path / "file").write_text("a file, not a folder")
-    status = main([a.replace("{tmp}", str(tmp_path)) for a in args])
+    try:
+        status = main([a.replace("{tmp}", str(tmp_path)) for a in args])
+    except SystemExit as stop:  # refused by the parser (an option's value)
+        status = stop.code
     lines = stderr_lines(capsys)
     assert status == 2 and len(lines) == 1, lines
     assert re.match(expected, lines[0]), lines[0]

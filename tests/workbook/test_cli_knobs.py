@@ -126,11 +126,16 @@ def test_the_sync_knobs_default_to_the_sync_settings_and_reach_them():
 def test_one_check_for_the_command_line_and_the_settings(values, capsys):
     from calib_lib.workbook.cli import main
 
-    with pytest.raises(UsageError):
-        RunSettings(**values)
+    """The field's Number: the same words for a notebook's value and for the option's."""
     ((knob, value),) = values.items()
-    assert main([*SYNC, _flag(knob), str(value)]) == 2
-    assert capsys.readouterr().err.startswith(f"error: {knob}: ")
+    with pytest.raises(UsageError, match=f"^{knob}: expected ") as refused:
+        RunSettings(**values)
+    with pytest.raises(SystemExit) as stop:
+        main([*SYNC, f"{_flag(knob)}={value}"])
+    assert stop.value.code == 2
+    problem = str(refused.value).removeprefix(f"{knob}: ")
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {_flag(knob)}") and err.endswith(f": {problem}\n"), err
 
 
 @pytest.mark.parametrize("notebook", NOTEBOOKS)

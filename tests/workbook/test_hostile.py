@@ -276,10 +276,10 @@ def test_a_non_ur_robot_names_the_step_that_needs_a_ur_type_arm(tmp_path, capsys
 
 
 def test_an_unreachable_tool_point_ends_the_plan_with_one_line(tmp_path, capsys):
-    code = main(["plan", "--tool", "0", "0", "5", "--out", str(tmp_path / "plan")])
+    code = main(["plan", "--tool", "0", "0", "1.9", "--out", str(tmp_path / "plan")])
     err = capsys.readouterr().err.splitlines()
     assert code == 2 and len(err) == 1, err
-    expected = r"error: robot 'ur5' with tool point \[0.0, 0.0, 5.0\] m reaches only 0 of"
+    expected = r"error: robot 'ur5' with tool point \[0.0, 0.0, 1.9\] m reaches only 0 of"
     assert re.match(expected, err[0]), err[0]
 
 

@@ -21,7 +21,7 @@ from calib_lib.workbook.steps import inputs
 PACKAGE = Path(__file__).resolve().parents[2] / "calib_lib"
 # low to high; a module may import from its own layer or below
 LAYERS = (
-    {"config", "errors", "files", "folds", "paper", "reading"},
+    {"config", "errors", "files", "folds", "paper", "reading", "values"},
     {"robot"},
     {"io"},
     {"sync", "mlssvr", "simulate"},
@@ -177,7 +177,11 @@ def test_pose_counts_that_are_not_numbers_are_one_line(capsys):
     with pytest.raises(SystemExit) as stop:
         build_parser().parse_args(["run", "x", "--pose-counts", "ten"])
     assert stop.value.code == 2
-    assert "expected whole numbers separated by commas, got 'ten'" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err == (
+        "error: --pose-counts: expected whole numbers separated by commas, each from 2 to "
+        "1000, got 'ten'\n"
+    )
 
 
 NOTEBOOKS = sorted(config.NOTEBOOKS_DIR.glob("*.ipynb"))

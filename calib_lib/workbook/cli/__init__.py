@@ -10,10 +10,13 @@ Exit status and messages on stderr:
 
 - 2, user input: a DatasetError prints ``error: <file>: <what is wrong>``, a
   UsageError (a bad argument) ``error: <what is wrong>``; argparse's own
-  checks print its usage line and exit 2 too;
-- 2 too when the system refuses to write an output (a full disk, a
-  read-only or protected folder, a name too long, a file where a folder is
-  needed): ``error: <output path>: <what>``;
+  checks print one line too, ``error: <option>: <what is wrong>`` (``Parser``),
+  and every numeric option's value is checked as it is parsed
+  (``calib_lib.values.Number``: finite, in range, whole where counted);
+- 2 too when the system refuses a user's path (a full disk, a read-only or
+  protected folder, a name too long, a file where a folder is needed, a
+  symbolic-link loop, an I/O error): ``error: <path>: <what>``, and for a
+  relative path in a working directory that was deleted, one line saying so;
 - 130, Ctrl-C: one line; the output being written is removed, none is left
   half-written;
 - 1, any other exception: a defect in calib_lib, one line that says so;
@@ -27,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import errno
+import os
 import re
 import sys
 import traceback
@@ -42,6 +46,12 @@ __all__ = ["PROTOCOLS", "_settings", "build_parser", "main"]
 
 INTERNAL_ERROR = "calib: internal error (a defect in calib_lib, please report it)"
 INTERRUPTED = "calib: interrupted; the output being written was removed"
+NO_CWD = (
+    "the working directory no longer exists (deleted?), so a relative path means nothing: "
+    "change to an existing folder or give absolute paths"
+)
+# pathlib's error for a symbolic-link loop before Python 3.13 (since: OSError ELOOP)
+_LOOP = re.compile(r"Symlink loop from '(.*)'", re.DOTALL)
 # the system refusing to write an output: a problem of the user's output path, not a defect
 OUTPUT_ERRNOS = {
     errno.ENOSPC,
@@ -56,8 +66,18 @@ OUTPUT_ERRNOS = {
 }
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse's parser (and its subcommands') whose errors are one line and exit 2:
+    ``error: --dwell: expected ...`` for an option's value, else ``error: <prog>: <what>``."""
+
+    def error(self, message: str):
+        found = re.fullmatch(r"argument (\S+): (.*)", message, re.DOTALL)
+        text = f"{found[1]}: {found[2]}" if found else f"{self.prog}: {message}"
+        self.exit(2, f"error: {' '.join(text.split())}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="calib",
         description="Calibrate robot forward kinematics from laser-tracker measurements.",
     )
@@ -83,12 +103,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _check_args(args) -> None:
     """UsageError for option values that no dataset can satisfy."""
-    if getattr(args, "workers", None) is not None and args.workers < 1:
-        raise UsageError(f"--workers {args.workers}: give at least 1")
     if args.command == "batch" and not args.datasets and not args.glob:
         raise UsageError("no datasets: give dataset folders or --glob PATTERN")
-    if args.command == "simulate-fleet" and args.n < 1:
-        raise UsageError(f"--n {args.n}: simulate at least 1 robot")
     if args.command == "simulate" and args.name is not None and name_problem(args.name):
         raise UsageError(f"--name {args.name!r}: {name_problem(args.name)}")
     if args.command == "fit" and args.exports and args.method not in ("geometric", "hybrid"):
@@ -102,12 +118,26 @@ def _one_line(err: BaseException) -> str:
     return " ".join(str(err).split())
 
 
+def _cwd_is_gone() -> bool:
+    try:
+        os.getcwd()
+    except FileNotFoundError:
+        return True
+    return False
+
+
 def _refused_write(err: BaseException) -> str:
-    """``<output path>: <what>`` when the system refused to write an output, else ""."""
+    """``<path>: <what>`` when the system refused a user's path (to write an output, to
+    follow its links, to read it), else ""."""
+    loop = _LOOP.fullmatch(str(err)) if type(err) is RuntimeError else None
+    if loop:
+        return f"{published_path(loop[1])}: a symbolic-link loop"
     if isinstance(err, OSError):
         number, what, path = err.errno, err.strerror or _one_line(err), err.filename
         if number is None and not path:  # raised by calib_lib.files with its own message
             return _one_line(err)
+        if number == errno.ENOENT and not os.path.isabs(path or "") and _cwd_is_gone():
+            return f"{published_path(path)}: {NO_CWD}" if path else NO_CWD
     else:  # an OSError in a notebook cell: papermill's ename and evalue
         found = re.match(r"\[Errno (\d+)\] ([^:]+)(?:: '(.*)')?", str(getattr(err, "evalue", "")))
         if getattr(err, "ename", None) is None or found is None:

@@ -2,7 +2,8 @@
 
 Each field is one option: ``--<name>`` (``_`` -> ``-``), for a boolean that is
 on by default ``--no-<name>``, and the aliases in its metadata; its default is
-the field's, its check ``RunSettings.__post_init__`` (``settings_of``).
+the field's, its check ``RunSettings.__post_init__`` (``settings_of``); a numeric field's
+type is its ``calib_lib.values.Number`` (the option's text is checked as it is parsed).
 """
 
 from __future__ import annotations

@@ -5,6 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from calib_lib.files import check_apart
+from calib_lib.values import SEED, Number
+
+TOOL_M = Number("metres", -2, 2)  # each coordinate, as in a robot YAML (robots.MAX_TOOL_M)
+TRACKER_M = Number("metres", -100, 100)  # a tracker sees 100 m at most (io.validate.MAX_POSITION_M)
+CUBE_M = Number("metres", -5, 5)  # centre and side: within the 5 m of a robot's links
 
 
 def _sight(args):
@@ -66,7 +71,7 @@ def _iso9283_evaluate(args) -> None:
 
 def _robot_options(p) -> None:
     p.add_argument("--robot", default="ur5", help="built-in robot name or robot YAML")
-    p.add_argument("--tool", type=float, nargs=3, metavar=("X", "Y", "Z"), help="tool point (m)")
+    p.add_argument("--tool", type=TOOL_M, nargs=3, metavar=("X", "Y", "Z"), help="tool point (m)")
 
 
 def _sight_options(p) -> None:
@@ -74,30 +79,49 @@ def _sight_options(p) -> None:
     LineOfSight's; not imported here, so that building the parser stays cheap)."""
     p.add_argument(
         "--tracker-position",
-        type=float,
+        type=TRACKER_M,
         nargs=3,
         metavar=("X", "Y", "Z"),
         help="tracker head in the robot base frame (m): reject poses it cannot see",
     )
     p.add_argument(
         "--acceptance-deg",
-        type=float,
+        type=Number("degrees", 0, 180, above=True),
         help="reflector acceptance half-angle (deg; default 30, for a 1.5 in SMR; 180 for "
         "a 360-degree reflector)",
     )
-    p.add_argument("--tracker-range-m", type=float, help="tracker range (m; default 40)")
+    p.add_argument(
+        "--tracker-range-m",
+        type=Number("metres", 0, 1000, above=True),
+        help="tracker range (m; default 40)",
+    )
 
 
 def add_plan(sub) -> None:
     p = sub.add_parser("plan", help="choose calibration poses that make the model identifiable")
     _robot_options(p)
-    p.add_argument("--n", type=int, default=38, help="number of poses to choose")
-    p.add_argument("--candidates", type=int, default=1000, help="random candidate poses")
+    p.add_argument(
+        "--n",
+        type=Number(low=1, high=10**4, whole=True),
+        default=38,
+        help="number of poses to choose",
+    )
+    p.add_argument(
+        "--candidates",
+        type=Number(low=1, high=10**6, whole=True),
+        default=1000,
+        help="random candidate poses",
+    )
     p.add_argument("--orientation", choices=("general", "tool-down"), default="general")
-    p.add_argument("--max-tilt-deg", type=float, default=45.0, help="general: tilt from down")
+    p.add_argument(
+        "--max-tilt-deg",
+        type=Number("degrees", 0, 180),
+        default=45.0,
+        help="general: tilt from down",
+    )
     p.add_argument("--compliance", action="store_true", help="also plan for c2, c3")
     p.add_argument("--style", choices=("movel", "movej"), default="movel", help="URScript moves")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=SEED, default=0)
     p.add_argument("--out", required=True, help="folder for program.csv, program.script, plan.json")
     _sight_options(p)
     p.set_defaults(func=_plan)
@@ -110,13 +134,23 @@ def add_iso9283(sub) -> None:
     _robot_options(plan)
     plan.add_argument(
         "--cube",
-        type=float,
+        type=CUBE_M,
         nargs=4,
         metavar=("X", "Y", "Z", "SIDE"),
         help="test cube centre and side (m, base frame; default: the largest that works)",
     )
-    plan.add_argument("--cycles", type=int, default=30, help="cycles (ISO 9283: 30)")
-    plan.add_argument("--dwell", type=float, default=3.0, help="measuring dwell per visit (s)")
+    plan.add_argument(
+        "--cycles",
+        type=Number(low=2, high=1000, whole=True),
+        default=30,
+        help="cycles (ISO 9283: 30)",
+    )
+    plan.add_argument(
+        "--dwell",
+        type=Number("seconds", 0, 3600, above=True),
+        default=3.0,
+        help="measuring dwell per visit (s)",
+    )
     plan.add_argument(
         "--out", required=True, help="folder for program.script, commanded.csv, plan.json"
     )

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from calib_lib.values import Number
 from calib_lib.workbook.cli.options import add_settings, settings_of
 
 
@@ -116,7 +117,11 @@ def add_batch(sub) -> None:
         metavar="PATTERN",
         help="also the dataset folders matching a quoted pattern, e.g. 'data/raw/*' (repeatable)",
     )
-    p.add_argument("--workers", type=int, help="datasets at a time (default: number of cores)")
+    p.add_argument(
+        "--workers",
+        type=Number(low=1, high=1024, whole=True),
+        help="datasets at a time (default: number of cores)",
+    )
     p.add_argument(
         "--scheduler",
         metavar="ADDRESS",

@@ -6,7 +6,11 @@ import math
 from pathlib import Path
 
 from calib_lib.errors import UsageError
+from calib_lib.values import SEED, Number
 from calib_lib.workbook.cli.options import add_settings, settings_of
+
+SECONDS = Number("seconds", 0, 3600)  # a dwell or a stop: up to an hour
+FRACTION = Number("", 0, 1)  # of the tracker samples (the simulator wants below 1)
 
 
 def _sync(args) -> None:
@@ -76,40 +80,60 @@ def add_simulate(sub) -> None:
     # choices spelled out so that building the parser does not import the simulator
     p = sub.add_parser("simulate", help="simulate a robot + laser-tracker recording")
     p.add_argument("--scenario", default="paper", choices=["paper", "quick", "factory", "iso9283"])
-    p.add_argument("--seed", type=int, default=0, help="seed of every random draw")
+    p.add_argument("--seed", type=SEED, default=0, help="seed of every random draw")
     p.add_argument("--out", required=True, help="writes OUT/<name>/ and OUT/<name>.truth.yaml")
     p.add_argument("--name", help="dataset name (default sim-<scenario>-seed<seed>)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
-    p.add_argument("--waypoints", type=int, help="number of waypoints")
-    p.add_argument("--duration", type=float, help="program and tracker recording length (s)")
-    p.add_argument("--dwell", type=float, help="stop at each waypoint (s)")
-    p.add_argument("--offset", type=float, help="tracker clock offset (s; default from seed)")
-    p.add_argument("--drift-ppm", type=float, help="tracker clock drift (ppm)")
+    p.add_argument(
+        "--waypoints", type=Number(low=2, high=10**5, whole=True), help="number of waypoints"
+    )
+    p.add_argument(
+        "--duration",
+        type=Number("seconds", 0, 1e6, above=True),
+        help="program and tracker recording length (s)",
+    )
+    p.add_argument("--dwell", type=SECONDS, help="stop at each waypoint (s)")
+    p.add_argument(
+        "--offset",
+        type=Number("seconds", -1e9, 1e9),
+        help="tracker clock offset (s; default from seed)",
+    )
+    p.add_argument("--drift-ppm", type=Number("ppm", -1e4, 1e4), help="tracker clock drift (ppm)")
     p.add_argument("--joints-format", default="csv", choices=["csv", "rtde", "rosbag1", "rosbag2"])
     p.add_argument("--tracker-format", default="csv", choices=["csv", "sa"])
     p.add_argument("--angle-unit", default="rad", choices=["rad", "deg"], help="csv joints")
     p.add_argument("--length-unit", default="mm", choices=["mm", "m"], help="tracker file")
-    p.add_argument("--dropout", type=float, help="fraction of tracker samples lost in bursts")
-    p.add_argument("--outliers", type=float, help="fraction of gross tracker outliers")
+    p.add_argument("--dropout", type=FRACTION, help="fraction of tracker samples lost in bursts")
+    p.add_argument("--outliers", type=FRACTION, help="fraction of gross tracker outliers")
     p.add_argument("--noise", choices=["typical", "mpe"], help="AT960 noise model")
     p.add_argument("--tracker-frame", choices=["aligned", "arbitrary"])
     p.add_argument("--geometry", choices=["paper", "random", "factory", "nominal"])
     p.add_argument(
         "--compliance",
-        type=float,
+        type=Number("N m/rad", 0, 1e12),
         nargs="?",
         const=2e5,
         help="joint stiffness (N m/rad) of the gravity compliance (bare flag: 2e5)",
     )
-    p.add_argument("--thermal", type=float, help="final warming of the links (K)")
-    p.add_argument("--repeatability-um", type=float, help="1-sigma per axis per visit (um)")
-    p.add_argument("--stop", type=float, help="a robot stop (s) in the middle of the program")
+    p.add_argument(
+        "--thermal", type=Number("kelvin", -100, 100), help="final warming of the links (K)"
+    )
+    p.add_argument(
+        "--repeatability-um",
+        type=Number("micrometres", 0, 1e4),
+        help="1-sigma per axis per visit (um)",
+    )
+    p.add_argument("--stop", type=SECONDS, help="a robot stop (s) in the middle of the program")
     p.add_argument(
         "--probe",
         choices=["reflector", "6dof"],
         help="6dof: a 6-DoF probe, the tracker file also carries its orientation qw,qx,qy,qz",
     )
-    p.add_argument("--probe-sigma-deg", type=float, help="6-DoF probe orientation noise (deg)")
+    p.add_argument(
+        "--probe-sigma-deg",
+        type=Number("degrees", 0, 5),
+        help="6-DoF probe orientation noise (deg)",
+    )
     p.set_defaults(func=_simulate)
 
 
@@ -127,8 +151,10 @@ def _simulate_fleet(args) -> None:
 
 def add_simulate_fleet(sub) -> None:
     p = sub.add_parser("simulate-fleet", help="simulate K varied robots, for trying calib batch")
-    p.add_argument("--n", type=int, required=True, help="number of robots K")
-    p.add_argument("--seed", type=int, default=0, help="seed of the fleet")
+    p.add_argument(
+        "--n", type=Number(low=1, high=1000, whole=True), required=True, help="number of robots K"
+    )
+    p.add_argument("--seed", type=SEED, default=0, help="seed of the fleet")
     p.add_argument("--out", required=True, help="writes OUT/fleet-<seed>-<k>/ and truth files")
     p.add_argument("--scenario", default="quick", choices=["quick", "paper"])
     p.add_argument("--overwrite", action="store_true", help="replace existing datasets")
