@@ -18,11 +18,18 @@ The marker ``.calib-output`` is a one-line text file (the kind, e.g.
 ``report``) that ``staged_folder`` writes into every folder it publishes.
 Remove a folder's marker to protect it from being replaced.
 
-Two checks for the callers: ``name_problem`` (a name read from a file, e.g. a
-dataset's or a robot's, must be one path component) and ``check_apart`` (an
+Checks for the callers: ``name_problem`` (a name read from a file, e.g. a
+dataset's or a robot's, must be one path component), ``check_apart`` (an
 output is never, contains no and lies inside no input), ``check_file_output`` (a
-file output replaces only an earlier output of its kind); ``published_path``
+file output replaces only an earlier output of its kind) and
+``check_folder_output`` (the same for a folder, before ``staged_folder``), so
+that a command refuses before it writes anything; ``published_path``
 names a staging path as the user will see it, for error messages.
+
+``declared_outputs(paths)``: within it, ``atomic_target`` and ``staged_folder``
+write only at or below those paths (a staging path counts as the path it is
+published as); anything else is a defect (RuntimeError). The ``calib`` command
+runs every handler inside the outputs it declares.
 """
 
 from __future__ import annotations
@@ -35,6 +42,7 @@ import secrets
 import shutil
 from collections.abc import Iterator
 from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 
 from calib_lib.errors import UsageError
@@ -42,6 +50,36 @@ from calib_lib.errors import UsageError
 MARKER = ".calib-output"
 MAX_NAME_BYTES = 128  # a name's staging and truth names stay below the 255 bytes of a file name
 _STAGING = re.compile(r"\.(.+)\.staging-\d+-[0-9a-f]+")
+
+
+_DECLARED: ContextVar[tuple[Path, ...] | None] = ContextVar("declared_outputs", default=None)
+
+
+@contextmanager
+def declared_outputs(paths) -> Iterator[None]:
+    """Within: every write of this module goes at or below one of ``paths`` (resolved;
+    UsageError naming a path that cannot be, e.g. a symbolic-link loop)."""
+    resolved = []
+    for path in paths:
+        try:
+            resolved.append(Path(path).resolve())
+        except (OSError, RuntimeError) as err:  # RuntimeError: a link loop, Python < 3.13
+            raise UsageError(f"{path}: cannot be resolved as an output ({err})") from None
+    token = _DECLARED.set(tuple(resolved))
+    try:
+        yield
+    finally:
+        _DECLARED.reset(token)
+
+
+def _check_declared(path: Path) -> None:
+    """RuntimeError when outputs are declared and ``path`` (as published) is none of them."""
+    declared = _DECLARED.get()
+    if declared is None:
+        return
+    target = published_path(Path(path).resolve())
+    if not any(target.is_relative_to(d) for d in declared):
+        raise RuntimeError(f"{target}: not at or below an output this command declared")
 
 
 def name_problem(name) -> str:
@@ -70,14 +108,15 @@ def name_problem(name) -> str:
 def check_apart(out: str | Path, inputs, option: str = "--out", what: str = "the input") -> None:
     """UsageError when the output ``out`` is, contains or lies inside one of ``inputs``.
 
-    Paths are compared after resolving symbolic links, so a link does not hide
-    an input. ``option`` names the output in the message (``--out``, ``--exports``),
-    ``what`` the paths it must keep apart from.
+    Paths are compared after resolving symbolic links, and an existing output by
+    inode too, so neither a symbolic nor a hard link hides an input. ``option``
+    names the output in the message (``--out``, ``--exports``), ``what`` the
+    paths it must keep apart from.
     """
     target = Path(out).resolve()
     for item in inputs:
         source = Path(item).resolve()
-        if target == source:
+        if target == source or _same_file(target, source):
             relation = "is"
         elif target.is_relative_to(source):
             relation = "lies inside"
@@ -91,15 +130,33 @@ def check_apart(out: str | Path, inputs, option: str = "--out", what: str = "the
         )
 
 
+def _same_file(a: Path, b: Path) -> bool:
+    """Whether the existing paths ``a`` and ``b`` are one file (device and inode)."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # either absent or unreadable: not the same existing file
+        return False
+
+
 def check_file_output(path: str | Path, kind: str, is_earlier) -> None:
-    """UsageError when the file ``path`` exists and ``is_earlier(path)`` says it is not an
-    earlier output of this ``kind`` (e.g. "a model file of calib fit")."""
+    """UsageError when a folder is at ``path``, or the file ``path`` exists and
+    ``is_earlier(path)`` says it is not an earlier output of this ``kind`` (e.g. "a model
+    file of calib fit")."""
     path = Path(path)
+    if path.is_dir():
+        raise UsageError(f"--out {path}: is a folder; a file output never replaces a folder")
     if path.is_file() and not is_earlier(path):
         raise UsageError(
             f"--out {path}: exists and is not {kind}; it is not replaced: "
             "move it away or choose another name"
         )
+
+
+def check_folder_output(final: str | Path, kind: str) -> None:
+    """FileExistsError when ``final`` exists and is not a folder output of ``kind`` (what
+    ``staged_folder(final, kind, replace=True)`` refuses), for a command to check all its
+    outputs before it writes any."""
+    _check_replaceable(Path(final), kind, replace=True)
 
 
 def published_path(path: str | Path) -> Path:
@@ -200,6 +257,7 @@ def atomic_target(path: str | Path) -> Iterator[Path]:
     a folder (FileExistsError; checked before the caller writes anything).
     """
     path = Path(path)
+    _check_declared(path)
     _make_parent(path)
     remove_stale_staging(path)
     if path.is_dir():
@@ -282,6 +340,7 @@ def staged_folder(final: str | Path, kind: str, replace: bool = False) -> Iterat
     final = Path(final)
     if not kind or "\n" in kind:
         raise ValueError(f"kind: expected a one-line name, got {kind!r}")
+    _check_declared(final)
     _make_parent(final)
     remove_stale_staging(final)
     _check_replaceable(final, kind, replace)

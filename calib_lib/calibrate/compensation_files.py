@@ -186,9 +186,20 @@ def read_program(path) -> str:
         raise DatasetError(path, f"not a UTF-8 text file (byte {err.start})") from None
 
 
+def changes_path(out) -> Path:
+    """The side table ``<out>.changes.csv`` of the compensated program ``out``."""
+    return Path(f"{Path(out)}.changes.csv")
+
+
+def is_changes_table(path) -> bool:
+    """Whether the file ``path`` starts with the header of a side table (``CHANGE_COLUMNS``)."""
+    with open(path, "rb") as lines:
+        return lines.readline(256).rstrip(b"\r\n") == ",".join(CHANGE_COLUMNS).encode()
+
+
 def write_program(out, text: str, table: pd.DataFrame) -> tuple[Path, Path]:
-    """Write the program and its side table ``<out>.changes.csv``; returns both paths."""
+    """Write the program and its side table ``changes_path(out)``; returns both paths."""
     out = Path(out)
-    side = out.with_name(out.name + ".changes.csv")
+    side = changes_path(out)
     write_text(side, table.to_csv(index=False, lineterminator="\n"))
     return write_text(out, text), side

@@ -4,8 +4,10 @@ The truth holds what the dataset does not tell (true parameters, tracker
 pose, clock, noise, waypoint times), outside the dataset folder so that no
 stage reads it by accident. ``calib_lib.simulate.writer.truth_dict`` builds
 its content; ``write_truth`` writes it with sorted keys and Python's shortest
-round-trip floats (the same seed gives the same bytes); ``read_truth`` reads
-it back, with ``calib_lib.reading.load_yaml``.
+round-trip floats (the same seed gives the same bytes), after the comment line
+``HEADER`` that marks it as the simulator's; ``check_truth_output`` lets a
+writer replace only such a file; ``read_truth`` reads it back, with
+``calib_lib.reading.load_yaml``.
 """
 
 from __future__ import annotations
@@ -18,11 +20,13 @@ import numpy as np
 import yaml
 
 from calib_lib.errors import DatasetError
-from calib_lib.files import write_text
+from calib_lib.files import check_file_output, write_text
 from calib_lib.reading import load_yaml
 from calib_lib.robot.robots import Robot, load_robot
 
 SUFFIX = ".truth.yaml"
+HEADER = "# truth of a dataset simulated by calib_lib.simulate (calib simulate)\n"
+LEGACY_START = b"clock: {convention: tracker_time = robot_time"  # the first line before HEADER
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,10 +58,27 @@ def truth_path(dataset_folder) -> Path:
     return folder.with_name(folder.name + SUFFIX)
 
 
+def is_truth_file(path) -> bool:
+    """Whether the file ``path`` is a truth of ``write_truth``: it starts with ``HEADER``, or
+    (written before the header) with ``LEGACY_START`` and names the simulator's fingerprint."""
+    with open(path, "rb") as lines:
+        first = lines.readline(len(HEADER) + 1)
+        if first == HEADER.encode():
+            return True
+        rest = lines.read(1 << 20)
+        return first.startswith(LEGACY_START) and b"\nsimulator_fingerprint: " in rest
+
+
+def check_truth_output(dataset_folder) -> None:
+    """UsageError when the dataset folder's truth file exists and is not ``write_truth``'s
+    (a user's file there is never replaced)."""
+    check_file_output(truth_path(dataset_folder), "a truth file of calib simulate", is_truth_file)
+
+
 def write_truth(dataset_folder, truth: dict) -> Path:
     """Write the truth (plain Python values, SI units) of a dataset folder; returns its path."""
     text = yaml.safe_dump(truth, sort_keys=True, default_flow_style=None, width=100)
-    return write_text(truth_path(dataset_folder), text)
+    return write_text(truth_path(dataset_folder), HEADER + text)
 
 
 def read_truth(dataset_folder) -> Truth | None:

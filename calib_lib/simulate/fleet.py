@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from calib_lib.simulate.recording import simulate
-from calib_lib.simulate.writer import write_recording
+from calib_lib.simulate.writer import check_outputs, write_recording
 
 FLEET_SCENARIOS = ("quick", "paper")
 
@@ -89,12 +89,8 @@ def simulate_fleet(
         raise ValueError(f"scenario {scenario!r}: choose one of {', '.join(FLEET_SCENARIOS)}")
     members = fleet_members(n, seed)
     out = Path(out)
-    if not overwrite:
-        for member in members:
-            if (out / member.name).exists():
-                raise FileExistsError(
-                    f"{out / member.name}: exists; pass overwrite=True (--overwrite) to replace it"
-                )
+    for member in members:  # every member checked before any is written
+        check_outputs(out / member.name, overwrite)
     return [
         write_recording(
             simulate(scenario, member.seed, name=member.name, **member.overrides()),

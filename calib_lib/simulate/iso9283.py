@@ -29,11 +29,11 @@ import numpy as np
 from calib_lib.files import staged_folder
 from calib_lib.io import write_dataset_yaml
 from calib_lib.io.poses import write_poses
-from calib_lib.io.truth import truth_path, write_truth
+from calib_lib.io.truth import write_truth
 from calib_lib.robot.iso9283_cube import POSE_NAMES, cycle_order
 from calib_lib.simulate import streams
 from calib_lib.simulate.recording import Recording
-from calib_lib.simulate.writer import OUTPUT_KIND, truth_dict
+from calib_lib.simulate.writer import OUTPUT_KIND, check_outputs, truth_dict
 
 POSES_FILE = "poses.csv"
 MAXWELL_RP_FACTOR = 2 * math.sqrt(2 / math.pi) + 3 * math.sqrt(3 - 8 / math.pi)
@@ -89,8 +89,7 @@ def write_iso_test(rec: Recording, out_dir, overwrite: bool = False) -> Path:
     """Write DIR/<name>/ (a static dataset) and DIR/<name>.truth.yaml; returns the folder."""
     rows = visits(rec)
     final = Path(out_dir) / rec.name
-    if (final.exists() or truth_path(final).exists()) and not overwrite:
-        raise FileExistsError(f"{final}: exists; pass overwrite=True (--overwrite) to replace it")
+    check_outputs(final, overwrite)
     spec = {
         "name": rec.name,
         "kind": "static",

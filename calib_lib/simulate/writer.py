@@ -15,7 +15,8 @@ Both are written under staging names in DIR and renamed at the end (truth
 first, the dataset folder last, by ``calib_lib.files.staged_folder``), so a
 failed run never leaves a dataset that looks finished. The dataset folder
 carries the marker ``.calib-output`` (kind ``simulated-dataset``): with
-``overwrite`` only such a folder is replaced, never another one. The files
+``overwrite`` only such a folder is replaced, never another one, and only a
+truth file with the simulator's header (``calib_lib.io.truth.HEADER``). The files
 hold no wall-clock time and the truth is written by ``calib_lib.io.truth``
 (sorted keys, shortest round-trip floats): the same seed gives the same
 bytes.
@@ -28,10 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
-from calib_lib.files import staged_folder
+from calib_lib.files import check_folder_output, staged_folder
 from calib_lib.io import write_dataset_yaml, write_joints, write_tracker
 from calib_lib.io.records import Channels
-from calib_lib.io.truth import truth_path, write_truth
+from calib_lib.io.truth import check_truth_output, truth_path, write_truth
 from calib_lib.robot import codegen, kinematics
 from calib_lib.simulate import streams, truth
 from calib_lib.simulate.recording import STATIC_SPEED, Recording
@@ -67,6 +68,16 @@ def simulator_fingerprint() -> str:
     by another simulator and is simulated again (``workbook.steps.inputs``).
     """
     return codegen.fingerprint(sorted(Path(__file__).parent.glob("*.py")))
+
+
+def check_outputs(final: Path, overwrite: bool) -> None:
+    """Before writing the dataset folder ``final`` and its truth: FileExistsError when either
+    exists and ``overwrite`` is off, or the folder is not an earlier output of the simulator
+    (no marker of its kind); UsageError when the truth file lacks the simulator's header."""
+    if (final.exists() or truth_path(final).exists()) and not overwrite:
+        raise FileExistsError(f"{final}: exists; pass overwrite=True (--overwrite) to replace it")
+    check_folder_output(final, OUTPUT_KIND)
+    check_truth_output(final)
 
 
 def truth_dict(rec: Recording) -> dict:
@@ -275,8 +286,7 @@ def write_recording(
             f"tracker_format {tracker_format!r}: choose one of {', '.join(TRACKER_FILES)}"
         )
     final = Path(out_dir) / rec.name
-    if (final.exists() or truth_path(final).exists()) and not overwrite:
-        raise FileExistsError(f"{final}: exists; pass overwrite=True (--overwrite) to replace it")
+    check_outputs(final, overwrite)
     spec = dataset_spec(rec, joints_format, tracker_format, angle_unit, length_unit)
     with staged_folder(final, OUTPUT_KIND, replace=overwrite) as tmp:
         write_joints(

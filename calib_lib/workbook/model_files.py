@@ -2,8 +2,9 @@
 
 Each output file replaces only an earlier output of its kind
 (``files.check_file_output``: a positions CSV with the header ``x,y,z``, a
-targets CSV with ``q1..q6`` first, a program with its ``.changes.csv``) and is
-never, contains no and lies inside no input (``check_apart``).
+targets CSV with ``q1..q6`` first, a program with its ``.changes.csv``, that
+side table by its header) and is never, contains no and lies inside no input
+(``check_apart``); every output is checked before anything is written.
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ def _is_compensated_targets(path: Path) -> bool:
 
 
 def _is_compensated_program(path: Path) -> bool:
-    return path.with_name(path.name + ".changes.csv").is_file()
+    side = compensation_files.changes_path(path)
+    return side.is_file() and compensation_files.is_changes_table(side)
 
 
 @dataclass(frozen=True)
@@ -71,9 +73,14 @@ def compensate_program(model_file, program, frame: str, seed_joints, out) -> Wri
     """The URScript ``program`` with its pose literals compensated, and beside it
     ``<out>.changes.csv``: what changed and why a target was left as written. Its poses
     are in the base frame: ``frame`` must be "base"."""
-    check_apart(out, [model_file, program, *filter(None, [seed_joints])])
+    inputs = [model_file, program, *filter(None, [seed_joints])]
+    side = compensation_files.changes_path(out)
+    check_apart(out, inputs)
+    check_apart(side, inputs, "--out's side table")
     earlier = "a program written by calib compensate (with its .changes.csv)"
     check_file_output(out, earlier, _is_compensated_program)
+    side_kind = "a changes table of calib compensate"
+    check_file_output(side, side_kind, compensation_files.is_changes_table)
     model = models.load(model_file)
     if frame != "base":
         raise UsageError("--frame tracker: a URScript program's poses are in the base frame")

@@ -12,7 +12,7 @@ import yaml
 from batch_data import PARAMETERS, PEAK, batch_cli, fleet_datasets, read_summary
 
 from calib_lib import config
-from calib_lib.errors import DatasetError
+from calib_lib.errors import DatasetError, UsageError
 from calib_lib.simulate import fleet_members
 from calib_lib.workbook.batch import jobs, run_batch, summary
 from calib_lib.workbook.cli import main
@@ -145,3 +145,16 @@ def test_the_code_fingerprint_covers_the_whole_package_and_the_notebooks():
     assert {n for n in names if n.startswith("notebooks/")} == {
         f"notebooks/{p.name}" for p in config.NOTEBOOKS_DIR.glob("*.ipynb")
     }
+
+
+def test_the_summary_replaces_only_an_earlier_summary(tmp_path):
+    rows = [jobs.row("a", "failed", "boom", source="x")]
+    for name in (None, *summary.FILES):
+        summary.write_csv(rows, tmp_path / summary.CSV)
+        summary.write_html(rows, tmp_path / summary.HTML, f"Batch summary: {tmp_path.name}")
+        if name is None:
+            summary.check_outputs(tmp_path)  # its own earlier files: replaced
+            continue
+        (tmp_path / name).write_text("a user's own file\n")
+        with pytest.raises(UsageError, match=f"{name}: exists and is not a batch summary"):
+            summary.check_outputs(tmp_path)

@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from calib_lib.errors import DatasetError, UsageError
-from calib_lib.files import check_apart
+from calib_lib.files import check_apart, check_folder_output
 from calib_lib.workbook import metrics_file, provenance
 from calib_lib.workbook.batch import engines, jobs, summary
 from calib_lib.workbook.batch.engines import default_workers
@@ -127,6 +127,7 @@ def find_datasets(datasets=(), patterns=()) -> list[Path]:
 def plan_batch(paths, out, parameters: dict, force: bool = False) -> Plan:
     """Read every dataset, check that names are unique, decide what runs and what is skipped."""
     from calib_lib import io
+    from calib_lib.workbook.pipeline import REPORT_KIND
 
     out = Path(out).resolve()
     code = code_fingerprint()
@@ -155,6 +156,7 @@ def plan_batch(paths, out, parameters: dict, force: bool = False) -> Plan:
         sources[dataset.name] = source
         plan.position[dataset.name] = len(plan.rows)
         final = out / dataset.name
+        check_folder_output(final, REPORT_KIND)  # a user's folder there: the batch is refused
         if not force and up_to_date(final, provenance.input_hashes(dataset), parameters, code):
             columns = summary.metric_columns(metrics_file.read(RunFolder(final).metrics))
             plan.rows.append(jobs.row(dataset.name, "skipped", source=source, **columns))
@@ -205,6 +207,7 @@ def run_batch(
     if scheduler:
         engines.require_dask(scheduler)
     out = Path(out).resolve()
+    summary.check_outputs(out)
     paths = find_datasets(datasets, glob)
     plan = plan_batch(paths, out, parameters, force)
     out.mkdir(parents=True, exist_ok=True)

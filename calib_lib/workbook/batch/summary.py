@@ -8,7 +8,8 @@ axes) and ``holdout_<method>_mean3d_um``, ``elapsed_s`` (this batch's time on
 the dataset; 0 when skipped) and ``source`` (the dataset folder). Skipped
 datasets show the numbers of their existing output. Both files are written to
 a staging name and renamed (``calib_lib.files.write_text``); each replaces
-only a file, never a folder.
+only an earlier summary (by its first line: ``check_outputs``, before the
+batch runs), never a user's file or a folder.
 """
 
 from __future__ import annotations
@@ -20,11 +21,13 @@ import time
 from pathlib import Path
 from urllib.parse import quote
 
-from calib_lib.files import write_text
+from calib_lib.files import check_file_output, write_text
 
 CSV, HTML = "summary.csv", "summary.html"
 FILES = (CSV, HTML)  # no dataset of a batch may take these names
 FIXED = ("dataset", "status", "error")
+HTML_START = '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8"><title>Batch summary'
+
 MEASURED = (
     "static_count",
     "offset_s",
@@ -77,6 +80,21 @@ def _text(key: str, value) -> str:
     if isinstance(value, float):
         return f"{value:.{DECIMALS.get(key, 2)}f}"
     return str(value)
+
+
+def _starts_with(start: bytes):
+    def is_earlier(path) -> bool:
+        with open(path, "rb") as text:
+            return text.read(len(start)) == start
+
+    return is_earlier
+
+
+def check_outputs(out) -> None:
+    """UsageError when ``out/summary.csv`` or ``out/summary.html`` is not an earlier summary."""
+    kind = "a batch summary of calib batch"
+    check_file_output(Path(out) / CSV, kind, _starts_with(",".join(FIXED).encode() + b","))
+    check_file_output(Path(out) / HTML, kind, _starts_with(HTML_START.encode()))
 
 
 def write_csv(rows: list[dict], path) -> Path:

@@ -20,7 +20,12 @@ Exit status and messages on stderr:
 - ``--debug`` prints the full traceback before that line.
 
 Every output goes through ``calib_lib.files`` (staged, then renamed) and is
-checked to be apart from the command's inputs (``files.check_apart``).
+checked to be apart from the command's inputs (``files.check_apart``). Each
+command declares its outputs (``set_defaults(outputs=...)``: the paths, from its
+arguments, at or below which it writes); its handler runs inside
+``files.declared_outputs`` of them and of the generated code's cache, so a
+write anywhere else is a defect, refused. A command that declares none writes
+nothing.
 """
 
 from __future__ import annotations
@@ -31,9 +36,9 @@ import re
 import sys
 import traceback
 
-from calib_lib import __version__
+from calib_lib import __version__, config
 from calib_lib.errors import DatasetError, UsageError
-from calib_lib.files import name_problem, published_path
+from calib_lib.files import declared_outputs, name_problem, published_path
 from calib_lib.workbook.cli import fit, plan, run, sync
 from calib_lib.workbook.cli.options import settings_of as _settings
 from calib_lib.workbook.settings import PROTOCOLS
@@ -132,7 +137,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     try:
         _check_args(args)
-        args.func(args)
+        declared = getattr(args, "outputs", lambda args: [])(args)
+        with declared_outputs([*declared, config.CACHE_DIR]):  # the cache: generated code
+            args.func(args)
     except (DatasetError, UsageError) as err:
         if args.debug:
             traceback.print_exc()

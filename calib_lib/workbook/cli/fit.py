@@ -6,7 +6,7 @@
 
 from __future__ import annotations
 
-from calib_lib.workbook.cli.options import add_settings, settings_of
+from calib_lib.workbook.cli.options import add_settings, settings_of, the_out
 
 
 def _fit(args) -> None:
@@ -22,6 +22,10 @@ def _fit(args) -> None:
         exports_dir=args.exports,
     )
     print(*fitted.summary_lines(), sep="\n")
+
+
+def _fit_outputs(args) -> list:
+    return [args.out, *filter(None, [args.exports])]
 
 
 def add_fit(sub) -> None:
@@ -54,7 +58,7 @@ def add_fit(sub) -> None:
         "and kinematics.yaml (ROS ur_description style) into DIR",
     )
     add_settings(p, "fit")
-    p.set_defaults(func=_fit)
+    p.set_defaults(func=_fit, outputs=_fit_outputs)
 
 
 def _predict(args) -> None:
@@ -74,7 +78,7 @@ def add_predict(sub) -> None:
     )
     p.add_argument("--angle-unit", choices=("rad", "deg"), default="rad")
     p.add_argument("--out", required=True, help="CSV to write: x,y,z in mm, one row per input")
-    p.set_defaults(func=_predict)
+    p.set_defaults(func=_predict, outputs=the_out)
 
 
 def _compensate(args) -> None:
@@ -91,6 +95,13 @@ def _compensate(args) -> None:
     print(written.summary_line())
 
 
+def _compensate_outputs(args) -> list:
+    """The output and, for a program, its side table."""
+    from calib_lib.calibrate.compensation_files import changes_path
+
+    return [args.out, changes_path(args.out)] if args.program else [args.out]
+
+
 def add_compensate(sub) -> None:
     p = sub.add_parser("compensate", help="correct targets or a URScript program with a model")
     p.add_argument("model", help="model JSON of calib fit (geometric, hybrid or nominal)")
@@ -102,4 +113,4 @@ def add_compensate(sub) -> None:
     p.add_argument(
         "--seed-joints", help="CSV q1..q6 (rad): IK branch seed, one row or one per target"
     )
-    p.set_defaults(func=_compensate)
+    p.set_defaults(func=_compensate, outputs=_compensate_outputs)

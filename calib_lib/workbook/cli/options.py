@@ -3,6 +3,8 @@
 Each field is one option: ``--<name>`` (``_`` -> ``-``), for a boolean that is
 on by default ``--no-<name>``, and the aliases in its metadata; its default is
 the field's, its check ``RunSettings.__post_init__`` (``settings_of``).
+``the_out``: the declared outputs (``set_defaults(outputs=...)``) of a command
+that writes at or below its ``--out`` only.
 """
 
 from __future__ import annotations
@@ -29,6 +31,11 @@ def takes(command: str, field: Field) -> bool:
     if command == "sync":
         return "sync" in field.metadata
     return True
+
+
+def the_out(args) -> list:
+    """The declared outputs of a command that writes only at or below ``--out``."""
+    return [args.out]
 
 
 def add_settings(parser, command: str) -> None:

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from calib_lib.files import check_apart
+from calib_lib.workbook.cli.options import the_out
 
 
 def _sight(args):
@@ -48,13 +46,9 @@ def _iso9283_plan(args) -> None:
 
 
 def _iso9283_evaluate(args) -> None:
-    from calib_lib import io
-    from calib_lib.workbook.folder import RunFolder
-    from calib_lib.workbook.steps import iso9283
+    from calib_lib.workbook.steps.iso9283 import evaluate_into
 
-    dataset = io.load_dataset(args.dataset)
-    check_apart(args.out, [dataset.folder, *dataset.input_files, *filter(None, [args.model])])
-    step = iso9283(dataset, RunFolder(Path(args.out)), args.model or "")
+    step = evaluate_into(args.dataset, args.out, args.model)
     for stage in step.result.commanded:
         part = step.result.stage(stage)
         print(
@@ -100,7 +94,7 @@ def add_plan(sub) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="folder for program.csv, program.script, plan.json")
     _sight_options(p)
-    p.set_defaults(func=_plan)
+    p.set_defaults(func=_plan, outputs=the_out)
 
 
 def add_iso9283(sub) -> None:
@@ -121,9 +115,9 @@ def add_iso9283(sub) -> None:
         "--out", required=True, help="folder for program.script, commanded.csv, plan.json"
     )
     _sight_options(plan)
-    plan.set_defaults(func=_iso9283_plan)
+    plan.set_defaults(func=_iso9283_plan, outputs=the_out)
     evaluate = steps.add_parser("evaluate", help="AP and RP per pose, before and after")
     evaluate.add_argument("dataset", help="static dataset with pose and cycle columns")
     evaluate.add_argument("--model", help="calibrated model JSON of calib fit (for 'after')")
     evaluate.add_argument("--out", required=True, help="folder for iso9283.csv, .md, .png")
-    evaluate.set_defaults(func=_iso9283_evaluate)
+    evaluate.set_defaults(func=_iso9283_evaluate, outputs=the_out)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from calib_lib.workbook.cli.options import add_settings, settings_of
+from calib_lib.workbook.cli.options import add_settings, settings_of, the_out
 
 
 def _run_pipeline(dataset, args) -> None:
@@ -84,6 +84,7 @@ def _batch(args) -> None:
 
 def _run_options(p, command: str) -> None:
     p.add_argument("--out", default="reports", help="output folder; writes OUT/<name>/")
+    p.set_defaults(outputs=the_out)
     add_settings(p, command)
 
 

@@ -6,7 +6,7 @@ import math
 from pathlib import Path
 
 from calib_lib.errors import UsageError
-from calib_lib.workbook.cli.options import add_settings, settings_of
+from calib_lib.workbook.cli.options import add_settings, settings_of, the_out
 
 
 def _sync(args) -> None:
@@ -22,7 +22,7 @@ def add_sync(sub) -> None:
     p.add_argument("dataset", help="timeseries dataset folder")
     p.add_argument("--out", required=True, help="output folder; writes OUT/<name>/")
     add_settings(p, "sync")
-    p.set_defaults(func=_sync)
+    p.set_defaults(func=_sync, outputs=the_out)
 
 
 def _simulate(args) -> None:
@@ -110,7 +110,7 @@ def add_simulate(sub) -> None:
         help="6dof: a 6-DoF probe, the tracker file also carries its orientation qw,qx,qy,qz",
     )
     p.add_argument("--probe-sigma-deg", type=float, help="6-DoF probe orientation noise (deg)")
-    p.set_defaults(func=_simulate)
+    p.set_defaults(func=_simulate, outputs=the_out)
 
 
 def _simulate_fleet(args) -> None:
@@ -132,7 +132,7 @@ def add_simulate_fleet(sub) -> None:
     p.add_argument("--out", required=True, help="writes OUT/fleet-<seed>-<k>/ and truth files")
     p.add_argument("--scenario", default="quick", choices=["quick", "paper"])
     p.add_argument("--overwrite", action="store_true", help="replace existing datasets")
-    p.set_defaults(func=_simulate_fleet)
+    p.set_defaults(func=_simulate_fleet, outputs=the_out)
 
 
 def _iso9283_simulate(rec, args) -> None:

@@ -1,5 +1,11 @@
 """Step 05 (ISO 9283 tests only): pose accuracy AP and repeatability RP per pose, before
-calibration and, with a calibrated model, after."""
+calibration and, with a calibrated model, after.
+
+``iso9283`` writes into a run folder (the pipeline's, staged by it);
+``evaluate_into`` is ``calib iso9283 evaluate``: the step into its own folder,
+staged and published as a whole (kind ``EVALUATION_KIND``: it replaces only an
+earlier evaluation) and apart from the dataset and the model (``check_apart``).
+"""
 
 from __future__ import annotations
 
@@ -9,11 +15,13 @@ from calib_lib import io
 from calib_lib.calibrate import models
 from calib_lib.errors import DatasetError
 from calib_lib.evaluate.iso9283 import Iso9283Result, evaluate_iso9283, iso_test
-from calib_lib.files import write_text
+from calib_lib.files import check_apart, staged_folder, write_text
 from calib_lib.plots.iso9283 import attained_positions
 from calib_lib.workbook import metrics_file
 from calib_lib.workbook.folder import RunFolder, save_figure
 from calib_lib.workbook.steps.inputs import identity
+
+EVALUATION_KIND = "iso9283-evaluation"  # the .calib-output marker of evaluate_into's folder
 
 
 @dataclass(frozen=True)
@@ -57,3 +65,12 @@ def iso9283(data: io.Dataset, folder: RunFolder, model: str = "") -> IsoStep:
         iso9283=result.table.to_dict(orient="records"),
     )
     return IsoStep(data, result, figure, model and str(model).rsplit("/", 1)[-1])
+
+
+def evaluate_into(dataset_folder, out, model=None) -> IsoStep:
+    """The step on the dataset ``dataset_folder`` (with the model JSON ``model``, or before
+    calibration only) written as the folder ``out``; nothing is written when it is refused."""
+    data = io.load_dataset(dataset_folder)
+    check_apart(out, [data.folder, *data.input_files, *filter(None, [model])])
+    with staged_folder(out, EVALUATION_KIND, replace=True) as tmp:
+        return iso9283(data, RunFolder(tmp), model or "")

@@ -8,6 +8,7 @@ import sys
 import pytest
 
 from calib_lib import files
+from calib_lib.errors import UsageError
 
 
 def dead_pid() -> int:
@@ -162,3 +163,40 @@ def test_files_and_folders_get_the_users_umask(tmp_path, umask, file_mode, folde
     run = tmp_path / "run"
     assert mode(run) == folder_mode and mode(run / "sub") == folder_mode
     assert mode(run / "m.json") == file_mode and mode(run / files.MARKER) == file_mode
+
+
+def test_check_apart_sees_through_symbolic_and_hard_links(tmp_path):
+    source = tmp_path / "in.csv"
+    source.write_text("q1\n")
+    (tmp_path / "soft").symlink_to(source)
+    os.link(source, tmp_path / "hard")
+    for out in ("soft", "hard"):
+        with pytest.raises(UsageError, match="is the input"):
+            files.check_apart(tmp_path / out, [source])
+    files.check_apart(tmp_path / "absent", [source])
+
+
+def test_a_file_output_never_replaces_a_folder_or_a_foreign_file(tmp_path):
+    mine = tmp_path / "mine.csv"
+    mine.write_text("my own\n")
+    for path in (tmp_path, mine):
+        with pytest.raises(UsageError, match="not replaced|never replaces a folder"):
+            files.check_file_output(path, "a test output", lambda p: False)
+    files.check_file_output(mine, "a test output", lambda p: True)
+
+
+def test_writes_outside_the_declared_outputs_are_refused(tmp_path):
+    out = tmp_path / "out"
+    with files.declared_outputs([out]):
+        files.write_text(out / "a.txt", "inside\n")
+        with files.staged_folder(out / "f", "report") as tmp:
+            files.write_text(tmp / "b.txt", "inside a staging folder\n")
+        for write in (
+            lambda: files.write_text(tmp_path / "c.txt", "outside\n"),
+            lambda: files.staged_folder(tmp_path / "g", "report").__enter__(),
+        ):
+            with pytest.raises(RuntimeError, match="not at or below an output"):
+                write()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+    assert (out / "f" / "b.txt").is_file()
+    files.write_text(tmp_path / "c.txt", "no outputs declared: no limit\n")

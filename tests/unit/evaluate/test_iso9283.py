@@ -246,6 +246,12 @@ def test_ap_after_calibration_is_lower_than_before(simulated, tmp_path):
 
 
 def test_evaluate_rejects_a_dataset_without_pose_cycle(simulated, tmp_path, capsys):
-    args = ["iso9283", "evaluate", str(simulated / "sim-factory-seed0"), "--out", str(tmp_path)]
+    args = [
+        "iso9283",
+        "evaluate",
+        str(simulated / "sim-factory-seed0"),
+        "--out",
+        str(tmp_path / "out"),
+    ]
     assert cli.main(args) == 2
     assert "not an ISO 9283 test" in capsys.readouterr().err

@@ -7,7 +7,7 @@ from scipy.spatial.transform import Rotation
 
 from calib_lib.errors import DatasetError
 from calib_lib.evaluate import noise_floor
-from calib_lib.io.truth import read_truth, truth_path, write_truth
+from calib_lib.io.truth import HEADER, is_truth_file, read_truth, truth_path, write_truth
 from calib_lib.robot import kinematics
 from calib_lib.robot.robots import load_robot
 
@@ -48,7 +48,8 @@ def test_truth_round_trips_and_gives_the_true_model(tmp_path, frame, rng):
     content = truth_content(rotation, translation, params, {"stiffness_nm_per_rad": 2e5})
     path = write_truth(folder, content)
     assert path == tmp_path / "sim-x.truth.yaml" and not folder.exists()
-    assert path.read_text().startswith("clock:")  # sorted keys
+    assert path.read_text().startswith(HEADER + "clock:")  # the simulator's header, sorted keys
+    assert is_truth_file(path)
     truth = read_truth(folder)
     assert truth.path == path and truth.spec == content
     assert truth.robot.name == "ur5" and truth.robot.tool == tuple(TOOL)

@@ -8,10 +8,10 @@ import pytest
 import yaml
 
 from calib_lib import config
-from calib_lib.errors import DatasetError
+from calib_lib.errors import DatasetError, UsageError
 from calib_lib.files import MARKER
 from calib_lib.io import load_dataset
-from calib_lib.io.truth import read_truth, truth_path
+from calib_lib.io.truth import HEADER, read_truth, truth_path
 from calib_lib.robot import kinematics
 from calib_lib.robot.geometry import kabsch
 from calib_lib.simulate import (
@@ -388,6 +388,18 @@ def test_existing_output_is_kept_unless_overwrite(short, tmp_path):
     names = sorted(p.name for p in (tmp_path / short.name).iterdir())
     assert names == [MARKER, "dataset.yaml", "joints.txt", "tracker.csv"]
     assert sorted(p.name for p in tmp_path.iterdir()) == [short.name, f"{short.name}.truth.yaml"]
+
+
+def test_overwrite_replaces_only_a_truth_file_of_the_simulator(short, tmp_path):
+    write_recording(short, tmp_path)
+    truth = tmp_path / f"{short.name}.truth.yaml"
+    truth.write_text(truth.read_text().removeprefix(HEADER))  # as written before the header
+    write_recording(short, tmp_path, overwrite=True)
+    assert truth.read_text().startswith(HEADER)
+    truth.write_text("clock: my own notes\n")
+    with pytest.raises(UsageError, match="not a truth file of calib simulate"):
+        write_recording(short, tmp_path, overwrite=True)
+    assert truth.read_text() == "clock: my own notes\n"
 
 
 def test_overwrite_never_replaces_a_folder_it_did_not_write(short, tmp_path):
