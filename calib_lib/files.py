@@ -57,16 +57,12 @@ _DECLARED: ContextVar[tuple[Path, ...] | None] = ContextVar("declared_outputs", 
 
 
 @contextmanager
-def declared_outputs(paths) -> Iterator[None]:
-    """Within: every write of this module goes at or below one of ``paths`` (resolved;
-    UsageError naming a path that cannot be, e.g. a symbolic-link loop)."""
-    resolved = []
-    for path in paths:
-        try:
-            resolved.append(Path(path).resolve())
-        except (OSError, RuntimeError) as err:  # RuntimeError: a link loop, Python < 3.13
-            raise UsageError(f"{path}: cannot be resolved as an output ({err})") from None
-    token = _DECLARED.set(tuple(resolved))
+def declared_outputs(paths, options=None) -> Iterator[None]:
+    """Within: every write of this module goes at or below one of ``paths`` (resolved by
+    ``resolved``: a path that cannot be, e.g. a symbolic-link loop, is one line naming it
+    and its option from ``options``, a dict path -> option name)."""
+    options = options or {}
+    token = _DECLARED.set(tuple(resolved(path, options.get(path)) for path in paths))
     try:
         yield
     finally:

@@ -216,11 +216,19 @@ def test_a_link_loop_as_out_or_joints_is_one_line_naming_it(tmp_path, capsys):
 
 
 def test_a_link_loop_met_by_any_resolve_is_one_line(tmp_path, capsys):
-    """calib simulate resolves OUT/<name> where no check_apart does: the kind's mapping."""
+    """A loop at --out is named with its option (the declared outputs); one at OUT/<name>
+    is a path that exists and is not calib's: refused, one line naming it."""
     loop = _loop(tmp_path)
     status, lines = _run(["simulate", "--scenario", "quick", "--out", loop], capsys)
+    assert status == 2 and lines == [f"error: --out {loop}: a symbolic-link loop"]
+    out = tmp_path / "out"
+    out.mkdir()
+    inner = _loop(out)
+    inner.rename(out / "sim-quick-seed0")
+    status, lines = _run(["simulate", "--scenario", "quick", "--out", out], capsys)
     assert status == 2 and len(lines) == 1, lines
-    assert lines[0].startswith(f"error: {loop}") and "symbolic-link loop" in lines[0]
+    assert lines[0].startswith(f"error: {out / 'sim-quick-seed0'}: exists and is not an output")
+    assert sorted(p.name for p in out.iterdir()) == ["b", "sim-quick-seed0"]
 
 
 @pytest.mark.parametrize(
@@ -239,7 +247,7 @@ def test_a_relative_out_in_a_deleted_working_directory(tmp_path, monkeypatch, ca
     gone.rmdir()
     status, lines = _run([str(a).replace("{joints}", str(joints)) for a in command], capsys)
     assert status == 2 and len(lines) == 1, lines
-    assert lines[0].startswith(f"error: {'--out ' if command[0] == 'predict' else ''}rel")
+    assert lines[0].startswith("error: --out rel")
     assert "working directory no longer exists" in lines[0]
 
 

@@ -168,7 +168,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         _check_args(args)
         declared = getattr(args, "outputs", lambda args: [])(args)
-        with declared_outputs([*declared, config.CACHE_DIR]):  # the cache: generated code
+        options = {v: f"--{k.replace('_', '-')}" for k, v in vars(args).items() if v in declared}
+        with declared_outputs([*declared, config.CACHE_DIR], options):  # the cache: generated code
             args.func(args)
     except (DatasetError, UsageError) as err:
         if args.debug:
