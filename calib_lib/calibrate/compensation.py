@@ -18,9 +18,11 @@ known actually reaches with the nominal and the compensated joints.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import sys
+from dataclasses import dataclass, fields
 
 import numpy as np
+from tqdm import tqdm
 
 from calib_lib.errors import UsageError
 from calib_lib.robot import ik, kinematics
@@ -33,6 +35,7 @@ TOOL_DOWN = np.array([math.pi, 0.0, 0.0])  # rad, the commanded rotation vector 
 POSITION_TOL = 1e-9  # m, Newton's method stops below this position error
 ORIENTATION_TOL = 1e-9  # rad, and below this orientation error
 ITERATIONS = 20
+CHUNK = 10_000  # targets solved at once: about 100 MB of intermediate arrays
 #: smallest singular value of the 6 x 6 Jacobian (m/rad on rad/rad) below which a
 #: pose is near a singularity: a 1 mm or 1 mrad change of target needs > 50 mrad of joints
 SINGULAR = 0.02
@@ -202,19 +205,26 @@ class CompensationResult:
     status: np.ndarray
 
 
+def target_problems(positions, rotation_vectors) -> np.ndarray:
+    """Why each target (N, 3) m with a rotation vector (N, 3) rad is no pose, (N,) of str
+    ('' where it is one)."""
+    positions, vectors = np.atleast_2d(positions), np.atleast_2d(rotation_vectors)
+    out = np.full(len(positions), "", dtype=object)
+    with np.errstate(invalid="ignore", over="ignore"):
+        turn = (np.max(np.abs(vectors), axis=1) > 2 * math.pi) | (
+            np.linalg.norm(vectors, axis=1) > 2 * math.pi
+        )
+        out[turn] = "a rotation vector longer than 2 pi rad (in degrees?)"
+        out[np.max(np.abs(positions), axis=1) > MAX_COORDINATE_M] = (
+            f"a coordinate beyond {MAX_COORDINATE_M:g} m"
+        )
+    out[~np.isfinite(np.hstack([positions, vectors])).all(axis=1)] = "not a finite number"
+    return out
+
+
 def target_problem(position, rotation_vector) -> str:
     """Why a target (3,) m with a rotation vector (3,) rad is no pose ('' when it is one)."""
-    values = np.concatenate([position, rotation_vector])
-    if not np.all(np.isfinite(values)):
-        return "not a finite number"
-    if np.max(np.abs(position)) > MAX_COORDINATE_M:
-        return f"a coordinate beyond {MAX_COORDINATE_M:g} m"
-    if (
-        np.max(np.abs(rotation_vector)) > 2 * math.pi
-        or np.linalg.norm(rotation_vector) > 2 * math.pi
-    ):
-        return "a rotation vector longer than 2 pi rad (in degrees?)"
-    return ""
+    return target_problems(position, rotation_vector)[0]
 
 
 def _as_targets(targets, rotation_vectors) -> tuple[np.ndarray, np.ndarray]:
@@ -228,9 +238,10 @@ def _as_targets(targets, rotation_vectors) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(
             f"rotation_vectors: expected shape {targets.shape}, got {rotation_vectors.shape}"
         )
-    for k, (position, vector) in enumerate(zip(targets, rotation_vectors, strict=True)):
-        if problem := target_problem(position, vector):
-            raise ValueError(f"target {k}: {problem}")
+    problems = target_problems(targets, rotation_vectors)
+    if problems.any():
+        k = int(np.flatnonzero(problems)[0])
+        raise ValueError(f"target {k}: {problems[k]}")
     return targets, rotation_vectors
 
 
@@ -245,7 +256,12 @@ def to_base_frame(model, positions, rotation_vectors=None):
 
 
 def compensate_targets(
-    model, targets, rotation_vectors=None, q_seed=None, joint_limit: float = JOINT_LIMIT
+    model,
+    targets,
+    rotation_vectors=None,
+    q_seed=None,
+    joint_limit: float = JOINT_LIMIT,
+    progress: bool = False,
 ) -> CompensationResult:
     """Compensated joints and commanded poses of tool targets in the model's base frame.
 
@@ -258,19 +274,43 @@ def compensate_targets(
         q_seed: (6,) or (N, 6) rad; the IK branch (and turn of each joint)
             nearest to it is used (default ``HOME_Q``).
         joint_limit: |q| above it (rad) is the status ``joint limit``.
+        progress: a progress bar on stderr when there is more than one chunk.
 
     The model puts the tool point at the target and the tool orientation is
     the commanded one to POSITION_TOL and ORIENTATION_TOL, or the status says
     why not; unreachable targets get NaN joints and poses, never a nearby pose.
+    The targets are solved CHUNK at a time (memory bounded; each target's
+    result does not depend on the others).
     """
     targets, rotation_vectors = _as_targets(targets, rotation_vectors)
     try:
         ik.check_ur_structure(model.robot)
     except ValueError as err:
         raise UsageError(f"compensation needs the analytic IK of a UR-type arm: {err}") from None
-    frame = base_frame(model)
     n = len(targets)
     seed = np.broadcast_to(HOME_Q if q_seed is None else np.asarray(q_seed, dtype=float), (n, 6))
+    shown = progress and n > CHUNK
+    parts = []
+    with tqdm(total=n, desc="compensate", unit="target", file=sys.stderr, disable=not shown) as bar:
+        for k in range(0, n, CHUNK):
+            part = slice(k, k + CHUNK)
+            parts.append(
+                _compensate_chunk(
+                    model, targets[part], rotation_vectors[part], seed[part], joint_limit
+                )
+            )
+            bar.update(len(parts[-1].q))
+    if len(parts) == 1:
+        return parts[0]
+    return CompensationResult(
+        *(np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(CompensationResult))
+    )
+
+
+def _compensate_chunk(model, targets, rotation_vectors, seed, joint_limit) -> CompensationResult:
+    """``compensate_targets`` of checked targets (N, 3), vectors (N, 3) and seeds (N, 6)."""
+    frame = base_frame(model)
+    n = len(targets)
     rotations = np.array([rotation_vector_matrix(w) for w in rotation_vectors]).reshape(n, 3, 3)
     poses = np.zeros((n, 4, 4))
     poses[:, :3, :3], poses[:, :3, 3], poses[:, 3, 3] = rotations, targets, 1.0

@@ -24,7 +24,7 @@ from calib_lib.calibrate.compensation import (
     TOOL_DOWN,
     CompensationResult,
     compensate_targets,
-    target_problem,
+    target_problems,
     to_base_frame,
 )
 from calib_lib.errors import DatasetError
@@ -57,11 +57,23 @@ CHANGE_COLUMNS = [
     "reason",
 ]
 TCP_TOL = 1e-6  # m and rad: a program's set_tcp must be the model's tool point to this
+#: targets of one file (rows of a CSV, pose literals of a program); about 40 s of work on
+#: the 2-core benchmark machine (benchmarks/bench_compensation_inputs.py)
+MAX_TARGETS = 100_000
+
+
+def _check_count(path, n: int, what: str) -> None:
+    """DatasetError for more than MAX_TARGETS targets in one file."""
+    if n > MAX_TARGETS:
+        raise DatasetError(
+            path, f"{n} {what}, more than the limit of {MAX_TARGETS} per file; split it"
+        )
 
 
 def read_targets(path) -> tuple[np.ndarray, np.ndarray | None]:
     """Target positions (N, 3) m and rotation vectors (N, 3) rad or None, from a CSV."""
     table = read_table(Path(path), delimiter=",")
+    _check_count(table.path, len(table.lines), "targets")
     require_columns(table, XYZ)
     check_units(table, XYZ, "mm", "length_unit")
     given = [c for c in ROTATION if c in table.columns]
@@ -70,10 +82,12 @@ def read_targets(path) -> tuple[np.ndarray, np.ndarray | None]:
     check_units(table, given, "rad", "angle_unit")
     positions = check_lengths(table.path, columns_array(table, XYZ), "mm", locators(table, XYZ)[1])
     vectors = columns_array(table, ROTATION) if given else None
-    for k, position in enumerate(positions):
-        vector = TOOL_DOWN if vectors is None else vectors[k]
-        if problem := target_problem(position, vector):
-            raise DatasetError(table.path, f"line {table.lines[k]}: {problem}")
+    problems = target_problems(
+        positions, np.broadcast_to(TOOL_DOWN, positions.shape) if vectors is None else vectors
+    )
+    if problems.any():
+        k = int(np.flatnonzero(problems)[0])
+        raise DatasetError(table.path, f"line {table.lines[k]}: {problems[k]}")
     return positions, vectors
 
 
@@ -89,17 +103,19 @@ def read_seed(path, rows: int | None) -> np.ndarray:
 
 
 def compensate_file(
-    model, path, frame: str = "base", seed_path=None
+    model, path, frame: str = "base", seed_path=None, progress: bool = True
 ) -> tuple[np.ndarray, CompensationResult]:
     """(targets (N, 3) m in the base frame, ``compensate_targets``) of a targets CSV.
 
-    ``frame`` is that of the file: "base" or "tracker" (positions and rotations).
+    ``frame`` is that of the file: "base" or "tracker" (positions and rotations);
+    ``progress``: a progress bar on stderr for more than ``compensation.CHUNK`` targets.
     """
     positions, rotation_vectors = read_targets(path)
     if frame == "tracker":
         positions, rotation_vectors = to_base_frame(model, positions, rotation_vectors)
     seed = None if seed_path is None else read_seed(seed_path, len(positions))
-    return positions, compensate_targets(model, positions, rotation_vectors, seed)
+    result = compensate_targets(model, positions, rotation_vectors, seed, progress=progress)
+    return positions, result
 
 
 def write_targets(out, result: CompensationResult, targets_base: np.ndarray) -> Path:
@@ -131,21 +147,25 @@ def _check_tcps(path, found: urscript.ProgramTargets, tool) -> None:
             )
 
 
-def compensate_program(model, text: str, path=None, q_seed=None) -> tuple[str, pd.DataFrame]:
+def compensate_program(
+    model, text: str, path=None, q_seed=None, progress: bool = True
+) -> tuple[str, pd.DataFrame]:
     """(rewritten program, side table ``CHANGE_COLUMNS``) of a URScript program's text.
 
-    A target's seed is its get_inverse_kin qnear, else ``q_seed`` (6,) rad.
+    A target's seed is its get_inverse_kin qnear, else ``q_seed`` (6,) rad; all the
+    literals are solved in one vectorised call (``progress`` as in ``compensate_file``).
     """
-    found = urscript.find_targets(text)
+    found = urscript.find_targets(text, path)
     _check_tcps(path, found, model.robot.tool)
-    targets = [_checked(t) for t in found.targets]
+    targets = _checked(found.targets)
     chosen = [t for t in targets if not t.reason]
+    _check_count(path, len(chosen), "pose literals")
     result = None
     if chosen:
         values = np.array([t.literal.values for t in chosen])
         seed = HOME_Q if q_seed is None else np.asarray(q_seed, dtype=float)
         seeds = np.array([seed if t.seed is None else t.seed for t in chosen])
-        result = compensate_targets(model, values[:, :3], values[:, 3:], seeds)
+        result = compensate_targets(model, values[:, :3], values[:, 3:], seeds, progress=progress)
     rows, changes, k = [], [], 0
     for target in targets:
         row = {"line": target.line, "target": target.context, "old": target.text, "new": ""}
@@ -167,12 +187,17 @@ def compensate_program(model, text: str, path=None, q_seed=None) -> tuple[str, p
     return urscript.rewrite(text, changes), pd.DataFrame(rows, columns=CHANGE_COLUMNS)
 
 
-def _checked(target: urscript.Target) -> urscript.Target:
-    """The target, with the reason why its literal is no pose (``target_problem``)."""
-    if target.reason:
-        return target
-    values = target.literal.values
-    return replace(target, reason=target_problem(values[:3], values[3:]))
+def _checked(targets: list[urscript.Target]) -> list[urscript.Target]:
+    """The targets, each with the reason why its literal is no pose (``target_problems``)."""
+    chosen = [k for k, t in enumerate(targets) if not t.reason]
+    if not chosen:
+        return targets
+    values = np.array([targets[k].literal.values for k in chosen])
+    out = list(targets)
+    for k, problem in zip(chosen, target_problems(values[:, :3], values[:, 3:]), strict=True):
+        if problem:
+            out[k] = replace(targets[k], reason=problem)
+    return out
 
 
 def read_program(path) -> str:
@@ -180,6 +205,7 @@ def read_program(path) -> str:
     path = Path(path)
     if not path.is_file():
         raise DatasetError(path, "program file not found" if not path.exists() else "not a file")
+    urscript.check_size(path, path.stat().st_size)
     try:
         return path.read_bytes().decode("utf-8")
     except UnicodeDecodeError as err:

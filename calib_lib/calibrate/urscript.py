@@ -18,21 +18,26 @@ byte of the program (comments, strings, spacing, line ends) stays as it was.
 
 from __future__ import annotations
 
+import itertools
 import re
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
+from calib_lib.errors import DatasetError
+
 _TOKEN = re.compile(
     r"""(?P<comment>\#[^\n]*)
-    |(?P<string>"(?:[^"\\\n]|\\.)*"|'(?:[^'\\\n]|\\.)*')
+    |(?P<string>"(?:[^"\\\n]|\\[^\n])*"?|'(?:[^'\\\n]|\\[^\n])*'?)
     |(?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)
     |(?P<name>[A-Za-z_]\w*)
     |(?P<newline>\n)
     |(?P<space>[ \t\r\f\v]+)
     |(?P<op>==|!=|<=|>=|.)""",
-    re.VERBOSE | re.DOTALL,
-)
+    re.VERBOSE,
+)  # no repetition crosses a newline, so one pass is linear; a string without its closing
+# quote runs to the end of its line (a string still: never read as code)
 #: parameters of the moves in URScript's order; the target ones are in TARGET_PARAMS
 PARAMS = {
     "movel": ("pose", "a", "v", "t", "r"),
@@ -43,13 +48,16 @@ PARAMS = {
 }
 TARGET_PARAMS = ("pose", "q", "pose_via", "pose_to", "x")
 DECIMALS = 10  # digits after the point of rewritten numbers: 5e-11 m or rad
+MAX_PROGRAM_BYTES = 16_000_000  # a larger program is refused before it is read
+MAX_LINE_CHARS = 100_000  # characters of one line
+MAX_DEPTH = 100  # brackets ( [ open at once
 
 
-@dataclass(frozen=True)
-class Token:
+class Token(NamedTuple):
     kind: str
     text: str
     start: int
+    line: int
 
     @property
     def end(self) -> int:
@@ -89,211 +97,283 @@ class ProgramTargets:
     tcps: list[tuple[int, str, np.ndarray | None]]  # (line, text, p[...] values or None)
 
 
+def check_size(path, size: int) -> None:
+    """DatasetError for a program of more than MAX_PROGRAM_BYTES bytes."""
+    if size > MAX_PROGRAM_BYTES:
+        raise DatasetError(
+            path,
+            f"{size / 1e6:.1f} MB, larger than the limit of {MAX_PROGRAM_BYTES / 1e6:g} MB "
+            "for a program",
+        )
+
+
+def _tokens(text: str):
+    """Tokens of ``text`` with their line numbers, in one pass."""
+    line = 1
+    for match in _TOKEN.finditer(text):
+        kind = match.lastgroup
+        yield Token(kind, match.group(), match.start(), line)
+        line += kind == "newline"
+
+
 def tokenize(text: str) -> list[Token]:
     """Every character of ``text`` in exactly one token, in order."""
-    return [Token(m.lastgroup, m.group(), m.start()) for m in _TOKEN.finditer(text)]
+    return list(_tokens(text))
 
 
-def _statements(tokens: list[Token]) -> list[list[Token]]:
-    """Code tokens (no spaces, comments) split at newlines outside brackets."""
-    out, current, depth = [], [], 0
-    for token in tokens:
-        if token.kind in ("space", "comment"):
+def _check_lines(text: str, path) -> None:
+    for number, line in enumerate(text.split("\n"), start=1):
+        if len(line) > MAX_LINE_CHARS:
+            raise DatasetError(
+                path,
+                f"line {number}: {len(line)} characters, longer than the limit of "
+                f"{MAX_LINE_CHARS} for a line of a program",
+            )
+
+
+def _statements(text: str, path):
+    """Code tokens (no spaces, comments) of each statement: split at newlines outside
+    brackets; DatasetError for brackets nested deeper than MAX_DEPTH."""
+    current, depth = [], 0
+    for token in _tokens(text):
+        kind = token.kind
+        if kind == "space" or kind == "comment":
             continue
-        if token.kind == "newline":
-            if depth == 0:
-                out.append(current)
+        if kind == "newline":
+            if depth == 0 and current:
+                yield _Statement(text, current)
                 current = []
             continue
         if token.text in "([":
             depth += 1
+            if depth > MAX_DEPTH:
+                raise DatasetError(
+                    path,
+                    f"line {token.line}: brackets nested deeper than the limit of {MAX_DEPTH} "
+                    "for a program",
+                )
         elif token.text in ")]":
             depth = max(depth - 1, 0)
         current.append(token)
-    return [s for s in out + [current] if s]
+    if current:
+        yield _Statement(text, current)
 
 
-def _closing(tokens: list[Token], open_at: int) -> int:
-    """Index of the bracket that closes tokens[open_at] (len(tokens) when unclosed)."""
-    depth = 0
-    for k in range(open_at, len(tokens)):
-        if tokens[k].text in "([":
-            depth += 1
-        elif tokens[k].text in ")]":
-            depth -= 1
-            if depth == 0:
-                return k
-    return len(tokens)
+class _Statement:
+    """A statement's code tokens, each bracket's closing bracket and its own commas.
 
+    An expression is a range [lo, hi) of token indices.
+    """
 
-def _split_commas(tokens: list[Token]) -> list[list[Token]]:
-    """Items of a bracketed list's inside, split at its own commas."""
-    items, current, depth = [], [], 0
-    for token in tokens:
-        if token.text in "([":
-            depth += 1
-        elif token.text in ")]":
-            depth -= 1
-        if token.text == "," and depth == 0:
-            items.append(current)
-            current = []
-        else:
-            current.append(token)
-    return items + [current]
+    def __init__(self, text: str, tokens: list[Token]):
+        self.text, self.tokens = text, tokens
+        self.closes: dict[int, int] = {}  # opening index -> closing index
+        self.commas: dict[int, list[int]] = {}  # opening index -> indices of its own commas
+        stack = []
+        for k, token in enumerate(tokens):
+            if token.text in "([":
+                stack.append(k)
+                self.commas[k] = []
+            elif token.text in ")]":
+                if stack:
+                    self.closes[stack.pop()] = k
+            elif token.text == "," and stack:
+                self.commas[stack[-1]].append(k)
 
+    def closing(self, k: int) -> int:
+        """Index of the bracket that closes tokens[k] (len(tokens) when unclosed)."""
+        return self.closes.get(k, len(self.tokens))
 
-def _line(text: str, offset: int) -> int:
-    return text.count("\n", 0, offset) + 1
+    def items(self, k: int) -> list[tuple[int, int]]:
+        """Ranges of the items inside the bracket tokens[k], split at its own commas."""
+        bounds = [k, *self.commas[k], self.closing(k)]
+        return [(a + 1, b) for a, b in itertools.pairwise(bounds)]
 
+    def source(self, lo: int, hi: int) -> str:
+        hi = min(hi, len(self.tokens))
+        return self.text[self.tokens[lo].start : self.tokens[hi - 1].end] if hi > lo else ""
 
-def _source(text: str, tokens: list[Token]) -> str:
-    return text[tokens[0].start : tokens[-1].end] if tokens else ""
-
-
-def _number(item: list[Token]) -> float | None:
-    """The value of an item that is a plain number with an optional sign, else None."""
-    if len(item) == 2 and item[0].text in "+-" and item[1].kind == "number":
-        return float(item[1].text) * (-1 if item[0].text == "-" else 1)
-    if len(item) == 1 and item[0].kind == "number":
-        return float(item[0].text)
-    return None
-
-
-def _whole(expr: list[Token], opener: str) -> bool:
-    """Whether expr is one bracketed list opened by its first token ``opener``."""
-    return bool(expr) and expr[0].text == opener and _closing(expr, 0) == len(expr) - 1
-
-
-def _pose_literal(text: str, expr: list[Token]) -> PoseLiteral | None:
-    """The PoseLiteral of an expression that is exactly p[...], else None."""
-    if len(expr) < 3 or expr[0].text != "p" or not _whole(expr[1:], "["):
+    def number(self, lo: int, hi: int) -> float | None:
+        """The value of an item that is a plain number with an optional sign, else None."""
+        t = self.tokens
+        if hi - lo == 2 and t[lo].text in "+-" and t[lo + 1].kind == "number":
+            return float(t[lo + 1].text) * (-1 if t[lo].text == "-" else 1)
+        if hi - lo == 1 and t[lo].kind == "number":
+            return float(t[lo].text)
         return None
-    items = _split_commas(expr[2:-1])
-    values = [_number(item) for item in items]
-    start, end = expr[0].start, expr[-1].end
-    problem = ""
-    if len(items) != 6:
-        problem = f"{len(items)} components, a pose has 6"
-    elif None in values:
-        k = values.index(None)
-        problem = f"component {k + 1} ({_source(text, items[k]) or 'empty'}) is not a number"
-    spans = tuple((item[0].start, item[-1].end) for item in items if item)
-    return PoseLiteral(
-        start,
-        end,
-        _line(text, start),
-        text[start:end],
-        None if problem else np.array(values, dtype=float),
-        spans,
-        problem,
-    )
 
+    def whole(self, lo: int, hi: int, opener: str) -> bool:
+        """Whether [lo, hi) is one bracketed list opened by its first token ``opener``."""
+        return hi > lo and self.tokens[lo].text == opener and self.closing(lo) == hi - 1
 
-def _joint_list(expr: list[Token]) -> np.ndarray | None:
-    """Values of an expression that is exactly [n1, ..., n6] of plain numbers, else None."""
-    if not _whole(expr, "["):
+    def pose_literal(self, lo: int, hi: int) -> PoseLiteral | None:
+        """The PoseLiteral of an expression that is exactly p[...], else None."""
+        t = self.tokens
+        if hi - lo < 3 or t[lo].text != "p" or not self.whole(lo + 1, hi, "["):
+            return None
+        items = self.items(lo + 1)
+        values = [self.number(a, b) for a, b in items]
+        start, end = t[lo].start, t[hi - 1].end
+        problem = ""
+        if len(items) != 6:
+            problem = f"{len(items)} components, a pose has 6"
+        elif None in values:
+            k = values.index(None)
+            problem = f"component {k + 1} ({self.source(*items[k]) or 'empty'}) is not a number"
+        spans = tuple((t[a].start, t[b - 1].end) for a, b in items if b > a)
+        return PoseLiteral(
+            start,
+            end,
+            t[lo].line,
+            self.text[start:end],
+            None if problem else np.array(values, dtype=float),
+            spans,
+            problem,
+        )
+
+    def joint_list(self, lo: int, hi: int) -> np.ndarray | None:
+        """Values of an expression that is exactly [n1, ..., n6] of plain numbers, else None."""
+        if not self.whole(lo, hi, "["):
+            return None
+        values = [self.number(a, b) for a, b in self.items(lo)]
+        return None if len(values) != 6 or None in values else np.array(values, dtype=float)
+
+    def is_inverse_kin(self, lo: int, hi: int) -> bool:
+        return (
+            hi - lo > 2
+            and self.tokens[lo].text == "get_inverse_kin"
+            and self.whole(lo + 1, hi, "(")
+        )
+
+    def assignment(self) -> tuple[str, int] | None:
+        """(variable, index where the expression starts) of ``[global|local] name = ...``."""
+        t = self.tokens
+        head = 1 if t[0].text in ("global", "local") else 0
+        if len(t) > head + 2 and t[head].kind == "name" and t[head + 1].text == "=":
+            return t[head].text, head + 2
         return None
-    values = [_number(item) for item in _split_commas(expr[1:-1])]
-    return None if len(values) != 6 or None in values else np.array(values, dtype=float)
+
+    def calls(self):
+        """(name, line, args: parameter -> range, call's opening index) of its moves."""
+        t = self.tokens
+        for i in range(len(t) - 1):
+            if t[i].kind != "name" or t[i].text not in PARAMS or t[i + 1].text != "(":
+                continue
+            params, args = PARAMS[t[i].text], {}
+            for k, (a, b) in enumerate(self.items(i + 1)):
+                if b - a > 1 and t[a].kind == "name" and t[a + 1].text == "=":
+                    args[t[a].text] = (a + 2, b)
+                elif k < len(params):
+                    args[params[k]] = (a, b)
+            yield t[i].text, t[i].line, args
+
+    def tcp_calls(self) -> list[tuple[int, str, np.ndarray | None]]:
+        """(line, call text, p[...] values or None) of each set_tcp call."""
+        t, out = self.tokens, []
+        for i in range(len(t) - 1):
+            if t[i].text == "set_tcp" and t[i + 1].text == "(":
+                close = self.closing(i + 1)
+                literal = self.pose_literal(i + 2, close)
+                values = None if literal is None else literal.values
+                out.append((t[i].line, self.source(i, close + 1), values))
+        return out
+
+    def other_uses(self, target_uses: set[int], out: dict) -> None:
+        """Add to ``out`` variable -> (line, statement span) of its first use other than as a
+        whole target (tokens at the indices ``target_uses``)."""
+        t = self.tokens
+        assignment = self.assignment()
+        skip = assignment[1] if assignment else 0
+        span = (t[0].start, t[-1].end)
+        for k in range(skip, len(t)):
+            token = t[k]
+            following = t[k + 1].text if k + 1 < len(t) else ""
+            if token.kind != "name" or k in target_uses or following in ("(", "="):
+                continue
+            if token.text == "p" and following == "[":
+                continue
+            if token.text not in out:
+                out[token.text] = (token.line, span)
 
 
 @dataclass(frozen=True)
-class _Call:
-    name: str
+class _Assigned:
+    """What an assignment's expression is: a pose literal, a bracketed list, joint values."""
+
     line: int
-    args: dict  # parameter name -> expression tokens (target and qnear/tcp only)
-    span: tuple[int, int]  # token indices of the call within its statement
+    literal: PoseLiteral | None
+    bracketed: bool
+    joints: np.ndarray | None
 
 
-def _calls(text: str, statement: list[Token]) -> list[_Call]:
-    out = []
-    for i, token in enumerate(statement[:-1]):
-        if token.kind != "name" or token.text not in PARAMS or statement[i + 1].text != "(":
-            continue
-        close = _closing(statement, i + 1)
-        params, args = PARAMS[token.text], {}
-        for k, item in enumerate(_split_commas(statement[i + 2 : close])):
-            if len(item) > 1 and item[0].kind == "name" and item[1].text == "=":
-                args[item[0].text] = item[2:]
-            elif k < len(params):
-                args[params[k]] = item
-        out.append(_Call(token.text, _line(text, token.start), args, (i, close)))
-    return out
+def find_targets(text: str, path=None) -> ProgramTargets:
+    """The targets of a URScript program and its set_tcp calls (module docstring).
 
-
-def _assignment(statement: list[Token]) -> tuple[str, list[Token]] | None:
-    """(variable, expression) of ``[global|local] name = expression``, else None."""
-    head = 1 if statement[0].text in ("global", "local") else 0
-    if (
-        len(statement) > head + 2
-        and statement[head].kind == "name"
-        and statement[head + 1].text == "="
-    ):
-        return statement[head].text, statement[head + 2 :]
-    return None
-
-
-def _is_inverse_kin(expr: list[Token]) -> bool:
-    return len(expr) > 2 and expr[0].text == "get_inverse_kin" and _whole(expr[1:], "(")
-
-
-def find_targets(text: str) -> ProgramTargets:
-    """The targets of a URScript program and its set_tcp calls (module docstring)."""
-    statements = _statements(tokenize(text))
-    assigned: dict[str, list[tuple[int, list[Token]]]] = {}
-    direct, seeds, tcps = [], {}, []
-    target_uses: set[int] = set()  # token starts of variables used as whole targets
+    One pass over the text, linear in its length. Raises DatasetError naming ``path``
+    and the line for a line longer than MAX_LINE_CHARS or brackets nested deeper than
+    MAX_DEPTH.
+    """
+    _check_lines(text, path)
+    assigned: dict[str, list[_Assigned]] = {}
+    direct, seeds, tcps, other_uses = [], {}, [], {}
     target_names: set[str] = set()
-    for statement in statements:
-        assignment = _assignment(statement)
+    for st in _statements(text, path):
+        assignment = st.assignment()
         if assignment:
-            name, expr = assignment
-            assigned.setdefault(name, []).append((_line(text, statement[0].start), expr))
-        for call in _calls(text, statement):
-            seed = _joint_list(call.args.get("qnear", []))
-            qnear = call.args.get("qnear", [])
-            if seed is None and len(qnear) == 1:
-                seed = qnear[0].text  # a variable: resolved below
+            name, lo = assignment
+            hi = len(st.tokens)
+            assigned.setdefault(name, []).append(
+                _Assigned(
+                    st.tokens[0].line,
+                    st.pose_literal(lo, hi),
+                    st.whole(lo, hi, "["),
+                    st.joint_list(lo, hi),
+                )
+            )
+        target_uses = set()  # indices of variables used as whole targets
+        for call, line, args in st.calls():
+            qnear = args.get("qnear", (0, 0))
+            seed = st.joint_list(*qnear)
+            if seed is None and qnear[1] - qnear[0] == 1:
+                seed = st.tokens[qnear[0]].text  # a variable: resolved below
             for param in TARGET_PARAMS:
-                expr = call.args.get(param)
-                if not expr:
+                lo, hi = args.get(param, (0, 0))
+                if hi <= lo:
                     continue
-                context = call.name if param in ("pose", "q", "x") else f"{call.name} {param}"
-                if "tcp" in call.args:
+                context = call if param in ("pose", "q", "x") else f"{call} {param}"
+                source = st.source(lo, hi)
+                if "tcp" in args:
                     reason = "its own tcp: the compensation holds for the model's tool point"
-                    direct.append(
-                        Target(call.line, context, _source(text, expr), None, None, reason)
-                    )
+                    direct.append(Target(line, context, source, None, None, reason))
                     continue
-                if len(expr) == 1 and expr[0].kind == "name":
-                    target_uses.add(expr[0].start)
-                    target_names.add(expr[0].text)
+                literal = st.pose_literal(lo, hi)
+                if literal is not None:
+                    direct.append((line, context, source, literal, seed))
+                elif st.whole(lo, hi, "[") or st.is_inverse_kin(lo, hi):
+                    continue  # joint space, or a get_inverse_kin call listed on its own
+                elif hi - lo == 1 and st.tokens[lo].kind == "name":
+                    name = st.tokens[lo].text
+                    target_uses.add(lo)
+                    target_names.add(name)
                     if isinstance(seed, (str, np.ndarray)):
-                        seeds.setdefault(expr[0].text, seed)
-                direct.append((call, context, expr, seed))
-        tcps += _tcp_calls(text, statement)
-    other_uses = _other_uses(text, statements, target_uses)
+                        seeds.setdefault(name, seed)
+                    direct.append((line, context, source, name, None))
+                else:
+                    reason = "a pose computed at run time"
+                    direct.append(Target(line, context, source, None, None, reason))
+        tcps += st.tcp_calls()
+        st.other_uses(target_uses, other_uses)
     targets = []
     for entry in direct:
         if isinstance(entry, Target):
             targets.append(entry)
             continue
-        call, context, expr, seed = entry
-        seed = _resolve_seed(seed, assigned)
-        literal = _pose_literal(text, expr)
-        source = _source(text, expr)
-        if literal is not None:
-            targets.append(Target(call.line, context, source, literal, seed, literal.problem))
-        elif _joint_list(expr) is not None or _whole(expr, "[") or _is_inverse_kin(expr):
-            continue  # joint space, or a get_inverse_kin call listed on its own
-        elif len(expr) == 1 and expr[0].kind == "name":
-            reason = _variable_problem(text, expr[0].text, assigned)
-            if reason:
-                targets.append(Target(call.line, context, source, None, None, reason))
-        else:
-            targets.append(
-                Target(call.line, context, source, None, None, "a pose computed at run time")
-            )
+        line, context, source, what, seed = entry
+        if isinstance(what, PoseLiteral):
+            seed = _resolve_seed(seed, assigned)
+            targets.append(Target(line, context, source, what, seed, what.problem))
+        elif reason := _variable_problem(what, assigned):
+            targets.append(Target(line, context, source, None, None, reason))
     moved_to = {name: assigned[name] for name in target_names if name in assigned}
     seeds = {name: _resolve_seed(seed, assigned) for name, seed in seeds.items()}
     targets += _variable_targets(text, moved_to, other_uses, seeds)
@@ -301,74 +381,45 @@ def find_targets(text: str) -> ProgramTargets:
     return ProgramTargets(targets, tcps)
 
 
-def _tcp_calls(text, statement) -> list[tuple[int, str, np.ndarray | None]]:
-    """(line, call text, p[...] values or None) of each set_tcp call of a statement."""
-    out = []
-    for i, token in enumerate(statement[:-1]):
-        if token.text == "set_tcp" and statement[i + 1].text == "(":
-            close = _closing(statement, i + 1)
-            literal = _pose_literal(text, statement[i + 2 : close])
-            values = None if literal is None else literal.values
-            out.append((_line(text, token.start), _source(text, statement[i : close + 1]), values))
-    return out
-
-
-def _other_uses(text, statements, target_uses) -> dict[str, tuple[int, str]]:
-    """Variable -> (line, statement) of its first use other than as a whole target."""
-    out = {}
-    for statement in statements:
-        lhs = _assignment(statement)
-        skip = 2 + (statement[0].text in ("global", "local")) if lhs else 0
-        for k, token in enumerate(statement[skip:], start=skip):
-            following = statement[k + 1].text if k + 1 < len(statement) else ""
-            if token.kind != "name" or token.start in target_uses or following in ("(", "="):
-                continue
-            if token.text == "p" and following == "[":
-                continue
-            out.setdefault(token.text, (_line(text, token.start), _source(text, statement)))
-    return out
-
-
 def _resolve_seed(seed, assigned) -> np.ndarray | None:
     """A qnear seed: joint values, or a variable assigned one joint literal once."""
     if isinstance(seed, str):
         values = assigned.get(seed, [])
-        return _joint_list(values[0][1]) if len(values) == 1 else None
+        return values[0].joints if len(values) == 1 else None
     return seed
 
 
-def _variable_problem(text: str, name: str, assigned) -> str:
+def _variable_problem(name: str, assigned) -> str:
     """Why a variable used as a target is not compensated where it is used ('' if it is
     handled at its assignments: pose literals, or joint space)."""
     values = assigned.get(name, [])
     if not values:
         return f"{name} is not assigned in the program (a parameter or computed at run time)"
-    kinds = [_pose_literal(text, expr) is not None or _whole(expr, "[") for _, expr in values]
-    if all(kinds):
-        return ""
-    line, expr = values[kinds.index(False)]
-    return f"{name} is assigned a pose computed at run time on line {line}"
+    for value in values:
+        if value.literal is None and not value.bracketed:
+            return f"{name} is assigned a pose computed at run time on line {value.line}"
+    return ""
 
 
 def _variable_targets(text, assigned, other_uses, seeds) -> list[Target]:
     """Targets of the pose literals assigned to variables that moves go to."""
     out = []
     for name, values in assigned.items():
-        literals = [(line, _pose_literal(text, expr)) for line, expr in values]
-        if all(literal is None for _, literal in literals):
+        literals = [value.literal for value in values]
+        if all(literal is None for literal in literals):
             continue
         reason = ""
-        computed = [line for line, literal in literals if literal is None]
+        computed = [value.line for value in values if value.literal is None]
         if computed:
             reason = f"{name} is also assigned a computed value on line {computed[0]}"
         elif name in other_uses:
-            line, statement = other_uses[name]
+            line, (start, end) = other_uses[name]
             reason = (
-                f"{name} is also used in '{statement}' on line {line}; compensating "
+                f"{name} is also used in '{text[start:end]}' on line {line}; compensating "
                 "its literal would move that too"
             )
         seed = seeds.get(name)
-        for _, literal in literals:
+        for literal in literals:
             if literal is not None:
                 why = reason or literal.problem
                 out.append(Target(literal.line, f"{name} =", literal.text, literal, seed, why))

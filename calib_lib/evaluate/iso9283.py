@@ -26,6 +26,7 @@ after. All results in mm.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import pandas as pd
@@ -53,10 +54,18 @@ class IsoTest:
     robot: Robot
     name: str
 
+    @cached_property
+    def rows(self) -> dict[str, np.ndarray]:
+        """Row indices of each pose (in file order), poses in the order they first appear."""
+        index: dict[str, list[int]] = {}
+        for k, name in enumerate(self.pose.tolist()):
+            index.setdefault(name, []).append(k)
+        return {name: np.array(rows) for name, rows in index.items()}
+
     @property
     def pose_names(self) -> list[str]:
         """Pose names in the order they first appear."""
-        return list(dict.fromkeys(self.pose.tolist()))
+        return list(self.rows)
 
 
 def iso_test(dataset: Dataset) -> IsoTest | None:
@@ -136,17 +145,16 @@ class Iso9283Result:
 
 def _pose_rows(test: IsoTest, commanded: np.ndarray, stage: str) -> list[dict]:
     rows = []
-    for name in test.pose_names:
-        mask = test.pose == name
-        spread = np.linalg.norm(commanded[mask] - commanded[mask].mean(axis=0), axis=1).max()
+    for name, index in test.rows.items():
+        spread = np.linalg.norm(commanded[index] - commanded[index].mean(axis=0), axis=1).max()
         if spread > MAX_COMMANDED_SPREAD_M:
             raise DatasetError(
                 test.samples.path,
                 f"pose {name}: its rows' joint angles command positions "
                 f"{1e3 * spread:.3f} mm apart; the rows of one pose need the same commanded joints",
             )
-        attained = test.samples.xyz[mask]
-        ap = pose_accuracy(commanded[mask].mean(axis=0), attained)
+        attained = test.samples.xyz[index]
+        ap = pose_accuracy(commanded[index].mean(axis=0), attained)
         rp = pose_repeatability(attained)
         values = dict(
             zip(
@@ -155,7 +163,7 @@ def _pose_rows(test: IsoTest, commanded: np.ndarray, stage: str) -> list[dict]:
                 strict=True,
             )
         )
-        rows.append({"pose": name, "stage": stage, "n_cycles": int(mask.sum()), **values})
+        rows.append({"pose": name, "stage": stage, "n_cycles": len(index), **values})
     return rows
 
 
@@ -175,8 +183,8 @@ def evaluate_iso9283(test: IsoTest | Dataset, model=None) -> Iso9283Result:
                 "not an ISO 9283 test: a static dataset whose poses.csv has pose and "
                 "cycle columns (data/README.md)",
             )
-    for name in test.pose_names:
-        n = int(np.sum(test.pose == name))
+    for name, rows in test.rows.items():
+        n = len(rows)
         if n < MIN_CYCLES:
             raise DatasetError(
                 test.samples.path,
@@ -188,9 +196,9 @@ def evaluate_iso9283(test: IsoTest | Dataset, model=None) -> Iso9283Result:
         stages["after"] = np.asarray(models.predict_samples(model, test.samples), dtype=float)
     rows = [row for stage, cmd in stages.items() for row in _pose_rows(test, cmd, stage)]
     table = pd.DataFrame(rows, columns=["pose", "stage", *COLUMNS])
-    attained = {name: test.samples.xyz[test.pose == name] for name in test.pose_names}
+    attained = {name: test.samples.xyz[rows] for name, rows in test.rows.items()}
     commanded = {
-        stage: {name: cmd[test.pose == name].mean(axis=0) for name in test.pose_names}
+        stage: {name: cmd[rows].mean(axis=0) for name, rows in test.rows.items()}
         for stage, cmd in stages.items()
     }
     return Iso9283Result(test.name, table, attained, commanded)

@@ -8,13 +8,14 @@ import numpy as np
 from calib_lib.evaluate.iso9283 import Iso9283Result
 
 STAGE_STYLE = {"before": ("tab:red", "nominal"), "after": ("tab:blue", "calibrated")}
+MAX_POSES = 10  # poses drawn (ISO 9283 has 5); the table has them all
 
 
 def attained_positions(result: Iso9283Result):
     """Per pose (columns) and plane (rows x-y, x-z): the attained positions minus the
     commanded position of each stage (um), the barycentre (cross) and a circle of radius
-    RP_l about it."""
-    names = list(result.attained)
+    RP_l about it; the first MAX_POSES poses."""
+    names = list(result.attained)[:MAX_POSES]
     fig, axes = plt.subplots(2, len(names), figsize=(2.6 * len(names), 5.4), squeeze=False)
     angle = np.linspace(0, 2 * np.pi, 100)
     for column, name in enumerate(names):
@@ -43,8 +44,10 @@ def attained_positions(result: Iso9283Result):
             ax.grid(True, alpha=0.3)
         axes[0, column].set_title(name)
     axes[0, 0].legend(fontsize=7)
+    shown = "" if len(names) == len(result.attained) else f" (first {len(names)} of "
+    shown += f"{len(result.attained)} poses)" if shown else ""
     fig.suptitle(
-        f"ISO 9283 test {result.name}: attained positions about the commanded one (+), "
+        f"ISO 9283 test {result.name}{shown}: attained positions about the commanded one (+), "
         "barycentre (x), circle RP_l"
     )
     fig.tight_layout()

@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 
 from calib_lib import io
-from calib_lib.calibrate import iso9283_plan, models
+from calib_lib.calibrate import iso9283_plan, models, planning
 from calib_lib.calibrate.line_of_sight import LineOfSight
 from calib_lib.errors import DatasetError
 from calib_lib.evaluate.iso9283 import IsoTest, evaluate_iso9283, iso_test
 from calib_lib.io import StaticSamples
+from calib_lib.plots.iso9283 import MAX_POSES, attained_positions
 from calib_lib.robot import ik, kinematics
 from calib_lib.robot.iso9283_cube import IsoCube, in_region, largest_cube, pose_positions
 from calib_lib.robot.robots import load_robot
@@ -249,3 +250,26 @@ def test_evaluate_rejects_a_dataset_without_pose_cycle(simulated, tmp_path, caps
     args = ["iso9283", "evaluate", str(simulated / "sim-factory-seed0"), "--out", str(tmp_path)]
     assert cli.main(args) == 2
     assert "not an ISO 9283 test" in capsys.readouterr().err
+
+
+def test_many_poses_evaluate_linearly_and_the_figure_draws_a_few(rng):
+    q = planning.candidate_poses(ROBOT, 400, seed=4)
+    rows_q = np.vstack([q, q])
+    xyz = kinematics.fk(ROBOT, rows_q) + 20e-6 * rng.standard_normal((len(rows_q), 3))
+    names = np.array([f"P{k}" for k in range(400)] * 2)
+    order = rng.permutation(len(names))  # rows in any order
+    samples = StaticSamples(rows_q[order], xyz[order], np.zeros(len(names), dtype=int))
+    test = IsoTest(samples, names[order], np.repeat([1, 2], 400)[order], ROBOT, "many")
+    result = evaluate_iso9283(test)
+    table = result.stage("before")
+    assert list(table.index) == list(dict.fromkeys(names[order].tolist()))
+    nominal = models.fit("nominal", samples, ROBOT)
+    for name in ("P0", "P123", "P399"):
+        rows = np.flatnonzero(names[order] == name)
+        commanded = nominal.predict(samples.q[rows]).mean(axis=0)
+        expected = reference_statistics(1e3 * commanded, 1e3 * samples.xyz[rows])
+        for column, value in expected.items():
+            assert table.loc[name, column] == pytest.approx(value, abs=1e-9)
+    figure = attained_positions(result)
+    assert len(figure.axes) == 2 * MAX_POSES
+    assert f"(first {MAX_POSES} of 400 poses)" in figure._suptitle.get_text()
