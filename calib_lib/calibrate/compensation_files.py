@@ -57,7 +57,7 @@ CHANGE_COLUMNS = [
     "reason",
 ]
 TCP_TOL = 1e-6  # m and rad: a program's set_tcp must be the model's tool point to this
-#: targets of one file (rows of a CSV, pose literals of a program); about 40 s of work on
+#: targets of one file (rows of a CSV, pose literals of a program); about 20 s of work on
 #: the 2-core benchmark machine (benchmarks/bench_compensation_inputs.py)
 MAX_TARGETS = 100_000
 
@@ -176,15 +176,15 @@ def compensate_program(
             new = np.concatenate([result.positions[k], result.rotation_vectors[k]])
             row["residual_mm"] = result.residual_m[k] * 1e3
             if status == OK:
-                changes.append((target.literal, new))
                 row["new"] = urscript.rewritten_literal(target.literal, new)
+                changes.append((target.literal, row["new"]))
                 row["status"] = "compensated"
                 row["correction_mm"] = np.linalg.norm(new[:3] - target.literal.values[:3]) * 1e3
             else:
                 row["reason"] = status
             k += 1
         rows.append(row)
-    return urscript.rewrite(text, changes), pd.DataFrame(rows, columns=CHANGE_COLUMNS)
+    return urscript.splice(text, changes), pd.DataFrame(rows, columns=CHANGE_COLUMNS)
 
 
 def _checked(targets: list[urscript.Target]) -> list[urscript.Target]:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import itertools
 import re
+import string
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -28,16 +29,21 @@ import numpy as np
 from calib_lib.errors import DatasetError
 
 _TOKEN = re.compile(
-    r"""(?P<comment>\#[^\n]*)
-    |(?P<string>"(?:[^"\\\n]|\\[^\n])*"?|'(?:[^'\\\n]|\\[^\n])*'?)
-    |(?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)
-    |(?P<name>[A-Za-z_]\w*)
-    |(?P<newline>\n)
-    |(?P<space>[ \t\r\f\v]+)
-    |(?P<op>==|!=|<=|>=|.)""",
+    r"""\#[^\n]*
+    |"(?:[^"\\\n]|\\[^\n])*"?|'(?:[^'\\\n]|\\[^\n])*'?
+    |(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?
+    |[A-Za-z_]\w*
+    |\n
+    |[ \t\r\f\v]+
+    |==|!=|<=|>=|.""",
     re.VERBOSE,
-)  # no repetition crosses a newline, so one pass is linear; a string without its closing
-# quote runs to the end of its line (a string still: never read as code)
+)  # comment, string, number, name, newline, spaces, operator (``_kind``): no repetition
+# crosses a newline, so one pass is linear; a string without its closing quote runs to
+# the end of its line (a string still: never read as code)
+_NAME_START = frozenset(string.ascii_letters + "_")
+_SKIPPED = frozenset("# \t\r\f\v")  # the first characters of comments and spaces
+_OPEN, _CLOSE = frozenset("(["), frozenset(")]")
+BLOCK = 1 << 20  # characters tokenised at once (whole lines)
 #: parameters of the moves in URScript's order; the target ones are in TARGET_PARAMS
 PARAMS = {
     "movel": ("pose", "a", "v", "t", "r"),
@@ -107,18 +113,47 @@ def check_size(path, size: int) -> None:
         )
 
 
+def _kind(token: str) -> str:
+    """The kind of a token of ``_TOKEN``, from its first character."""
+    c = token[0]
+    if c in _NAME_START:
+        return "name"
+    if c.isdecimal() or (c == "." and len(token) > 1):
+        return "number"
+    if c == "#":
+        return "comment"
+    if c in "\"'":
+        return "string"
+    if c == "\n":
+        return "newline"
+    return "space" if c in _SKIPPED else "op"
+
+
+def _blocks(text: str):
+    """(offset, text) of pieces of about BLOCK characters that end at a line end."""
+    start = 0
+    while start < len(text):
+        end = text.find("\n", start + BLOCK)
+        end = len(text) if end < 0 else end + 1
+        yield start, text[start:end]
+        start = end
+
+
 def _tokens(text: str):
-    """Tokens of ``text`` with their line numbers, in one pass."""
-    line = 1
-    for match in _TOKEN.finditer(text):
-        kind = match.lastgroup
-        yield Token(kind, match.group(), match.start(), line)
-        line += kind == "newline"
+    """(token, offset) of every token of ``text``, in one pass."""
+    for offset, block in _blocks(text):
+        tokens = _TOKEN.findall(block)
+        starts = itertools.accumulate(map(len, tokens), initial=offset)  # one more: the end
+        yield from zip(tokens, starts, strict=False)
 
 
 def tokenize(text: str) -> list[Token]:
     """Every character of ``text`` in exactly one token, in order."""
-    return list(_tokens(text))
+    out, line = [], 1
+    for token, start in _tokens(text):
+        out.append(Token(_kind(token), token, start, line))
+        line += token == "\n"
+    return out
 
 
 def _check_lines(text: str, path) -> None:
@@ -132,99 +167,105 @@ def _check_lines(text: str, path) -> None:
 
 
 def _statements(text: str, path):
-    """Code tokens (no spaces, comments) of each statement: split at newlines outside
-    brackets; DatasetError for brackets nested deeper than MAX_DEPTH."""
-    current, depth = [], 0
-    for token in _tokens(text):
-        kind = token.kind
-        if kind == "space" or kind == "comment":
+    """Each statement (code tokens, split at newlines outside brackets) with its brackets
+    matched, in one pass; DatasetError for brackets nested deeper than MAX_DEPTH."""
+    st, stack, line = _Statement(text), [], 1
+    for token, start in _tokens(text):
+        c = token[0]
+        if c == "\n":
+            line += 1
+            if not stack and st.texts:
+                yield st
+                st = _Statement(text)
             continue
-        if kind == "newline":
-            if depth == 0 and current:
-                yield _Statement(text, current)
-                current = []
+        if c in _SKIPPED:
             continue
-        if token.text in "([":
-            depth += 1
-            if depth > MAX_DEPTH:
+        k = len(st.texts)
+        if token in _OPEN:
+            stack.append(k)
+            st.commas[k] = []
+            if len(stack) > MAX_DEPTH:
                 raise DatasetError(
                     path,
-                    f"line {token.line}: brackets nested deeper than the limit of {MAX_DEPTH} "
+                    f"line {line}: brackets nested deeper than the limit of {MAX_DEPTH} "
                     "for a program",
                 )
-        elif token.text in ")]":
-            depth = max(depth - 1, 0)
-        current.append(token)
-    if current:
-        yield _Statement(text, current)
+        elif token in _CLOSE:
+            if stack:
+                st.closes[stack.pop()] = k
+        elif token == ",":
+            if stack:
+                st.commas[stack[-1]].append(k)
+        elif c in _NAME_START:
+            st.names.append(k)
+        st.texts.append(token)
+        st.starts.append(start)
+        st.lines.append(line)
+    if st.texts:
+        yield st
 
 
 class _Statement:
-    """A statement's code tokens, each bracket's closing bracket and its own commas.
+    """A statement's code tokens (texts, offsets, lines), each bracket's closing bracket,
+    its own commas, and the indices of the names. An expression is a range [lo, hi) of
+    token indices."""
 
-    An expression is a range [lo, hi) of token indices.
-    """
-
-    def __init__(self, text: str, tokens: list[Token]):
-        self.text, self.tokens = text, tokens
+    def __init__(self, text: str):
+        self.text = text
+        self.texts: list[str] = []
+        self.starts: list[int] = []
+        self.lines: list[int] = []
         self.closes: dict[int, int] = {}  # opening index -> closing index
         self.commas: dict[int, list[int]] = {}  # opening index -> indices of its own commas
-        stack = []
-        for k, token in enumerate(tokens):
-            if token.text in "([":
-                stack.append(k)
-                self.commas[k] = []
-            elif token.text in ")]":
-                if stack:
-                    self.closes[stack.pop()] = k
-            elif token.text == "," and stack:
-                self.commas[stack[-1]].append(k)
+        self.names: list[int] = []
+
+    def end(self, k: int) -> int:
+        return self.starts[k] + len(self.texts[k])
 
     def closing(self, k: int) -> int:
-        """Index of the bracket that closes tokens[k] (len(tokens) when unclosed)."""
-        return self.closes.get(k, len(self.tokens))
+        """Index of the bracket that closes token k (len(texts) when unclosed)."""
+        return self.closes.get(k, len(self.texts))
 
     def items(self, k: int) -> list[tuple[int, int]]:
-        """Ranges of the items inside the bracket tokens[k], split at its own commas."""
+        """Ranges of the items inside the bracket k, split at its own commas."""
         bounds = [k, *self.commas[k], self.closing(k)]
         return [(a + 1, b) for a, b in itertools.pairwise(bounds)]
 
     def source(self, lo: int, hi: int) -> str:
-        hi = min(hi, len(self.tokens))
-        return self.text[self.tokens[lo].start : self.tokens[hi - 1].end] if hi > lo else ""
+        hi = min(hi, len(self.texts))
+        return self.text[self.starts[lo] : self.end(hi - 1)] if hi > lo else ""
 
     def number(self, lo: int, hi: int) -> float | None:
         """The value of an item that is a plain number with an optional sign, else None."""
-        t = self.tokens
-        if hi - lo == 2 and t[lo].text in "+-" and t[lo + 1].kind == "number":
-            return float(t[lo + 1].text) * (-1 if t[lo].text == "-" else 1)
-        if hi - lo == 1 and t[lo].kind == "number":
-            return float(t[lo].text)
+        t = self.texts
+        if hi - lo == 2 and t[lo] in ("+", "-") and _kind(t[lo + 1]) == "number":
+            return float(t[lo + 1]) * (-1 if t[lo] == "-" else 1)
+        if hi - lo == 1 and _kind(t[lo]) == "number":
+            return float(t[lo])
         return None
 
     def whole(self, lo: int, hi: int, opener: str) -> bool:
         """Whether [lo, hi) is one bracketed list opened by its first token ``opener``."""
-        return hi > lo and self.tokens[lo].text == opener and self.closing(lo) == hi - 1
+        return hi > lo and self.texts[lo] == opener and self.closing(lo) == hi - 1
 
     def pose_literal(self, lo: int, hi: int) -> PoseLiteral | None:
         """The PoseLiteral of an expression that is exactly p[...], else None."""
-        t = self.tokens
-        if hi - lo < 3 or t[lo].text != "p" or not self.whole(lo + 1, hi, "["):
+        if hi - lo < 3 or self.texts[lo] != "p" or not self.whole(lo + 1, hi, "["):
             return None
         items = self.items(lo + 1)
         values = [self.number(a, b) for a, b in items]
-        start, end = t[lo].start, t[hi - 1].end
+        start, end = self.starts[lo], self.end(hi - 1)
         problem = ""
         if len(items) != 6:
             problem = f"{len(items)} components, a pose has 6"
         elif None in values:
             k = values.index(None)
             problem = f"component {k + 1} ({self.source(*items[k]) or 'empty'}) is not a number"
-        spans = tuple((t[a].start, t[b - 1].end) for a, b in items if b > a)
+        spans = tuple((self.starts[a], self.end(b - 1)) for a, b in items if b > a)
         return PoseLiteral(
             start,
             end,
-            t[lo].line,
+            self.lines[lo],
             self.text[start:end],
             None if problem else np.array(values, dtype=float),
             spans,
@@ -239,61 +280,58 @@ class _Statement:
         return None if len(values) != 6 or None in values else np.array(values, dtype=float)
 
     def is_inverse_kin(self, lo: int, hi: int) -> bool:
-        return (
-            hi - lo > 2
-            and self.tokens[lo].text == "get_inverse_kin"
-            and self.whole(lo + 1, hi, "(")
-        )
+        return hi - lo > 2 and self.texts[lo] == "get_inverse_kin" and self.whole(lo + 1, hi, "(")
 
     def assignment(self) -> tuple[str, int] | None:
         """(variable, index where the expression starts) of ``[global|local] name = ...``."""
-        t = self.tokens
-        head = 1 if t[0].text in ("global", "local") else 0
-        if len(t) > head + 2 and t[head].kind == "name" and t[head + 1].text == "=":
-            return t[head].text, head + 2
+        t = self.texts
+        head = 1 if t[0] in ("global", "local") else 0
+        if len(t) > head + 2 and t[head][0] in _NAME_START and t[head + 1] == "=":
+            return t[head], head + 2
         return None
 
+    def _called(self, names):
+        """(name index, opening index) of each call of one of ``names``."""
+        t = self.texts
+        return [(k - 1, k) for k in self.commas if k and t[k] == "(" and t[k - 1] in names]
+
     def calls(self):
-        """(name, line, args: parameter -> range, call's opening index) of its moves."""
-        t = self.tokens
-        for i in range(len(t) - 1):
-            if t[i].kind != "name" or t[i].text not in PARAMS or t[i + 1].text != "(":
-                continue
-            params, args = PARAMS[t[i].text], {}
-            for k, (a, b) in enumerate(self.items(i + 1)):
-                if b - a > 1 and t[a].kind == "name" and t[a + 1].text == "=":
-                    args[t[a].text] = (a + 2, b)
+        """(name, line, args: parameter -> range) of its moves."""
+        t = self.texts
+        for i, opening in self._called(PARAMS):
+            params, args = PARAMS[t[i]], {}
+            for k, (a, b) in enumerate(self.items(opening)):
+                if b - a > 1 and t[a][0] in _NAME_START and t[a + 1] == "=":
+                    args[t[a]] = (a + 2, b)
                 elif k < len(params):
                     args[params[k]] = (a, b)
-            yield t[i].text, t[i].line, args
+            yield t[i], self.lines[i], args
 
     def tcp_calls(self) -> list[tuple[int, str, np.ndarray | None]]:
         """(line, call text, p[...] values or None) of each set_tcp call."""
-        t, out = self.tokens, []
-        for i in range(len(t) - 1):
-            if t[i].text == "set_tcp" and t[i + 1].text == "(":
-                close = self.closing(i + 1)
-                literal = self.pose_literal(i + 2, close)
-                values = None if literal is None else literal.values
-                out.append((t[i].line, self.source(i, close + 1), values))
+        out = []
+        for i, opening in self._called(("set_tcp",)):
+            close = self.closing(opening)
+            literal = self.pose_literal(i + 2, close)
+            values = None if literal is None else literal.values
+            out.append((self.lines[i], self.source(i, close + 1), values))
         return out
 
     def other_uses(self, target_uses: set[int], out: dict) -> None:
         """Add to ``out`` variable -> (line, statement span) of its first use other than as a
-        whole target (tokens at the indices ``target_uses``)."""
-        t = self.tokens
+        whole target (the names at the indices ``target_uses``)."""
+        t = self.texts
         assignment = self.assignment()
         skip = assignment[1] if assignment else 0
-        span = (t[0].start, t[-1].end)
-        for k in range(skip, len(t)):
-            token = t[k]
-            following = t[k + 1].text if k + 1 < len(t) else ""
-            if token.kind != "name" or k in target_uses or following in ("(", "="):
+        span = (self.starts[0], self.end(len(t) - 1))
+        for k in self.names:
+            if k < skip or k in target_uses:
                 continue
-            if token.text == "p" and following == "[":
+            following = t[k + 1] if k + 1 < len(t) else ""
+            if following in ("(", "=") or (t[k] == "p" and following == "["):
                 continue
-            if token.text not in out:
-                out[token.text] = (token.line, span)
+            if t[k] not in out:
+                out[t[k]] = (self.lines[k], span)
 
 
 @dataclass(frozen=True)
@@ -321,10 +359,10 @@ def find_targets(text: str, path=None) -> ProgramTargets:
         assignment = st.assignment()
         if assignment:
             name, lo = assignment
-            hi = len(st.tokens)
+            hi = len(st.texts)
             assigned.setdefault(name, []).append(
                 _Assigned(
-                    st.tokens[0].line,
+                    st.lines[0],
                     st.pose_literal(lo, hi),
                     st.whole(lo, hi, "["),
                     st.joint_list(lo, hi),
@@ -335,7 +373,7 @@ def find_targets(text: str, path=None) -> ProgramTargets:
             qnear = args.get("qnear", (0, 0))
             seed = st.joint_list(*qnear)
             if seed is None and qnear[1] - qnear[0] == 1:
-                seed = st.tokens[qnear[0]].text  # a variable: resolved below
+                seed = st.texts[qnear[0]]  # a variable: resolved below
             for param in TARGET_PARAMS:
                 lo, hi = args.get(param, (0, 0))
                 if hi <= lo:
@@ -351,8 +389,8 @@ def find_targets(text: str, path=None) -> ProgramTargets:
                     direct.append((line, context, source, literal, seed))
                 elif st.whole(lo, hi, "[") or st.is_inverse_kin(lo, hi):
                     continue  # joint space, or a get_inverse_kin call listed on its own
-                elif hi - lo == 1 and st.tokens[lo].kind == "name":
-                    name = st.tokens[lo].text
+                elif hi - lo == 1 and st.texts[lo][0] in _NAME_START:
+                    name = st.texts[lo]
                     target_uses.add(lo)
                     target_names.add(name)
                     if isinstance(seed, (str, np.ndarray)):
@@ -435,20 +473,22 @@ def format_number(value: float) -> str:
 
 def rewrite(text: str, changes: list[tuple[PoseLiteral, np.ndarray]]) -> str:
     """The program with the numbers of each literal replaced by new values (6,)."""
+    return splice(text, [(literal, rewritten_literal(literal, v)) for literal, v in changes])
+
+
+def splice(text: str, replacements: list[tuple[PoseLiteral, str]]) -> str:
+    """The program with each literal (none overlapping) replaced by a new text."""
     pieces, last = [], 0
-    spans = sorted(
-        (span, value)
-        for literal, values in changes
-        for span, value in zip(literal.spans, values, strict=True)
-    )
-    for (start, end), value in spans:
-        pieces += [text[last:start], format_number(value)]
-        last = end
+    for literal, new in sorted(replacements, key=lambda change: change[0].start):
+        pieces += [text[last : literal.start], new]
+        last = literal.end
     return "".join(pieces) + text[last:]
 
 
 def rewritten_literal(literal: PoseLiteral, values: np.ndarray) -> str:
-    """The text of one literal after ``rewrite``."""
-    shifted = [(s - literal.start, e - literal.start) for s, e in literal.spans]
-    moved = PoseLiteral(0, len(literal.text), 1, literal.text, None, tuple(shifted))
-    return rewrite(literal.text, [(moved, values)])
+    """The text of one literal with the numbers of its components replaced by ``values``."""
+    pieces, last = [], literal.start
+    for (start, end), value in zip(literal.spans, values, strict=True):
+        pieces += [literal.text[last - literal.start : start - literal.start], format_number(value)]
+        last = end
+    return "".join(pieces) + literal.text[last - literal.start :]
