@@ -1,8 +1,12 @@
 """Dataset folders: ``dataset.yaml`` and the files it names (schema in data/README.md).
 
-Relative file and robot paths resolve against the dataset folder. The spec is
-checked as a whole before any data file is read; every problem is a
-DatasetError naming dataset.yaml (or the data file at fault).
+Relative file and robot paths resolve against the dataset folder, once, when
+it is read: the robot YAML's absolute path is kept (``Dataset.robot_model``)
+for the notebooks, which run in notebooks/. The spec is checked as a whole
+before any data file is read; every problem is a DatasetError naming
+dataset.yaml (or the data file at fault). Last, the data's units are checked
+against the nominal robot (``validate.check_units``: a length unit
+declared wrongly scales every position).
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from calib_lib.io.jacobi import read_jacobi
 from calib_lib.io.poses import read_poses
 from calib_lib.io.records import Dataset
 from calib_lib.io.streams import JOINT_FORMATS, TRACKER_FORMATS, read_joints, read_tracker
-from calib_lib.io.validate import ANGLE_UNITS, LENGTH_UNITS
+from calib_lib.io.validate import ANGLE_UNITS, LENGTH_UNITS, check_units
 from calib_lib.reading import load_yaml
 from calib_lib.robot.robots import BUILTIN, Robot, builtin_names, load_robot
 
@@ -73,7 +77,7 @@ def load_dataset(folder) -> Dataset:
     data = {"joints": None, "tracker": None, "poses": None}
     if "joints" in files:
         entry = spec["joints"]
-        data["joints"] = read_joints(
+        joints = data["joints"] = read_joints(
             files["joints"],
             entry.get("format", "csv"),
             entry.get("angle_unit", "rad"),
@@ -81,17 +85,21 @@ def load_dataset(folder) -> Dataset:
             entry.get("topic", "/joint_states"),
         )
         entry = spec["tracker"]
-        data["tracker"] = _with_sigmas(
+        tracker = data["tracker"] = _with_sigmas(
             read_tracker(files["tracker"], entry.get("format", "csv"), entry["length_unit"]), entry
+        )
+        check_units(
+            files["tracker"], robot, joints.q, tracker.xyz, entry["length_unit"], paired=False
         )
     else:
         entry = spec["poses"]
-        data["poses"] = _with_sigmas(
+        poses = data["poses"] = _with_sigmas(
             POSE_READERS[entry.get("format", "csv")](
                 files["poses"], entry["angle_unit"], entry["length_unit"], robot.n_joints
             ),
             entry,
         )
+        check_units(files["poses"], robot, poses.q, poses.xyz, entry["length_unit"])
     inputs = (yaml_path, *([robot_file] if robot_file else []), *files.values())
     return Dataset(
         folder,
@@ -103,6 +111,7 @@ def load_dataset(folder) -> Dataset:
         spec,
         **data,
         input_files=inputs,
+        robot_model=str(robot_file.absolute()) if robot_file else spec["robot"],
     )
 
 

@@ -149,7 +149,9 @@ class Dataset:
     ``robot`` has the dataset's tool offset applied; ``spec`` is the parsed
     yaml; a timeseries dataset has ``joints`` and ``tracker``, a static one
     ``poses`` (its static samples, ready to fit); ``input_files`` lists
-    every file read (yaml, data, robot file).
+    every file read (yaml, data, robot file). ``robot_model`` is the robot as
+    a notebook or another dataset.yaml names it wherever it runs: the built-in
+    name, or the robot YAML's absolute path.
     """
 
     folder: Path
@@ -163,3 +165,4 @@ class Dataset:
     tracker: TrackerStream | None
     poses: StaticSamples | None
     input_files: tuple[Path, ...]
+    robot_model: str

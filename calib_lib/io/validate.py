@@ -21,6 +21,14 @@ Rules (documented in data/README.md):
 - spread: static positions (of the robot's nominal FK, m) whose second
   largest RMS spread about their mean is below 1 mm lie at one place or on a
   line; no registration to the tracker can be fitted to them.
+- units against the robot (``check_units``, at load time): a length unit
+  declared wrongly (cm as mm) scales every position; angles in another unit
+  than declared make the positions follow no pose of the robot. The measured
+  positions' RMS spread about their mean over that of the nominal FK of the
+  joint angles (a rigid motion keeps it) must lie within 1/``MAX_SCALE_FACTOR``
+  and ``MAX_SCALE_FACTOR``; for static samples (positions and angles of the
+  same instants) the residual of a rigid registration of the FK scaled by that
+  ratio must stay below ``MAX_RESIDUAL_FRACTION`` of the spread.
 """
 
 from __future__ import annotations
@@ -33,6 +41,7 @@ import numpy as np
 
 from calib_lib.errors import DatasetError
 from calib_lib.io.records import NO_CHANNELS, Channels, JointStream, TrackerStream, frozen_array
+from calib_lib.robot.geometry import kabsch
 
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
@@ -44,6 +53,17 @@ MAX_BACKWARD_FRACTION = 0.01
 MIN_SPREAD_M = 1e-3
 MAX_POSITION_M = 100.0
 MAX_TIME_S = 1e10
+#: measured spread over the nominal FK's: a rigid motion keeps it, errors of
+#: the model change it by a few percent (the real UR5 data: 1.001); a length
+#: unit mistaken is a factor of 10 (cm), 25.4 (inch) or 1000 (m vs mm)
+MAX_SCALE_FACTOR = 2.0
+#: residual RMS of the scaled rigid registration over the measured spread:
+#: millimetres over hundreds (the real UR5 data: 0.0035); at 0.5 the
+#: positions do not follow the joint angles (angle unit, robot, joint order)
+MAX_RESIDUAL_FRACTION = 0.5
+#: metres per unit that a length may have been recorded in
+RECORDED_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3, "inch": 0.0254, "um": 1e-6}
+MAX_UNIT_POSES = 20_000  # joint samples the FK spread is computed from (evenly spaced)
 
 Locate = Callable[[int, int], str]  # (row, column index) -> "line 5, column 'q2'"
 
@@ -122,6 +142,66 @@ def check_spread(positions: np.ndarray, path=None) -> None:
             f"{1e3 * spread[:2].round(6)} mm); a registration to the tracker "
             "needs poses spread in space",
         )
+
+
+def check_units(path, robot, q, xyz, length_unit: str, paired: bool = True) -> None:
+    """DatasetError naming ``path`` when positions xyz (N, 3) m and joint angles
+    q (M, n) rad disagree with the nominal robot's size (rules in the module doc).
+
+    paired: row k of q and of xyz are the same instant (static samples); else
+    two streams of one motion (a recording), compared by their spread only.
+    length_unit: the unit dataset.yaml declares for the positions (m or mm).
+    """
+    from calib_lib.robot import kinematics  # here: it imports SymPy, the readers need none
+
+    xyz = np.asarray(xyz, dtype=float)
+    q = np.asarray(q, dtype=float)
+    if not paired:
+        xyz = xyz[np.isfinite(xyz).all(axis=1)]
+        q = q[np.isfinite(q).all(axis=1)]
+        q = q[np.linspace(0, len(q) - 1, min(len(q), MAX_UNIT_POSES)).astype(int)]
+    if len(q) < 3 or len(xyz) < 3:
+        return
+    nominal = kinematics.fk(robot, q)
+    spread_fk, spread = _spread(nominal), _spread(xyz)
+    if spread_fk < MIN_SPREAD_M or spread == 0:
+        return
+    scale = spread / spread_fk
+    if paired:
+        rotation, shift = kabsch(scale * nominal, xyz)
+        moved = scale * nominal @ rotation.T + shift
+        residual = math.sqrt(np.mean(np.sum((xyz - moved) ** 2, axis=1)))
+        if residual > MAX_RESIDUAL_FRACTION * spread:
+            raise DatasetError(
+                path,
+                f"the positions do not follow {robot.name}'s nominal FK of the joint angles "
+                f"(registration residual {residual * 1e3:.0f} mm, {residual / spread:.0%} of "
+                "their spread): angles in another unit than declared, another robot, or "
+                "joints in another order?",
+            )
+    if 1 / MAX_SCALE_FACTOR <= scale <= MAX_SCALE_FACTOR:
+        return
+    size = f"{scale:.3g}x too large" if scale > 1 else f"{1 / scale:.3g}x too small"
+    where = "at the same joint angles" if paired else "of the joint stream"
+    raise DatasetError(
+        path,
+        f"positions look {size} for {robot.name} (their spread is {scale:.3g} of the "
+        f"nominal FK's {where}): {_likely_unit(length_unit, scale)}",
+    )
+
+
+def _spread(points: np.ndarray) -> float:
+    """RMS distance (m) of points (N, 3) from their mean."""
+    return math.sqrt(np.mean(np.sum((points - points.mean(axis=0)) ** 2, axis=1)))
+
+
+def _likely_unit(declared: str, scale: float) -> str:
+    """The unit the positions were likely recorded in, as a question."""
+    metres = RECORDED_UNITS[declared] / scale  # per unit of the file
+    for name, value in RECORDED_UNITS.items():
+        if abs(math.log(metres / value)) < math.log(1.25) and name != declared:
+            return f"recorded in {name} but declared {declared}?"
+    return f"a wrong length_unit (declared {declared}) or robot model?"
 
 
 def time_order(path: Path, t: np.ndarray, locate_row: Callable[[int], str]):

@@ -48,16 +48,13 @@ def save(result: SyncResult, dataset, folder) -> Path:
         spec = {
             "name": dataset.name,
             "kind": "static",
-            "robot": dataset.spec["robot"],
+            "robot": dataset.robot_model,
             "poses": {"file": "poses.csv", "angle_unit": "rad", "length_unit": "mm"},
             "source": dataset.source,
         }
         for key in ("tool_offset_m", "citation"):
             if dataset.spec.get(key) is not None:
                 spec[key] = dataset.spec[key]
-        robot_path = Path(str(spec["robot"]))
-        if not robot_path.is_absolute() and (dataset.folder / robot_path).is_file():
-            spec["robot"] = str((dataset.folder / robot_path).resolve())
         io.write_dataset_yaml(tmp, spec)
         summary = result.summary() | {
             "settings": asdict(result.settings),

@@ -139,8 +139,10 @@ def export_html(
 
 
 def run_kinematics_report(robot: str, out: Path) -> Path:
-    """Notebook 00 for a robot into <out>/kinematics-<robot>/ (notebook + report.html)."""
+    """Notebook 00 for a robot into <out>/kinematics-<robot>/ (notebook + report.html);
+    a robot YAML's relative path is taken against the caller's working directory."""
     if str(robot).lower() not in BUILTIN:  # a robot YAML file: an input
+        robot = str(Path(robot).expanduser().absolute())
         check_apart(out, [robot])
     final = Path(out) / f"kinematics-{load_robot(robot).name}"
     with staged_folder(final, KINEMATICS_KIND, replace=True) as tmp:
@@ -149,13 +151,14 @@ def run_kinematics_report(robot: str, out: Path) -> Path:
     return final
 
 
-def _robot_parameter(dataset) -> str:
-    """The dataset's robot as notebook 00 takes it: a built-in name or an absolute path."""
-    robot = str(dataset.spec["robot"])
-    path = Path(robot)
-    if not path.is_absolute() and (dataset.folder / path).is_file():
-        return str((dataset.folder / path).resolve())
-    return robot
+def notebook_values(dataset, settings: RunSettings, output_dir: Path) -> dict:
+    """Every notebook parameter of a run, its paths absolute (the notebooks run in
+    notebooks/): the settings, the dataset folder, the run folder, the robot."""
+    return settings.parameters() | {
+        "dataset": str(dataset.folder.resolve()),
+        "output_dir": str(Path(output_dir).absolute()),
+        "robot": dataset.robot_model,
+    }
 
 
 def notebook_parameters(name: str, values: dict) -> dict:
@@ -211,6 +214,9 @@ def run(
 ) -> Path:
     """The whole pipeline for one dataset into <out>/<name>/; returns that folder.
 
+    The inputs' sha256 of the provenance are taken once more before publishing:
+    a file that changed while the notebooks read it is a DatasetError and
+    nothing is published (``provenance.check_unchanged``).
     ``before_publish(folder)``, when given, is called on the complete staging
     folder just before it is renamed into place (the batch writes its record).
     """
@@ -228,11 +234,7 @@ def run(
             names.remove(SYNC)
     with staged_folder(final, REPORT_KIND, replace=True) as tmp:
         folder = RunFolder(tmp)
-        values = settings.parameters() | {
-            "dataset": str(dataset.folder.resolve()),
-            "output_dir": str(tmp),
-            "robot": _robot_parameter(dataset),
-        }
+        values = notebook_values(dataset, settings, tmp)
         if ISO9283 not in names:
             preflight(dataset, folder, settings)
         executed = [
@@ -241,6 +243,7 @@ def run(
         ]
         metrics_file.update(folder.metrics, provenance=record)
         _assemble_report(dataset, folder, final, settings, executed, record)
+        provenance.check_unchanged(dataset, record["inputs_sha256"])
         if before_publish is not None:
             before_publish(tmp)
     return final

@@ -2,7 +2,10 @@
 
 Every report and metrics.json carries this under ``provenance``, so that a
 number can be traced to the code, the settings and the exact bytes of every
-input file (sha256).
+input file (sha256). The notebooks of a run read the inputs again; the run
+hashes them once more before it publishes (``check_unchanged``), so that a
+file replaced while it ran stops it instead of giving a report whose results
+come from other bytes than its provenance names.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 from calib_lib import __version__, config
+from calib_lib.errors import DatasetError
 
 PACKAGES = (
     "numpy",
@@ -50,6 +54,21 @@ def input_hashes(dataset) -> dict[str, str]:
                     name = str(file.resolve())
                 hashes[name] = file_sha256(file)
     return hashes
+
+
+def check_unchanged(dataset, hashes: dict[str, str]) -> None:
+    """DatasetError naming the first input file whose sha256 is no longer the one in
+    ``hashes`` (``input_hashes`` of the same dataset, taken earlier), or that appeared or
+    went away since."""
+    now = input_hashes(dataset)
+    for name in sorted(set(hashes) | set(now)):
+        if hashes.get(name) != now.get(name):
+            before, after = (h[:12] if h else "no file" for h in (hashes.get(name), now.get(name)))
+            raise DatasetError(
+                dataset.folder / name,
+                f"changed while the run read it (sha256 {before}... at its start, {after}... "
+                "at its end): its results would not be those of the recorded input; run again",
+            )
 
 
 def package_versions() -> dict[str, str]:

@@ -21,6 +21,7 @@ parser stays cheap.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
 
 from calib_lib.errors import UsageError
 from calib_lib.paper import STATIC_SPEED_MM_S
@@ -62,6 +63,9 @@ class RunSettings:
         (empty: no study; ``calib_lib.evaluate.pose_count.FULL_COUNTS`` is the full one).
     model: a calibrated model JSON (``calib fit``); an ISO 9283 test dataset is
         evaluated with it after calibration too ("": before calibration only).
+        A relative path is made absolute here, against the working directory
+        where the settings are made (the caller's, for ``calib``), so that the
+        notebooks, which run in notebooks/, read the same file.
     ablation: notebook 04's ablation of the ``auto`` method (every error-term
         family added and removed, each variant cross-validated; a few minutes on
         1000 poses).
@@ -118,6 +122,8 @@ class RunSettings:
 
     def __post_init__(self):
         object.__setattr__(self, "pose_counts", tuple(int(n) for n in self.pose_counts))
+        if self.model:
+            object.__setattr__(self, "model", str(Path(self.model).expanduser().absolute()))
         if self.search not in SEARCHES:
             raise UsageError(f"search: expected one of {', '.join(SEARCHES)}, got {self.search!r}")
         if self.protocol and self.protocol not in PROTOCOLS:

@@ -259,6 +259,28 @@ def build(root: Path) -> None:
         for r in tracker[1:]
     ]
     own_tracker("metres-declared-mm", r"tracker\.csv: positions span only .* are they in m", metres)
+    centimetres = [tracker[0]] + [
+        ",".join([r.split(",")[0]] + [f"{float(v) / 10:.7f}" for v in r.split(",")[1:]])
+        for r in tracker[1:]
+    ]
+    own_tracker(
+        "centimetres-declared-mm",
+        r"tracker\.csv: positions look .*x too small for ur5 .*recorded in cm but declared mm\?",
+        centimetres,
+    )
+    own_poses(
+        "poses-centimetres-declared-mm",
+        r"poses\.csv: positions look .*x too small for ur5 .*recorded in cm but declared mm\?",
+        [poses[0]]
+        + [
+            ",".join(
+                c.split(",")[:6]
+                + [f"{float(v) / 10:.7f}" for v in c.split(",")[6:9]]
+                + c.split(",")[9:]
+            )
+            for c in poses[1:]
+        ],
+    )
     own_joints(
         "five-joints", r"joints\.csv: .*q6", [",".join(line.split(",")[:6]) for line in head]
     )
