@@ -214,9 +214,10 @@ def run(
 ) -> Path:
     """The whole pipeline for one dataset into <out>/<name>/; returns that folder.
 
-    The inputs' sha256 of the provenance are taken once more before publishing:
-    a file that changed while the notebooks read it is a DatasetError and
-    nothing is published (``provenance.check_unchanged``).
+    The inputs' sha256 of the provenance are taken once more before publishing,
+    and when a step fails: a file that changed while the notebooks read it is
+    a DatasetError naming it, and nothing is published
+    (``provenance.unchanged_inputs``).
     ``before_publish(folder)``, when given, is called on the complete staging
     folder just before it is renamed into place (the batch writes its record).
     """
@@ -232,7 +233,11 @@ def run(
         names = [DERIVE, SYNC, FIT, FIGURES, BEYOND]
         if dataset.kind != "timeseries":
             names.remove(SYNC)
-    with staged_folder(final, REPORT_KIND, replace=True) as tmp:
+    hashes = record["inputs_sha256"]
+    with (
+        staged_folder(final, REPORT_KIND, replace=True) as tmp,
+        provenance.unchanged_inputs(dataset, hashes),
+    ):
         folder = RunFolder(tmp)
         values = notebook_values(dataset, settings, tmp)
         if ISO9283 not in names:
@@ -243,7 +248,6 @@ def run(
         ]
         metrics_file.update(folder.metrics, provenance=record)
         _assemble_report(dataset, folder, final, settings, executed, record)
-        provenance.check_unchanged(dataset, record["inputs_sha256"])
         if before_publish is not None:
             before_publish(tmp)
     return final

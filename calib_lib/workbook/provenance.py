@@ -3,9 +3,10 @@
 Every report and metrics.json carries this under ``provenance``, so that a
 number can be traced to the code, the settings and the exact bytes of every
 input file (sha256). The notebooks of a run read the inputs again; the run
-hashes them once more before it publishes (``check_unchanged``), so that a
-file replaced while it ran stops it instead of giving a report whose results
-come from other bytes than its provenance names.
+hashes them once more before it publishes and when a step fails
+(``unchanged_inputs``), so that a file replaced while it ran stops it, named,
+instead of giving a report whose results come from other bytes than its
+provenance names (or an error the new bytes caused).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import platform
 import subprocess
+from contextlib import contextmanager
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
@@ -69,6 +71,18 @@ def check_unchanged(dataset, hashes: dict[str, str]) -> None:
                 f"changed while the run read it (sha256 {before}... at its start, {after}... "
                 "at its end): its results would not be those of the recorded input; run again",
             )
+
+
+@contextmanager
+def unchanged_inputs(dataset, hashes: dict[str, str]):
+    """``check_unchanged`` when the block ends, and when it fails: then a changed input,
+    not the failure it caused (a notebook that read other bytes), is the error."""
+    try:
+        yield
+    except Exception:
+        check_unchanged(dataset, hashes)
+        raise
+    check_unchanged(dataset, hashes)
 
 
 def package_versions() -> dict[str, str]:

@@ -54,13 +54,18 @@ def test_check_unchanged_names_the_replaced_file(tmp_path):
     assert err.value.path == tmp_path / "d" / "poses.csv"
 
 
-def test_calib_run_stops_when_poses_csv_is_replaced_under_it(tmp_path, monkeypatch, capsys):
+@pytest.mark.parametrize("fails", [False, True], ids=["runs-on", "a-notebook-fails"])
+def test_calib_run_stops_when_poses_csv_is_replaced_under_it(tmp_path, monkeypatch, capsys, fails):
+    """Whether the later notebooks run on the new bytes or fail on them (an error
+    the swap caused, e.g. fewer groups than folds), the error names the file."""
     folder = _dataset(tmp_path / "d")
     before = (folder / "poses.csv").read_bytes()
 
     def notebook(name, out_dir, parameters, progress=False):  # reads, and the file changes
         if name == pipeline.DERIVE:
             _swap(folder / "poses.csv")
+        elif fails:
+            raise ValueError("k=10 folds need at least 10 groups, got 7")
         out_dir.mkdir(parents=True, exist_ok=True)
         return out_dir / f"{name}.ipynb"
 
