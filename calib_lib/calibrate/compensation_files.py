@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from calib_lib.calibrate import urscript
+from calib_lib.calibrate import urscript, urscript_syntax
 from calib_lib.calibrate.compensation import (
     OK,
     TOOL_DOWN,
@@ -205,7 +205,7 @@ def read_program(path) -> str:
     path = Path(path)
     if not path.is_file():
         raise DatasetError(path, "program file not found" if not path.exists() else "not a file")
-    urscript.check_size(path, path.stat().st_size)
+    urscript_syntax.check_size(path, path.stat().st_size)
     try:
         return path.read_bytes().decode("utf-8")
     except UnicodeDecodeError as err:

@@ -8,7 +8,14 @@ import pandas as pd
 import pytest
 from beyond_data import general_joints, measure, true_robot
 
-from calib_lib.calibrate import compensation, compensation_files, models, planning, urscript
+from calib_lib.calibrate import (
+    compensation,
+    compensation_files,
+    models,
+    planning,
+    urscript,
+    urscript_syntax,
+)
 from calib_lib.errors import DatasetError
 from calib_lib.robot import kinematics
 from calib_lib.robot.geometry import matrix_rotation_vector
@@ -22,7 +29,7 @@ def test_nesting_beyond_the_limit_is_one_line_naming_the_line():
     with pytest.raises(DatasetError) as err:
         urscript.find_targets(text, "deep.script")
     assert time.perf_counter() - start < 5
-    limit = urscript.MAX_DEPTH
+    limit = urscript_syntax.MAX_DEPTH
     assert str(err.value) == (
         f"deep.script: line {limit + 1}: brackets nested deeper than the limit of {limit} "
         "for a program"
@@ -45,7 +52,7 @@ def _best(function, repeats: int = 3) -> float:
 
 
 def test_nesting_at_the_limit_costs_what_its_length_costs():
-    deep = _nested(urscript.MAX_DEPTH - 1, 4000)  # and p[ inside
+    deep = _nested(urscript_syntax.MAX_DEPTH - 1, 4000)  # and p[ inside
     flat = _nested(1, 4000)
     found = urscript.find_targets(deep)
     (target,) = [t for t in found.targets if not t.reason]  # the innermost move's literal
@@ -75,7 +82,7 @@ def test_a_literal_in_a_string_or_comment_is_never_rewritten(line):
 
 
 def test_a_line_longer_than_the_limit_is_one_line():
-    limit = urscript.MAX_LINE_CHARS
+    limit = urscript_syntax.MAX_LINE_CHARS
     text = f"movel({LITERAL})\n# " + "x" * limit + "\n"
     with pytest.raises(DatasetError) as err:
         urscript.find_targets(text, "long.script")
@@ -88,10 +95,10 @@ def test_a_line_longer_than_the_limit_is_one_line():
 def test_a_program_larger_than_the_limit_is_refused_before_it_is_read(tmp_path):
     path = tmp_path / "big.script"
     with open(path, "wb") as f:
-        f.truncate(urscript.MAX_PROGRAM_BYTES + 1)  # sparse: no time, no disk
+        f.truncate(urscript_syntax.MAX_PROGRAM_BYTES + 1)  # sparse: no time, no disk
     with pytest.raises(DatasetError) as err:
         compensation_files.read_program(path)
-    limit = urscript.MAX_PROGRAM_BYTES / 1e6
+    limit = urscript_syntax.MAX_PROGRAM_BYTES / 1e6
     assert str(err.value) == (
         f"{path}: {(limit * 1e6 + 1) / 1e6:.1f} MB, larger than the limit of {limit:g} MB "
         "for a program"

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from beyond_data import general_joints, measure, true_robot
 
-from calib_lib.calibrate import compensation_files, models, urscript
+from calib_lib.calibrate import compensation_files, models, urscript, urscript_syntax
 from calib_lib.errors import DatasetError
 
 PROGRAM = """\
@@ -98,7 +98,7 @@ def test_tokens_cover_every_character_of_any_text():
     alphabet = list("p[](),=#\"' \t\r\n.-+e0123456789abcxyz_$\\") + ["é", "\u00a0", "\x00"]
     for _ in range(200):
         text = "".join(rng.choice(alphabet, rng.integers(0, 80)))
-        assert "".join(t.text for t in urscript.tokenize(text)) == text
+        assert "".join(t.text for t in urscript_syntax.tokenize(text)) == text
         found = urscript.find_targets(text)  # never an exception, whatever the text
         chosen = [t.literal for t in found.targets if not t.reason]
         assert urscript.rewrite(text, [(lit, lit.values) for lit in chosen]).count("p[") == (
