@@ -23,7 +23,7 @@ from bench_compensate import calibration_samples
 from timing import best_time
 
 from calib_lib import config
-from calib_lib.calibrate import compensation_files, models, planning, urscript
+from calib_lib.calibrate import compensation_files, models, planning, urscript, urscript_syntax
 from calib_lib.robot import kinematics
 from calib_lib.robot.geometry import matrix_rotation_vector
 
@@ -82,6 +82,12 @@ CHILD = (
 )
 
 
+def nested(depth: int, payload: int = 4000) -> str:
+    """A statement of ``depth`` nested moves around a literal and a list of ``payload``."""
+    inner = f"p[0.1, -0.5, 0.2, 3.14, 0, 0], [{', '.join(['0'] * payload)}]"
+    return "movel(" * depth + inner + ")" * depth + "\n"
+
+
 def run_cli(args) -> dict:
     """Wall time (s), peak resident memory (MB), exit status and last stderr line."""
     start = time.perf_counter()
@@ -136,6 +142,11 @@ def main() -> None:
         read_s = time.perf_counter() - start
         result["reader_s_per_mb"] = read_s / (len(big) / 1e6)
         print(f"reader: {len(big) / 1e6:.1f} MB in {read_s:.1f} s")
+        deep, flat = (nested(depth) for depth in (urscript_syntax.MAX_DEPTH - 1, 1))
+        result["nesting_ratio"] = best_time(lambda: urscript.find_targets(deep), 3) / best_time(
+            lambda: urscript.find_targets(flat), 3
+        )  # a reader that rescans each call's arguments: about depth x (100x)
+        print(f"nesting at the limit: {result['nesting_ratio']:.2f}x a flat statement's time")
         model_file = folder / "geometric.json"
         cases = {
             "program_60mb": ["--program", files["program_60mb"]],

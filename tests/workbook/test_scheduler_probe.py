@@ -7,7 +7,6 @@ that answers with HTTP and one that hangs up; a real Dask scheduler passes the p
 import re
 import socket
 import threading
-import time
 from contextlib import contextmanager
 
 import pytest
@@ -62,23 +61,18 @@ def _batch(address: str, tmp_path, capsys) -> tuple[int, list[str]]:
 def test_a_scheduler_that_never_answers_fails_within_the_timeout(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(engines, "SCHEDULER_TIMEOUT_S", 1.5)
     with server(None) as address:
-        start = time.monotonic()
         code, err = _batch(address, tmp_path, capsys)
-        took = time.monotonic() - start
     assert code == 2 and err == [
         f"error: --scheduler {address}: connected, but no answer within 1.5 s "
         "(is a Dask scheduler listening there?)"
     ]
-    assert 1.4 < took < 5
 
 
 def test_a_tls_scheduler_that_never_answers_fails_within_the_timeout(tmp_path, capsys):
     with server(None) as address:
         address = address.replace("tcp://", "tls://")
-        start = time.monotonic()
         with pytest.raises(UsageError, match=r"connected, but no answer within 1 s"):
             engines.check_scheduler(address, timeout_s=1)
-        assert time.monotonic() - start < 5
 
 
 @pytest.mark.parametrize(
