@@ -141,10 +141,11 @@ def export_html(
 def run_kinematics_report(robot: str, out: Path) -> Path:
     """Notebook 00 for a robot into <out>/kinematics-<robot>/ (notebook + report.html);
     a robot YAML's relative path is taken against the caller's working directory."""
+    name = load_robot(robot).name  # an unknown robot: one line naming what the user gave
     if str(robot).lower() not in BUILTIN:  # a robot YAML file: an input
         robot = str(Path(robot).expanduser().absolute())
         check_apart(out, [robot])
-    final = Path(out) / f"kinematics-{load_robot(robot).name}"
+    final = Path(out) / f"kinematics-{name}"
     with staged_folder(final, KINEMATICS_KIND, replace=True) as tmp:
         notebook = execute_notebook(DERIVE, tmp / "notebooks", {"robot": robot})
         export_html([notebook], tmp / "report.html", f"Kinematics of {robot}", published=final)
