@@ -10,7 +10,9 @@ from calib_lib.simulate import simulate_fleet
 from calib_lib.workbook.cli import main
 from calib_lib.workbook.settings import RunSettings
 
-PARAMETERS = RunSettings(cv=5, pose_counts=(), ablation=False).parameters()  # quick runs
+PARAMETERS = RunSettings(  # quick runs
+    cv=5, protocol="group-kfold", pose_counts=(), ablation=False
+).parameters()
 BROKEN = "broken-run"
 PEAK = "no clear correlation peak"
 
@@ -23,7 +25,7 @@ def read_summary(out: Path) -> dict[str, dict]:
 def batch_cli(*args) -> int:
     """calib batch ... through main(); its exit status (SystemExit(1) when a dataset failed)."""
     try:
-        quick = ["--cv", "5", "--pose-counts", "", "--no-ablation"]
+        quick = ["--cv", "5", "--protocol", "group-kfold", "--pose-counts", "", "--no-ablation"]
         return main(["batch", "--no-progress", *quick, *map(str, args)])
     except SystemExit as stop:
         return stop.code

@@ -115,7 +115,8 @@ def test_thirty_poses_run_with_the_geometric_models_and_a_reported_mlssvr_skip(t
     poses = {"file": "poses.csv", "angle_unit": "rad", "length_unit": "mm"}
     spec |= {"tool_offset_m": list(robot.tool), "poses": poses}
     io.write_dataset_yaml(folder, spec)
-    quick = ["--pose-counts", "", "--no-ablation"]  # the simulated studies do not read the data
+    # 5 folds for 30 groups; without the simulated studies, which do not read the data
+    quick = ["--cv", "5", "--protocol", "group-kfold", "--pose-counts", "", "--no-ablation"]
     assert main(["run", str(folder), *quick, "--out", str(tmp_path / "out")]) == 0
     capsys.readouterr()
     metrics = metrics_file.read(tmp_path / "out" / "thirty" / "metrics.json")

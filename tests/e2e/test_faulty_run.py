@@ -11,7 +11,8 @@ from calib_lib.simulate import faults, simulate, write_recording
 from calib_lib.workbook import pipeline
 from calib_lib.workbook.settings import RunSettings
 
-QUICK = RunSettings(cv=5, pose_counts=(), ablation=False)  # no pose-count study, no ablation
+# 5 folds, no pose-count study, no ablation
+QUICK = RunSettings(cv=5, protocol="group-kfold", pose_counts=(), ablation=False)
 
 
 def test_pipeline_completes_on_a_faulty_recording_and_says_so(tmp_path):

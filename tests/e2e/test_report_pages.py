@@ -71,7 +71,8 @@ def hostile_run(tmp_path_factory):
     spec |= {"citation": CITATION, "robot": "robot.yaml"}
     spec["joints"]["file"] = JOINT_FILE
     (folder / "dataset.yaml").write_text(yaml.safe_dump(spec))
-    out = pipeline.run(folder, root / "reports", RunSettings(cv=5, pose_counts=(), ablation=False))
+    quick = RunSettings(cv=5, protocol="group-kfold", pose_counts=(), ablation=False)
+    out = pipeline.run(folder, root / "reports", quick)
     return folder, out
 
 

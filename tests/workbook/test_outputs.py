@@ -420,7 +420,7 @@ def test_a_killed_runs_staging_is_removed_by_the_next_run(world, capsys):
     os.killpg(process.pid, signal.SIGKILL)
     process.wait(timeout=60)
     assert staging(out)  # left behind by the killed run
-    quick = ["--cv", "3", "--pose-counts", "", "--no-ablation"]
+    quick = ["--cv", "3", "--protocol", "group-kfold", "--pose-counts", "", "--no-ablation"]
     assert main(["run", str(world / "DATA/raw/x"), *quick, "--out", str(out)]) == 0
     assert staging(out) == [] and sorted(p.name for p in out.iterdir()) == ["x"]
     assert files.output_kind(out / "x") == "report" and (out / "x" / "report.html").is_file()

@@ -57,7 +57,7 @@ def test_calib_run_on_the_corpus(case, tmp_path, capsys):
     before = _tree_hashes(BAD)
     command = ["run", str(folder), "--out", str(tmp_path), "--cv", "5"]
     if expected == "ok":  # the whole run, without the simulated studies that ignore the data
-        command += ["--pose-counts", "", "--no-ablation"]
+        command += ["--protocol", "group-kfold", "--pose-counts", "", "--no-ablation"]
     if expected == "sync-ok":
         command = ["sync", str(folder), "--out", str(tmp_path)]
     code = main(command)

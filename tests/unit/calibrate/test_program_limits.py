@@ -1,10 +1,14 @@
 """URScript reader: one linear pass, its limits as one line, strings never read as code;
 a program's literals compensate exactly as the same points given as targets."""
 
+import re
+
+import hypothesis.strategies as st
 import numpy as np
 import pandas as pd
 import pytest
 from beyond_data import general_joints, measure, true_robot
+from hypothesis import given, settings
 
 from calib_lib.calibrate import (
     compensation,
@@ -146,3 +150,66 @@ def test_chunks_and_limits_of_many_targets(cell, monkeypatch):
         compensation_files.read_targets(csv)
     with pytest.raises(DatasetError, match=r"cell.script: \d+ pose literals, more than the limit"):
         compensation_files.compensate_program(model, program, "cell.script")
+
+
+PIECES = {  # the kinds of the hostile probe: nesting, strings, comments, long lines
+    "move": "movel(" + LITERAL + ")",
+    "open": "movel(",
+    "close": ")",
+    "string": 'textmsg("movel(' + LITERAL + ')")',
+    "unterminated": 'textmsg("movel(' + LITERAL,
+    "comment": "# movel(" + LITERAL + ")",
+    "newline": "\n",
+    "long": "x = " + "1 + " * 30_000 + "1",
+}
+
+
+@settings(max_examples=80, derandomize=True, deadline=None, database=None)
+@given(st.lists(st.sampled_from(sorted(PIECES)), max_size=400))
+def test_any_program_of_the_hostile_kinds_is_read_or_refused_by_a_limit(kinds):
+    """Read: every compensable literal is code (never in a string or comment); or refused
+    with one of the two limits' lines naming the file (the size limit: before reading)."""
+    text = "".join(PIECES[k] for k in kinds)
+    try:
+        found = urscript.find_targets(text, "p.script")
+    except DatasetError as err:
+        assert re.fullmatch(
+            r"p\.script: line \d+: (brackets nested deeper than the limit of 100|\d+ "
+            r"characters, longer than the limit of 100000 for a line of) a program",
+            str(err),
+        ), str(err)
+        return
+    code = _code_characters(text)
+    for target in found.targets:
+        if target.literal is not None:
+            assert code[target.literal.start], target
+            assert text[target.literal.start : target.literal.end] == LITERAL
+
+
+def _code_characters(text: str) -> list[bool]:
+    """Per character, whether it is code: not in a string (to its closing quote or the end
+    of its line) nor in a comment (# to the end of the line); an independent scan."""
+    out, quote, comment, escaped = [], "", False, False
+    for c in text:
+        if c == "\n":
+            quote, comment, escaped = "", False, False
+            out.append(True)
+        elif comment:
+            out.append(False)
+        elif quote:
+            out.append(False)
+            if escaped:
+                escaped = False
+            elif c == "\\":
+                escaped = True
+            elif c == quote:
+                quote = ""
+        elif c in "\"'":
+            quote = c
+            out.append(False)
+        elif c == "#":
+            comment = True
+            out.append(False)
+        else:
+            out.append(True)
+    return out
