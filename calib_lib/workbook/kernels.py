@@ -55,9 +55,24 @@ class ClosedSocketNoise(logging.Filter):
         return not (type(error).__name__ == "ZMQError" and error.errno == errno.ENOTSOCK)
 
 
+def quiet_closed_sockets() -> None:
+    """``ClosedSocketNoise`` on tornado's logger of this process (the kernel manager's, and
+    each kernel's: ipykernel prints tornado's records to the kernel's stderr, which is the
+    run's)."""
+    logging.getLogger("tornado.general").addFilter(ClosedSocketNoise())
+
+
+#: the kernel's start-up line that quiets its own closed sockets (no name left behind)
+QUIET_KERNEL = (
+    "--IPKernelApp.exec_lines="
+    "__import__('calib_lib.workbook.kernels', fromlist=['_']).quiet_closed_sockets()"
+)
+
+
 def kernel_manager():
     """The kernel manager class of every notebook run: IPC sockets, no SIGINT at shutdown,
-    no log of a closed kernel socket's late event (``ClosedSocketNoise``).
+    no log of a closed kernel socket's late event (``ClosedSocketNoise``), here and in the
+    kernel (``QUIET_KERNEL``).
 
     Built on first use (jupyter_client's imports are heavy).
     """
@@ -66,7 +81,7 @@ def kernel_manager():
     from jupyter_client.manager import AsyncKernelManager
     from traitlets import default
 
-    logging.getLogger("tornado.general").addFilter(ClosedSocketNoise())
+    quiet_closed_sockets()
 
     class IPCKernelManager(AsyncKernelManager):
         """A kernel manager whose kernel listens on Unix sockets in a private folder.
@@ -83,6 +98,9 @@ def kernel_manager():
         @default("ip")
         def _default_ip(self):
             return os.path.join(private_dir(), uuid.uuid4().hex[:12])
+
+        def format_kernel_cmd(self, extra_arguments=None):
+            return super().format_kernel_cmd([*(extra_arguments or []), QUIET_KERNEL])
 
         async def _async_interrupt_kernel(self):
             """Interrupt, except on the way to a shutdown (then the kernel is only told to stop)."""

@@ -113,6 +113,39 @@ def test_kernels_are_interrupted_on_request_but_not_at_shutdown():
         assert sent == expected, manager
 
 
+KERNEL_FILTER_PROBE = """
+import errno, json, logging, sys, zmq
+log = logging.getLogger("tornado.general")
+def passes(error):
+    try:
+        raise error
+    except Exception:
+        record = log.makeRecord(log.name, logging.ERROR, "f", 1, "m", (), sys.exc_info())
+    return log.filter(record)
+print(json.dumps([passes(zmq.ZMQError(errno.ENOTSOCK)), passes(zmq.ZMQError(errno.EAGAIN)),
+                  sorted(k for k in globals() if not k.startswith("_") and k == "calib_lib")]))
+"""
+
+
+def test_a_kernel_drops_its_closed_sockets_late_event_and_nothing_else(tmp_path):
+    """The kernel's own tornado log (ipykernel prints it to the run's stderr) drops the
+    ENOTSOCK record of a socket closed by the shutdown, as the manager's does; the start-up
+    line leaves no name in the notebook's namespace."""
+    import json
+
+    import papermill
+
+    probe = probe_notebook(tmp_path / "probe.ipynb", KERNEL_FILTER_PROBE)
+    done = papermill.execute_notebook(
+        str(probe),
+        str(tmp_path / "out.ipynb"),
+        kernel_name=pipeline.KERNEL,
+        kernel_manager_class=kernels.kernel_manager(),
+        progress_bar=False,
+    )
+    assert json.loads(done.cells[0].outputs[0]["text"]) == [False, True, []]
+
+
 @pytest.mark.parametrize(
     ("source", "reported"),
     [

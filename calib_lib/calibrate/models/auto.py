@@ -23,6 +23,7 @@ from calib_lib.calibrate.models.base import require_samples
 from calib_lib.calibrate.models.geometric import GeometricModel
 from calib_lib.calibrate.models.hybrid import HybridModel
 from calib_lib.calibrate.terms import Terms
+from calib_lib.errors import DatasetError
 from calib_lib.io import StaticSamples
 from calib_lib.robot.robots import Robot
 
@@ -71,12 +72,18 @@ class AutoModel:
 
         Args:
             seed, inner_folds: the inner grouped folds of the choice
-                (default ``selection.INNER_FOLDS``).
+                (default ``selection.INNER_FOLDS``; at most one per group: fewer
+                groups, e.g. the training part of an outer fold, give fewer folds).
             kernel: consider the kernel residual.
             allowed: the term families that may be chosen (default all of
                 ``selection.FAMILIES``).
         """
-        inner_folds = inner_folds or selection.INNER_FOLDS
+        groups = len(np.unique(samples.group))
+        if groups < 2:
+            raise DatasetError(
+                samples.path, f"the auto method needs at least 2 groups of samples, got {groups}"
+            )
+        inner_folds = min(inner_folds or selection.INNER_FOLDS, groups)
         require_samples(samples, 3 * inner_folds, "the auto method")
         with threadpool_limits(1, user_api="blas"):  # many small solves: threads only compete
             return cls._fit(samples, robot, seed, inner_folds, kernel, allowed)

@@ -373,6 +373,23 @@ def test_auto_needs_three_samples_per_inner_fold(monkeypatch):
         AutoModel.fit(samples.subset(np.arange(14)), robot)
 
 
+def test_auto_folds_at_most_one_inner_fold_per_group(monkeypatch):
+    """Fewer groups than INNER_FOLDS (the training part of an outer fold of a small dataset):
+    one inner fold per group; one group is an error naming the samples' file."""
+    from calib_lib.calibrate.models.auto import AutoModel
+    from calib_lib.errors import DatasetError
+
+    seen = []
+    monkeypatch.setattr(AutoModel, "_fit", classmethod(lambda cls, *args: seen.append(args[3])))
+    robot, samples = _samples(n=40)
+    four = StaticSamples(samples.q, samples.xyz, np.arange(40) % 4)
+    AutoModel.fit(four, robot)
+    AutoModel.fit(samples, robot)
+    assert seen == [4, selection.INNER_FOLDS]
+    with pytest.raises(DatasetError, match=r"the auto method needs at least 2 groups of samples"):
+        AutoModel.fit(StaticSamples(samples.q, samples.xyz, np.zeros(40, int)), robot)
+
+
 def test_the_hybrids_search_is_the_kernel_search_of_its_geometric_residuals(capsys):
     """HybridModel.fit without hyperparameters: its search is ``kernel_search`` on the
     residuals (m) of its geometric part, called here directly (the same table, in mm^2,
