@@ -222,11 +222,6 @@ def target_problems(positions, rotation_vectors) -> np.ndarray:
     return out
 
 
-def target_problem(position, rotation_vector) -> str:
-    """Why a target (3,) m with a rotation vector (3,) rad is no pose ('' when it is one)."""
-    return target_problems(position, rotation_vector)[0]
-
-
 def _as_targets(targets, rotation_vectors) -> tuple[np.ndarray, np.ndarray]:
     targets = np.atleast_2d(np.asarray(targets, dtype=float))
     if targets.ndim != 2 or targets.shape[1] != 3:

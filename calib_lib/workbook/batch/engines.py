@@ -149,11 +149,12 @@ def check_scheduler(scheduler: str, timeout_s: float | None = None) -> None:
     the scheduler's handshake within ``timeout_s`` (default ``SCHEDULER_TIMEOUT_S``)
     seconds in total.
     """
-    if scheduler != "local":
-        scheduler_address(scheduler)
+    if scheduler == "local":
+        require_dask(scheduler)
+        return
+    parts = scheduler_address(scheduler)
     require_dask(scheduler)
-    if scheduler != "local":
-        _probe(scheduler, SCHEDULER_TIMEOUT_S if timeout_s is None else timeout_s)
+    _probe(scheduler, parts, SCHEDULER_TIMEOUT_S if timeout_s is None else timeout_s)
 
 
 class _Malformed(Exception):
@@ -213,9 +214,10 @@ def _tls(sock: socket.socket, host: str, deadline: float) -> socket.socket:
     return context.wrap_socket(sock, server_hostname=host)
 
 
-def _probe(address: str, timeout_s: float) -> None:
-    """Connect to ``address`` and read the scheduler's handshake within ``timeout_s``."""
-    scheme, host, port = scheduler_address(address)
+def _probe(address: str, parts: tuple[str, str, int], timeout_s: float) -> None:
+    """Connect to ``address`` (its ``scheduler_address`` parts) and read the scheduler's
+    handshake within ``timeout_s``."""
+    scheme, host, port = parts
     deadline = time.monotonic() + timeout_s
     option = f"--scheduler {address}"
     try:
