@@ -15,8 +15,9 @@ The main entries, at the top level (each module is imported on first use, so
 - ``RunSettings``: every parameter of a pipeline run.
 """
 
-from importlib import import_module
 from importlib.metadata import PackageNotFoundError, version
+
+from calib_lib.lazy import entries
 
 try:
     __version__ = version("calib_lib")
@@ -37,14 +38,4 @@ _ENTRIES = {
 __all__ = ["__version__", *_ENTRIES]
 
 
-def __getattr__(name: str):
-    """An entry of ``_ENTRIES``, imported from its module on first access."""
-    if name not in _ENTRIES:
-        raise AttributeError(f"module 'calib_lib' has no attribute {name!r}")
-    value = getattr(import_module(_ENTRIES[name]), name)
-    globals()[name] = value  # later accesses skip __getattr__
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *_ENTRIES})
+__getattr__, __dir__ = entries(__name__, _ENTRIES)

@@ -37,7 +37,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.stats import norm
+from scipy.special import ndtri  # the standard normal quantile, as scipy.stats.norm.ppf
 
 from calib_lib.calibrate.models.base import predict_samples
 from calib_lib.calibrate.models.geometric import GeometricModel
@@ -146,7 +146,7 @@ class _Evidence:
         gain = float(np.mean(before - after) / np.mean(before))
         sd = float(np.std(d, ddof=1)) if len(d) > 1 else 0.0
         z = float(np.mean(d) / (sd / np.sqrt(len(d)))) if sd > 0 else 0.0
-        needed = float(norm.ppf(1 - ALPHA / max(tried, 1)))
+        needed = float(ndtri(1 - ALPHA / max(tried, 1)))
         accepted = gain >= self.min_gain and z >= needed
         self.steps.append(
             {

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from itertools import pairwise
 
 import numpy as np
-from scipy import optimize, signal
+from scipy import optimize
 
 from calib_lib.errors import DatasetError
 from calib_lib.robot import kinematics
@@ -71,6 +71,8 @@ def _on_grid(t, values, grid, max_gap_s: float) -> np.ndarray:
 
 def _masked_correlation(a, b, min_overlap: int):
     """Pearson correlation of a and b at every lag (b shifted by lag against a)."""
+    from scipy import signal  # 1 s of imports (it brings scipy.stats): only when a clock is fitted
+
     ma, mb = np.isfinite(a).astype(float), np.isfinite(b).astype(float)
     a, b = np.nan_to_num(a), np.nan_to_num(b)
 
@@ -91,6 +93,8 @@ def _masked_correlation(a, b, min_overlap: int):
 
 def _peak_ratio(r, peak: int, exclusion: int) -> float:
     """Main peak over the highest other local maximum more than ``exclusion`` lags away."""
+    from scipy import signal
+
     maxima, _ = signal.find_peaks(r)
     others = r[maxima[np.abs(maxima - peak) > exclusion]]
     second = others.max() if others.size else -1.0

@@ -17,30 +17,56 @@ also reads the files of version 1 (``tests/data/models``).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 from calib_lib.calibrate.models import fields
-from calib_lib.calibrate.models.auto import AutoModel
-from calib_lib.calibrate.models.base import predict_at, predict_samples
 from calib_lib.calibrate.models.fields import ModelFileError
-from calib_lib.calibrate.models.geometric import GeometricModel
-from calib_lib.calibrate.models.hybrid import HybridModel
-from calib_lib.calibrate.models.nominal import NominalModel
-from calib_lib.calibrate.models.regression import RegressionModel
 from calib_lib.errors import DatasetError
 from calib_lib.files import write_json
 from calib_lib.io import StaticSamples
+from calib_lib.lazy import entries
 from calib_lib.reading import load_json
 
-METHODS = {
-    "nominal": NominalModel,
-    "mlssvr": RegressionModel,
-    "geometric": GeometricModel,
-    "hybrid": HybridModel,
-    "auto": AutoModel,
+#: method name -> (module of this package, model class); each module is imported
+#: when its class is first asked for, so a command that uses one method does not
+#: import the others (the MLS-SVR brings scikit-learn, ``auto`` its selection)
+_CLASSES = {
+    "nominal": ("nominal", "NominalModel"),
+    "mlssvr": ("regression", "RegressionModel"),
+    "geometric": ("geometric", "GeometricModel"),
+    "hybrid": ("hybrid", "HybridModel"),
+    "auto": ("auto", "AutoModel"),
+}
+#: the other public names, by the module that holds them
+_NAMES = {cls: module for module, cls in _CLASSES.values()} | {
+    "predict_at": "base",
+    "predict_samples": "base",
 }
 
-__all__ = ["METHODS", "fit", "from_dict", "load", "predict_at", "predict_samples", "save"]
+
+__getattr__, __dir__ = entries(__name__, {n: f"{__name__}.{m}" for n, m in _NAMES.items()})
+
+
+class _Methods(Mapping):
+    """Method name -> model class, the class imported on first use."""
+
+    def __getitem__(self, method: str):
+        return __getattr__(_CLASSES[method][1])
+
+    def __iter__(self):
+        return iter(_CLASSES)
+
+    def __len__(self) -> int:
+        return len(_CLASSES)
+
+    def __repr__(self) -> str:
+        return f"METHODS({', '.join(_CLASSES)})"
+
+
+METHODS = _Methods()
+
+__all__ = ["METHODS", *_NAMES, "fit", "from_dict", "load", "save"]
 
 
 def fit(method: str, samples: StaticSamples, robot, **options):

@@ -13,22 +13,20 @@ folder and returns what the notebook displays.
 dataset and its ``RunFolder``.
 """
 
-from calib_lib.workbook.steps.beyond import beyond
-from calib_lib.workbook.steps.derive import derive
-from calib_lib.workbook.steps.figures import paper_figures
-from calib_lib.workbook.steps.fit import fit_paper_models
-from calib_lib.workbook.steps.inputs import default_iso_test, open_run
-from calib_lib.workbook.steps.iso9283 import iso9283
-from calib_lib.workbook.steps.synchronise import synchronise, synchronise_into
+from calib_lib.lazy import entries
 
-__all__ = [
-    "beyond",
-    "default_iso_test",
-    "derive",
-    "fit_paper_models",
-    "iso9283",
-    "open_run",
-    "paper_figures",
-    "synchronise",
-    "synchronise_into",
-]
+#: public name -> the step module that holds it: a notebook imports only its own
+#: step (and what that step needs) when it first uses the name
+_MODULES = {
+    "beyond": "beyond",
+    "default_iso_test": "inputs",
+    "derive": "derive",
+    "fit_paper_models": "fit",
+    "iso9283": "iso9283",
+    "open_run": "inputs",
+    "paper_figures": "figures",
+    "synchronise": "synchronise",
+    "synchronise_into": "synchronise",
+}
+__all__ = sorted(_MODULES)
+__getattr__, __dir__ = entries(__name__, {n: f"{__name__}.{m}" for n, m in _MODULES.items()})
