@@ -109,9 +109,10 @@ def quick_dataset(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def quick_calib_run(quick_dataset, tmp_path_factory):
-    """``calib run quick_dataset --cv 5`` in a child process with a umask, once per umask in
-    a session: umask -> (reports folder, exit status, stdout, stderr). Its users form one
-    xdist group (SHARED): one worker runs them all."""
+    """``calib run quick_dataset --cv 5`` without the two simulated studies (the pose-count
+    study and the ablation: the default run covers them) in a child process with a umask,
+    once per umask in a session: umask -> (reports folder, exit status, stdout, stderr).
+    Its users form one xdist group (SHARED): one worker runs them all."""
     done = {}
 
     def run(umask: int):
@@ -119,7 +120,7 @@ def quick_calib_run(quick_dataset, tmp_path_factory):
             out = tmp_path_factory.mktemp(f"umask{umask:03o}") / "reports"
             child = subprocess.run(
                 [sys.executable, "-m", "calib_lib.workbook.cli", "run", str(quick_dataset)]
-                + ["--out", str(out), "--cv", "5"],
+                + ["--out", str(out), "--cv", "5", "--pose-counts", "", "--no-ablation"],
                 capture_output=True,
                 text=True,
                 umask=umask,

@@ -10,7 +10,8 @@ STAT_KEYS = {"mae_um", "mean3d_um", "rms_um", "p95_um", "max_um", "n"}
 
 @pytest.fixture(scope="module")
 def beyond_run(quick_dataset, quick_calib_run):
-    """(dataset, run folder) of ``calib run --cv 5`` on the quick recording (conftest)."""
+    """(dataset, run folder) of ``calib run --cv 5`` on the quick recording, without the
+    pose-count study and the ablation (conftest)."""
     reports, status, _, stderr = quick_calib_run(0o022)
     assert status == 0, stderr
     return quick_dataset, reports / quick_dataset.name
@@ -33,10 +34,8 @@ def test_notebook_04_adds_its_models_to_the_report(beyond_run):
         assert (out / "models" / name).is_file()
     for name in (
         "figures/identifiability_singular_values.png",
-        "figures/pose_count_study.png",
         "figures/compensation.png",
         "tables/models.csv",
-        "tables/pose_count_study.csv",
         "exports/calibration.conf",
         "exports/kinematics.yaml",
         "planning/program.script",
@@ -55,7 +54,8 @@ def test_notebook_04_adds_its_models_to_the_report(beyond_run):
     mae = table[("holdout", "mae_mean")]
     assert f"noise floor MAE = {mae['geometric'] / mae['noise_floor']:.3f}" in printed
     assert f"{m['beyond']['identifiability']['rank']} of " in printed
-    assert "auto chose: " in printed and "ablation skipped" not in printed
+    assert "auto chose: " in printed and "ablation skipped" in printed
+    assert not list((out / "beyond").rglob("pose_count_study.*"))
 
 
 def _printed(notebook) -> str:

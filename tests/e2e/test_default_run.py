@@ -99,6 +99,9 @@ def test_default_run_equals_the_committed_expected_results(tmp_path, capfd):
     got.pop("provenance"), want.pop("provenance")
     assert _relative_difference(got, want) < 1e-9
     assert (out / "table3.csv").read_text() == (EXPECTED / "default-table3.csv").read_text()
+    for name in ("figures/pose_count_study.png", "tables/pose_count_study.csv"):
+        assert (out / "beyond" / name).is_file(), name  # the studies the quick runs skip
+    assert len(got["beyond"]["auto"]["ablation"]) > 2
 
 
 def test_thirty_poses_run_with_the_geometric_models_and_a_reported_mlssvr_skip(tmp_path, capsys):
