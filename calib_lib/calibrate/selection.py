@@ -39,6 +39,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.special import ndtri  # the standard normal quantile, as scipy.stats.norm.ppf
 
+from calib_lib import progress
 from calib_lib.calibrate.models.base import predict_samples
 from calib_lib.calibrate.models.geometric import GeometricModel
 from calib_lib.calibrate.terms import SWITCHES, Terms, harmonic_columns
@@ -106,7 +107,8 @@ def select_terms(
     switches = [s for s in available_switches(samples) if s in allowed]
     candidates = list(switches)
     while candidates:
-        scored = {c: fits.errors(replace(terms, **{c: True})) for c in candidates}
+        tried = progress.each(candidates, "auto: switches tried")
+        scored = {c: fits.errors(replace(terms, **{c: True})) for c in tried}
         best = min(scored, key=lambda c: scored[c].mean())
         if not evidence.judge("switch", best, current, scored[best], len(scored)):
             break
@@ -276,7 +278,8 @@ def _select_harmonics(fits: _InnerFits, terms, evidence: _Evidence) -> Terms:
     chosen: list[int] = []
     current = errors(chosen)  # the linearised start: stage 1's errors up to rounding
     while len(chosen) < MAX_HARMONICS:
-        scored = {c: errors(chosen + [c]) for c in range(len(pairs)) if c not in chosen}
+        untried = [c for c in range(len(pairs)) if c not in chosen]
+        scored = {c: errors(chosen + [c]) for c in progress.each(untried, "auto: pairs tried")}
         best = min(scored, key=lambda c: scored[c].mean())
         name = f"joint {pairs[best][0]} order {pairs[best][1]}"
         if not evidence.judge("joint-periodic", name, current, scored[best], len(scored)):

@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 from threadpoolctl import threadpool_limits
 
+from calib_lib import progress
 from calib_lib.calibrate import models, selection
 from calib_lib.calibrate.models.auto import AutoModel, fit_terms
 from calib_lib.calibrate.terms import Terms
@@ -62,7 +63,7 @@ def ablation(samples: StaticSamples, robot, folds, seed: int = 0, kernel: bool =
     predictions: dict[str, np.ndarray] = {}
     used: dict[str, list] = {}
     with threadpool_limits(1, user_api="blas"):
-        for test in folds:
+        for test in progress.each(folds, "ablation of auto, folds"):
             train = samples.subset(np.setdiff1d(np.arange(len(samples)), test))
             held = samples.subset(test)
             auto = AutoModel.fit(train, robot, seed, kernel=kernel)

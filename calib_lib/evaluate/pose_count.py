@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from calib_lib import sync
+from calib_lib import progress, sync
 from calib_lib.evaluate import model_comparison, noise_floor, validation
 from calib_lib.io.records import Channels, JointStream, StaticSamples, TrackerStream
 
@@ -58,7 +58,7 @@ def study(
 ) -> pd.DataFrame:
     """One row per (waypoints, model): held-out MAE and 3D statistics (um), with the floor."""
     rows = []
-    for count in counts:
+    for count in progress.each(counts, "pose-count study, counts"):
         rec, samples = simulate_count(scenario, seed, int(count))
         folds = min(k, len(np.unique(samples.group)))
         result = model_comparison.compare(

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from calib_lib import progress
 from calib_lib.calibrate import models
 from calib_lib.folds import random_group_folds
 from calib_lib.io import StaticSamples
@@ -64,7 +65,7 @@ def heldout_predictions(method: str, samples: StaticSamples, robot, folds, **opt
     ``models.predict_samples``).
     """
     predicted = np.full((len(samples), 3), np.nan)
-    for test in folds:
+    for test in progress.each(folds, f"held-out folds ({method})"):
         train = np.setdiff1d(np.arange(len(samples)), test)
         model = models.fit(method, samples.subset(train), robot, **options)
         predicted[test] = models.predict_samples(model, samples.subset(test))

@@ -25,7 +25,7 @@ import papermill
 from bs4 import BeautifulSoup
 from nbconvert import HTMLExporter
 
-from calib_lib import config, io
+from calib_lib import config, io, progress
 from calib_lib.errors import DatasetError
 from calib_lib.evaluate import validation
 from calib_lib.evaluate.iso9283 import iso_test
@@ -64,7 +64,9 @@ def execute_notebook(name: str, out_dir: Path, parameters: dict, progress: bool 
 
     The kernel runs over IPC sockets (``workbook.kernels.kernel_manager``): no kernel
     warnings on the console. With ``progress``, one line on stdout: the
-    notebook, what it does and its time in s (``failed`` when it fails).
+    notebook, what it does and its time in s (``failed`` when it fails); a long
+    notebook's progress lines (``calib_lib.progress``) are printed below it as they
+    come, and then the line again with the time.
     A DatasetError raised inside the notebook is raised again here, with its
     message, so that the caller sees the file and the problem, not a kernel trace.
     """
@@ -72,6 +74,7 @@ def execute_notebook(name: str, out_dir: Path, parameters: dict, progress: bool 
 
     out_dir.mkdir(parents=True, exist_ok=True)
     output = out_dir / f"{name}.ipynb"
+    console = _ProgressLines() if progress else None
     if progress:
         print(f"{name}: {WHAT[name]} ...", end="", flush=True)
     start = time.perf_counter()
@@ -84,6 +87,7 @@ def execute_notebook(name: str, out_dir: Path, parameters: dict, progress: bool 
             cwd=str(config.NOTEBOOKS_DIR),
             progress_bar=False,
             kernel_manager_class=kernel_manager(),
+            stdout_file=console,
         )
     except BaseException as err:
         if progress:
@@ -93,8 +97,38 @@ def execute_notebook(name: str, out_dir: Path, parameters: dict, progress: bool 
             raise DatasetError(path, message) from None
         raise
     if progress:
-        print(f" {time.perf_counter() - start:.1f} s", flush=True)
+        again = f"{name}: {WHAT[name]} ..." if console.shown else ""
+        print(f"{again} {time.perf_counter() - start:.1f} s", flush=True)
     return output
+
+
+def _without_progress(output):
+    """A cell output without its progress lines (None when nothing else is left)."""
+    if output.output_type != "stream":
+        return output
+    lines = "".join(output.text).splitlines(keepends=True)
+    kept = "".join(line for line in lines if not line.startswith(progress.PREFIX))
+    return nbformat.from_dict({**output, "text": kept}) if kept else None
+
+
+class _ProgressLines:
+    """papermill's ``stdout_file`` of a notebook: its progress lines, on stdout as they come
+    (the first on a line of its own), the rest of its output left out."""
+
+    def __init__(self):
+        self.shown = 0
+        self._pending = ""
+
+    def write(self, text: str) -> None:
+        *lines, self._pending = (self._pending + text).split("\n")
+        for line in lines:
+            if line.startswith(progress.PREFIX):
+                start = "" if self.shown else "\n"
+                print(f"{start}  {line.removeprefix(progress.PREFIX)}", flush=True)
+                self.shown += 1
+
+    def flush(self) -> None:
+        pass
 
 
 def export_html(
@@ -112,11 +146,15 @@ def export_html(
     paths made relative to the folder the page is read from (``published``, when
     html is written into a staging folder that is renamed to it later). ``preface`` and
     ``epilogue`` are HTML of the caller (escaped by it), added after the
-    sanitising before and after the notebooks.
+    sanitising before and after the notebooks. Progress lines
+    (``calib_lib.progress``) are left out.
     """
     merged = nbformat.v4.new_notebook()
     for path in notebooks:
         merged.cells.extend(nbformat.read(path, as_version=4).cells)
+    for cell in merged.cells:
+        if cell.cell_type == "code":
+            cell.outputs = [o for o in map(_without_progress, cell.outputs) if o is not None]
     merged.metadata = nbformat.read(notebooks[0], as_version=4).metadata
     merged.metadata["title"] = title
     equations = mathml.Equations()

@@ -1,5 +1,8 @@
 """What a user sees of ``calib run``: quiet kernels, one line per notebook, the headline.
 
+A notebook that takes long also prints progress lines below its first line, then
+the line again with its time (``calib_lib.progress``; tests/unit/base/test_progress.py).
+
 Also: the run's files follow the user's umask, and a kernel that dies or a cell
 that fails is still reported (the quiet kernels hide nothing).
 """
@@ -20,6 +23,7 @@ from calib_lib.workbook.cli import main
 
 NOISE = re.compile(r"WARNING|ERROR|Traceback|IPKernelApp")
 PROGRESS = re.compile(r"^(\d\d_\w+): (.+) \.\.\. (\d+\.\d) s$")
+LONG_STEP = re.compile(r"^(\d\d_\w+): (.+) \.\.\.$|^  .+: \d+ of \d+, about \d+ (s|min) left$")
 MODES = {0o022: (0o644, 0o755), 0o027: (0o640, 0o750)}  # umask: (files, folders)
 
 
@@ -41,7 +45,7 @@ def test_calib_run_is_quiet_and_tells_progress_and_result(runs, dataset, umask):
     assert status == 0, stderr
     noisy = [line for line in (stdout + stderr).splitlines() if NOISE.search(line)]
     assert not noisy, noisy
-    lines = stdout.splitlines()
+    lines = [line for line in stdout.splitlines() if not LONG_STEP.match(line)]
     folder = out / dataset.name
     notebooks = sorted(p.stem for p in (folder / "notebooks").iterdir())
     assert len(notebooks) == 5 and len(lines) == len(notebooks) + 2

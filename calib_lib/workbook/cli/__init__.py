@@ -40,7 +40,7 @@ import re
 import sys
 import traceback
 
-from calib_lib import __version__, config
+from calib_lib import __version__, config, progress
 from calib_lib.errors import DatasetError, UsageError
 from calib_lib.files import declared_outputs, name_problem, published_path
 from calib_lib.workbook.cli import fit, plan, run, sync
@@ -169,7 +169,10 @@ def main(argv: list[str] | None = None) -> int:
         _check_args(args)
         declared = getattr(args, "outputs", lambda args: [])(args)
         options = {v: f"--{k.replace('_', '-')}" for k, v in vars(args).items() if v in declared}
-        with declared_outputs([*declared, config.CACHE_DIR], options):  # the cache: generated code
+        with (
+            declared_outputs([*declared, config.CACHE_DIR], options),  # the cache: generated code
+            progress.on_console(),
+        ):
             args.func(args)
     except (DatasetError, UsageError) as err:
         if args.debug:

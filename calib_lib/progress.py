@@ -1,0 +1,70 @@
+"""Progress of long work: what, how far, an estimate, at most every ``INTERVAL_S``.
+
+A loop over ``each(items, what)`` says nothing while it is quick. Once
+``INTERVAL_S`` have passed since it began, and again each time as long again
+has passed since its last line, it writes one line::
+
+    [progress] held-out folds (auto): 12 of 38, about 70 s left
+
+to the sink: stdout inside ``on_console()`` (the CLI's commands), else, in
+an IPython kernel (a notebook by hand, or run by papermill), the cell's
+output; elsewhere (a library call, a test) nothing. ``calib run`` forwards
+the lines of its notebooks to its console (``workbook.pipeline``) and leaves
+them out of report.html (``PREFIX`` marks them).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
+from typing import TextIO, TypeVar
+
+INTERVAL_S = 10.0  # s between two lines of one loop, and before its first
+PREFIX = "[progress] "
+Item = TypeVar("Item")
+_state: dict = {"console": False}
+
+
+@contextmanager
+def on_console():
+    """Within it, progress lines go to stdout (as it is when each line is written)."""
+    before, _state["console"] = _state["console"], True
+    try:
+        yield
+    finally:
+        _state["console"] = before
+
+
+def _sink() -> TextIO | None:
+    if _state["console"]:
+        return sys.stdout
+    ipython = sys.modules.get("IPython")
+    if ipython is not None and ipython.get_ipython() is not None:
+        return sys.stdout
+    return None
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 120 else f"{seconds / 60:.0f} min"
+
+
+def each(
+    items: Iterable[Item], what: str, clock: Callable[[], float] | None = None
+) -> Iterator[Item]:
+    """The items, one by one, with a progress line at most every INTERVAL_S (s of clock,
+    default ``time.monotonic``); the estimate assumes items of equal cost."""
+    items = list(items)
+    clock = clock or time.monotonic
+    start = last = clock()
+    for done, item in enumerate(items):
+        yield item
+        now = clock()
+        if now - last >= INTERVAL_S and done + 1 < len(items):
+            left = (now - start) / (done + 1) * (len(items) - done - 1)
+            sink = _sink()
+            if sink is not None:
+                line = f"{what}: {done + 1} of {len(items)}, about {_duration(left)} left"
+                print(PREFIX + line, file=sink, flush=True)
+            last = now
