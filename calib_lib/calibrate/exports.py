@@ -29,7 +29,7 @@ import math
 import numpy as np
 import yaml
 
-from calib_lib.calibrate.measurement import N_CHAIN, unit
+from calib_lib.calibrate.measurement import unit
 from calib_lib.calibrate.terms import SWITCHES
 from calib_lib.robot import kinematics
 from calib_lib.robot.geometry import matrix_rotation_vector, matrix_rpy, rotate, translate
@@ -70,7 +70,7 @@ def parameters_json(model) -> dict:
     rows = {}
     for k, name in enumerate(geo.names):
         entry = {"value": float(geo.values[k]), "unit": unit(name), "identified": bool(geo.free[k])}
-        if k < N_CHAIN:
+        if k < geo.measurement.n_chain:
             entry["nominal"] = float(nominal[k])
         if geo.free[k]:
             entry["std_error"] = float(geo.std_errors[k])

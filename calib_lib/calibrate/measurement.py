@@ -1,12 +1,13 @@
 """The measurement model of a geometric calibration: tracker positions from joints.
 
-For joint angles q (N, 6) rad and a full parameter vector x (see ``names``)::
+For joint angles q (N, n) rad of an n-joint arm and a full parameter vector x (see
+``names``)::
 
     p_tracker = R(w) fk_params(q + C tau(q), chain) + t,    R(w) = exp([w]x) R0
 
-- ``chain``: the 33 parameters of the parametric chain of
+- ``chain``: the 5 n + 3 parameters of the parametric chain of
   ``calib_lib.robot.kinematics`` (theta, d, a, alpha, Hayati's beta per joint, then
-  the tool point t_x, t_y, t_z in the flange frame);
+  the tool point t_x, t_y, t_z in the flange frame; 33 for a 6-joint arm);
 - ``base_rx, base_ry, base_rz`` (rad): a rotation vector w applied on the
   left of a reference rotation R0 (the Kabsch registration of the nominal FK,
   so that w stays small and the parameterisation regular);
@@ -64,14 +65,19 @@ from calib_lib.robot.robots import Robot
 
 BASE_NAMES = ("base_rx", "base_ry", "base_rz", "base_x", "base_y", "base_z")
 PROBE_NAMES = ("probe_rx", "probe_ry", "probe_rz")
-N_CHAIN = len(kinematics.param_names(6))  # 5 per joint of a 6-joint arm, then the tool point
 PER_JOINT = len(kinematics.JOINT_PARAMS)  # theta, d, a, alpha, beta
 
 
-def names(chosen: Terms = NO_TERMS, probe: bool = False) -> list[str]:
-    """Names of the full parameter vector: chain, base transform, then the terms' blocks
-    (the probe rotation last)."""
-    return kinematics.param_names(6) + list(BASE_NAMES) + chosen.names() + list(PROBE_NAMES) * probe
+def chain_size(n_joints: int) -> int:
+    """Parameters of the parametric chain of an n-joint arm: 5 per joint, then the tool point."""
+    return PER_JOINT * n_joints + 3
+
+
+def names(n_joints: int, chosen: Terms = NO_TERMS, probe: bool = False) -> list[str]:
+    """Names of the full parameter vector of an n-joint arm: chain, base transform, then the
+    terms' blocks (the probe rotation last)."""
+    chain = kinematics.param_names(n_joints)
+    return chain + list(BASE_NAMES) + chosen.names() + list(PROBE_NAMES) * probe
 
 
 def is_angle(name: str) -> bool:
@@ -126,7 +132,7 @@ def priority(robot: Robot, chosen: Terms = NO_TERMS, probe: bool = False) -> lis
 class Parts(NamedTuple):
     """The blocks of a parameter vector x that every prediction uses."""
 
-    chain: np.ndarray  # (N_CHAIN,) the parametric chain (rad, m)
+    chain: np.ndarray  # (5 n + 3,) the parametric chain (rad, m)
     rotation: np.ndarray  # (3, 3) R = exp([w]x) R0
     translation: np.ndarray  # (3,) t in m
     compliances: np.ndarray  # (2,) c2, c3 in rad/(N m), zeros without the compliance term
@@ -156,13 +162,18 @@ class MeasurementModel:
 
     @property
     def names(self) -> list[str]:
-        return names(self.terms, self.probe_rotation0 is not None)
+        return names(self.robot.n_joints, self.terms, self.probe_rotation0 is not None)
+
+    @property
+    def n_chain(self) -> int:
+        """Parameters of the parametric chain, the first block of x."""
+        return chain_size(self.robot.n_joints)
 
     def blocks(self) -> dict[str, slice]:
         """Slices of x per block: chain, base, compliance, harmonics, thermal, drift, probe."""
         chosen = self.terms
         sizes = {
-            "chain": N_CHAIN,
+            "chain": self.n_chain,
             "base": 6,
             "compliance": len(COMPLIANCE_NAMES) * chosen.compliance,
             "harmonics": 2 * len(chosen.harmonics),
@@ -197,12 +208,13 @@ class MeasurementModel:
         x = np.asarray(x, dtype=float)
         if x.shape != (len(self.names),):
             raise ValueError(f"x: expected {len(self.names)} parameters, got {x.shape}")
-        rotation = rotation_vector_matrix(x[N_CHAIN : N_CHAIN + 3]) @ self.rotation0
+        end = self.n_chain
+        rotation = rotation_vector_matrix(x[end : end + 3]) @ self.rotation0
         comp = x[self.blocks()["compliance"]] if self.terms.compliance else np.zeros(2)
-        return Parts(x[:N_CHAIN], rotation, x[N_CHAIN + 3 : N_CHAIN + 6], comp)
+        return Parts(x[:end], rotation, x[end + 3 : end + 6], comp)
 
     def deflected(self, q, comp) -> tuple[np.ndarray, np.ndarray]:
-        """(q + deflection, gravity torque (N, 6))."""
+        """(q + deflection, gravity torque (N, n))."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
         if not self.terms.compliance:
             return q, np.zeros_like(q)
@@ -279,14 +291,15 @@ class MeasurementModel:
         scale = self.growth(x, d_temp)
         drift = self.drift_rotations(x, d_time)
         total = drift @ rotation  # (N, 3, 3)
-        chain_jac = kinematics.jacobian_params(q_act, chain)  # (N, 3, N_CHAIN)
+        chain_jac = kinematics.jacobian_params(q_act, chain)  # (N, 3, 5 n + 3)
         fk = kinematics.fk_params(q_act, chain)
         rotated = (fk * scale[:, None]) @ rotation.T  # R p_base, before the drift
         out = np.zeros((len(q), 3, len(self.names)))
-        out[:, :, :N_CHAIN] = np.einsum("nij,njk->nik", total, chain_jac) * scale[:, None, None]
-        jl = left_jacobian(x[N_CHAIN : N_CHAIN + 3])
-        out[:, :, N_CHAIN : N_CHAIN + 3] = drift @ (-skew(rotated) @ jl)
-        out[:, :, N_CHAIN + 3 : N_CHAIN + 6] = np.eye(3)
+        end = self.n_chain
+        out[:, :, :end] = np.einsum("nij,njk->nik", total, chain_jac) * scale[:, None, None]
+        jl = left_jacobian(x[end : end + 3])
+        out[:, :, end : end + 3] = drift @ (-skew(rotated) @ jl)
+        out[:, :, end + 3 : end + 6] = np.eye(3)
         self.fill_joint_terms(out, q)
         if self.terms.temperature:
             out[:, :, blocks["thermal"]] = (np.einsum("nij,nj->ni", total, fk) * d_temp[:, None])[

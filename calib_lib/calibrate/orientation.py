@@ -41,7 +41,7 @@ import math
 
 import numpy as np
 
-from calib_lib.calibrate.measurement import N_CHAIN, PROBE_NAMES, MeasurementModel
+from calib_lib.calibrate.measurement import PROBE_NAMES, MeasurementModel
 from calib_lib.io import StaticSamples
 from calib_lib.robot import kinematics
 from calib_lib.robot.geometry import (
@@ -128,8 +128,9 @@ def spatial_jacobian(model: MeasurementModel, q, x, time=None) -> np.ndarray:
     drift = _drift(model, q, x, time)
     flange = kinematics.flange_rotation_params(q_act, chain)
     out = np.zeros((len(q_act), 3, len(model.names)))
-    out[:, :, :N_CHAIN] = drift @ rotation @ kinematics.rotation_jacobian_params(q_act, chain)
-    out[:, :, N_CHAIN : N_CHAIN + 3] = drift @ left_jacobian(x[N_CHAIN : N_CHAIN + 3])
+    end = model.n_chain
+    out[:, :, :end] = drift @ rotation @ kinematics.rotation_jacobian_params(q_act, chain)
+    out[:, :, end : end + 3] = drift @ left_jacobian(x[end : end + 3])
     start = model.names.index(PROBE_NAMES[0])
     out[:, :, start : start + 3] = drift @ rotation @ flange @ left_jacobian(x[start : start + 3])
     model.fill_joint_terms(out, q)  # from the theta columns: dphi / d q_j of each joint

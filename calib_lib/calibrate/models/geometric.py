@@ -59,7 +59,7 @@ import pandas as pd
 
 from calib_lib.calibrate import identifiability, plausibility, residuals, terms
 from calib_lib.calibrate import orientation as orient
-from calib_lib.calibrate.measurement import N_CHAIN, MeasurementModel, priority, unit
+from calib_lib.calibrate.measurement import MeasurementModel, priority, unit
 from calib_lib.calibrate.models import geometric_file
 from calib_lib.calibrate.models.base import require_samples
 from calib_lib.calibrate.residuals import Residuals
@@ -249,7 +249,7 @@ class GeometricModel:
 
     @property
     def chain(self) -> np.ndarray:
-        """The N_CHAIN parameters of the parametric chain (``kinematics.param_names``)."""
+        """The 5 n + 3 parameters of the parametric chain (``kinematics.param_names``)."""
         return self.measurement.split(self.values).chain
 
     @property
@@ -265,7 +265,7 @@ class GeometricModel:
     def nominal_values(self) -> np.ndarray:
         """The nominal vector (chain of the robot; base and compliance as fitted)."""
         out = self.values.copy()
-        out[:N_CHAIN] = kinematics.param_vector(self.robot)
+        out[: self.measurement.n_chain] = kinematics.param_vector(self.robot)
         return out
 
     def parameters(self) -> pd.DataFrame:
@@ -275,7 +275,7 @@ class GeometricModel:
         (``calib_lib.calibrate.plausibility``), "" when it is plausible.
         """
         nominal = self.nominal_values()
-        nominal[N_CHAIN:] = np.nan
+        nominal[self.measurement.n_chain :] = np.nan
         table = pd.DataFrame(
             {
                 "value": self.values,

@@ -1,0 +1,86 @@
+"""The geometric calibration of a 7-joint arm: the parameter vector sized to the chain, the
+truth recovered to the noise floor, the identifiable rank that of the measurements."""
+
+import numpy as np
+import pytest
+
+from calib_lib.calibrate import measurement
+from calib_lib.calibrate.models.geometric import GeometricModel
+from calib_lib.evaluate.noise_floor import TrueModel
+from calib_lib.io import StaticSamples
+from calib_lib.robot import kinematics
+from calib_lib.robot.robots import Robot
+from calib_lib.simulate.truth import ERROR_SIGMA
+
+HALF_PI = np.pi / 2
+#: a Panda-like 7-joint arm in standard DH (m, rad), tool 0.1 m along the flange z
+ARM7 = Robot(
+    "arm7",
+    d=(0.333, 0.0, 0.316, 0.0, 0.384, 0.0, 0.107),
+    a=(0.0, 0.0, 0.0825, -0.0825, 0.0, 0.088, 0.0),
+    alpha=(-HALF_PI, HALF_PI, HALF_PI, -HALF_PI, HALF_PI, HALF_PI, 0.0),
+    theta_offset=(0.0,) * 7,
+    joint_names=tuple(f"joint{i}" for i in range(1, 8)),
+    tool=(0.0, 0.0, 0.1),
+)
+NOISE_M = 20e-6  # tracker noise per axis
+
+
+@pytest.fixture(scope="module")
+def truth():
+    rng = np.random.default_rng(7)
+    deltas = np.zeros((7, 5))
+    for k, name in enumerate(("theta", "d", "a", "alpha")):
+        deltas[:, k] = ERROR_SIGMA[name] * rng.standard_normal(7)
+    params = kinematics.param_vector(ARM7) + np.concatenate(
+        [deltas.ravel(), ERROR_SIGMA["tool"] * rng.standard_normal(3)]
+    )
+    angle = 0.4
+    rotation = np.array(
+        [[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]]
+    )
+    return TrueModel(ARM7, params, rotation, np.array([1.5, -0.8, 0.3]))
+
+
+def measured(true_model, n: int, seed: int) -> tuple[StaticSamples, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(-2.5, 2.5, (n, 7))
+    exact = true_model.predict(q)
+    return StaticSamples(q, exact + NOISE_M * rng.standard_normal((n, 3)), np.arange(n)), exact
+
+
+def test_the_parameter_vector_is_sized_to_the_chain():
+    names = measurement.names(7)
+    assert measurement.chain_size(7) == 38
+    assert names[:5] == ["theta1", "d1", "a1", "alpha1", "beta1"]
+    assert names[34:41] == ["beta7", "t_x", "t_y", "t_z", "base_rx", "base_ry", "base_rz"]
+    assert len(names) == 38 + 6 and measurement.chain_size(6) == 33
+
+
+def test_a_seven_joint_arm_is_calibrated_to_the_noise_floor(truth):
+    train, _ = measured(truth, 400, seed=1)
+    test, exact = measured(truth, 200, seed=2)
+    model = GeometricModel.fit(train, ARM7)
+    assert len(model.values) == 44 and model.chain.shape == (38,)
+    held_out = np.linalg.norm(model.predict(test.q) - test.xyz, axis=1).mean()
+    floor = np.linalg.norm(exact - test.xyz, axis=1).mean()  # the truth's error on them
+    assert held_out < 1.1 * floor, (held_out, floor)
+    assert np.linalg.norm(model.predict(test.q) - exact, axis=1).mean() < 0.3 * floor  # to truth
+
+    # the identified set: as many parameters as the measurements' Jacobian has directions
+    # above identifiability's tolerance (1e-3 of the largest singular value of the scaled
+    # columns), found here by central differences of the positions (not the model's own);
+    # the spectrum has a gap: 29 values above 0.1, then 3e-4 and below
+    x = model.values
+    step = 1e-7
+    columns = []
+    for k in range(len(x)):
+        dx = np.zeros_like(x)
+        dx[k] = step
+        plus = model.measurement.predict(train.q[:60], x + dx)
+        minus = model.measurement.predict(train.q[:60], x - dx)
+        columns.append(((plus - minus) / (2 * step)).ravel())
+    jac = np.array(columns).T
+    scaled = jac / np.linalg.norm(jac, axis=0)
+    singular = np.linalg.svd(scaled, compute_uv=False)
+    assert int(model.free.sum()) == int((singular > 1e-3 * singular[0]).sum()) == 29
