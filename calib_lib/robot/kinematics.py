@@ -90,7 +90,7 @@ def _evaluate(robot, q, which: int) -> tuple[np.ndarray, tuple]:
 
 
 def fk(robot: Robot | str, q) -> np.ndarray:
-    """Tool point position in the base frame, (N, 3) in m, for q (N, 6) in rad."""
+    """Tool point position in the base frame, (N, 3) in m, for q (N, n_joints) in rad."""
     return _evaluate(robot, q, 0)[0]
 
 
@@ -104,8 +104,13 @@ def pose(robot: Robot | str, q) -> np.ndarray:
 
 
 def regressor_matrix(robot: Robot | str, q) -> np.ndarray:
-    """Phi of eq. (13): regressors (9)-(11) side by side, (N, p); p = 40 for a UR5."""
+    """Phi of eq. (13): regressors (9)-(11) side by side, (N, p); p = ``regressor_count(robot)``."""
     return _evaluate(robot, q, 2)[0]
+
+
+def regressor_count(robot: Robot | str) -> int:
+    """p, the columns of Phi: the distinct sine-cosine products per axis plus a constant each."""
+    return len(regressor_names(robot))
 
 
 def regressor_names(robot: Robot | str) -> list[str]:
@@ -138,8 +143,15 @@ def param_names(n_joints: int = 6) -> list[str]:
 
 
 def param_vector(robot: Robot | str) -> np.ndarray:
-    """The robot's parameters in the order of ``param_names`` (rad and m), beta = 0."""
+    """The robot's parameters in the order of ``param_names`` (rad and m), beta = 0.
+
+    The parametric chain starts at DH frame 0: a robot with a base transform is refused.
+    """
     robot = load_robot(robot)
+    if robot.has_base:
+        raise ValueError(
+            f"robot {robot.name!r}: has a base transform, which the parametric chain lacks"
+        )
     rows = np.column_stack(
         [robot.theta_offset, robot.d, robot.a, robot.alpha, np.zeros(robot.n_joints)]
     )
@@ -284,7 +296,7 @@ def rotation_jacobian_params(q, params) -> np.ndarray:
 
 
 def jacobian(robot: Robot | str, q) -> np.ndarray:
-    """d position / d DH parameters of a robot, (N, 3, 33) for a 6R; see ``param_names``."""
+    """d position / d DH parameters of a robot, (N, 3, 5n + 3): 33 for a 6R; see ``param_names``."""
     return jacobian_params(q, param_vector(robot))
 
 
@@ -298,7 +310,7 @@ def fk_reference(robot: Robot | str, q) -> np.ndarray:
     tool = np.append(robot.tool, 1.0)
     out = np.empty((len(q), 3))
     for k, joints in enumerate(q):
-        chain = np.eye(4)
+        chain = robot.base_matrix()
         for i, angle in enumerate(joints):
             ct, st = np.cos(angle + robot.theta_offset[i]), np.sin(angle + robot.theta_offset[i])
             ca, sa = np.cos(robot.alpha[i]), np.sin(robot.alpha[i])

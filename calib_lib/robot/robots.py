@@ -1,24 +1,35 @@
-"""Immutable robot models: a standard DH table, joint names and a tool point.
+"""Robot models by name or file: built-in arms, robot YAML and URDF files, UR calibration.conf.
 
-The link transform is the paper's eq. (1), T_i = Rz(theta_i + q_i) Tz(d_i)
-Tx(a_i) Rx(alpha_i), lengths in m and angles in rad; the tool point is a fixed
-offset in the flange (last link) frame. Built-in models carry the published
-nominal values of Universal Robots (listed in
-data/reference/ur-factory-calibrations/ur-factory-calibrations.yaml) and the paper's eq. (6)-(8).
+The model itself is ``calib_lib.robot.model.Robot`` (a standard DH table, eq.
+(1) of the paper, with a base transform and a tool point), re-exported here.
+Built-in models carry the published nominal values of Universal Robots (listed in
+data/reference/ur-factory-calibrations/ur-factory-calibrations.yaml), the
+paper's eq. (6)-(8), a Franka Emika Panda and a KUKA KR 6 R900 (``arms``).
 """
 
 from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-import numpy as np
-
 from calib_lib.errors import DatasetError
-from calib_lib.files import name_problem
-from calib_lib.reading import MAX_CONFIG_BYTES, load_yaml, read_text
+from calib_lib.reading import MAX_CONFIG_BYTES, read_text
+from calib_lib.robot import arms
+from calib_lib.robot.model import (  # noqa: F401 - the names others import from here
+    DH_LIMITS,
+    IDENTITY,
+    MAX_DH_ANGLE_RAD,
+    MAX_LINK_M,
+    MAX_TOOL_M,
+    Robot,
+    base_problem,
+    joint_names_problem,
+    limits_problem,
+    value_problem,
+)
+from calib_lib.robot.robot_yaml import robot_from_yaml
+from calib_lib.robot.urdf import load_urdf
 
 UR_JOINT_NAMES = (
     "shoulder_pan_joint",
@@ -28,96 +39,8 @@ UR_JOINT_NAMES = (
     "wrist_2_joint",
     "wrist_3_joint",
 )
-#: plausible ranges of a robot file's values: links of any industrial arm (m),
-#: a tool point (m, flange frame), DH angles (rad)
-MAX_LINK_M = 5.0
-MAX_TOOL_M = 2.0
-MAX_DH_ANGLE_RAD = 2 * math.pi
-DH_LIMITS = {
-    "d": (MAX_LINK_M, "m"),
-    "a": (MAX_LINK_M, "m"),
-    "alpha": (MAX_DH_ANGLE_RAD, "rad"),
-    "theta_offset": (MAX_DH_ANGLE_RAD, "rad"),
-}
 _HALF_PI = math.pi / 2
 _UR_ALPHA = (_HALF_PI, 0.0, 0.0, _HALF_PI, -_HALF_PI, 0.0)
-
-
-@dataclass(frozen=True)
-class Robot:
-    """A serial robot of revolute joints described by a standard DH table.
-
-    Attributes:
-        name: model name, e.g. ``"ur5"``.
-        d, a, alpha, theta_offset: DH rows per joint (m, m, rad, rad).
-        joint_names: one name per joint, in chain order.
-        tool: tool point in the flange frame (m).
-        source: where the values come from (free text, printed in reports).
-        file: the robot YAML file it was read from (None for built-in models).
-    """
-
-    name: str
-    d: tuple[float, ...]
-    a: tuple[float, ...]
-    alpha: tuple[float, ...]
-    theta_offset: tuple[float, ...]
-    joint_names: tuple[str, ...]
-    tool: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    source: str = field(default="", compare=False)
-    file: Path | None = field(default=None, compare=False)
-
-    def __post_init__(self):
-        n = len(self.d)
-        for label in ("a", "alpha", "theta_offset", "joint_names"):
-            if len(getattr(self, label)) != n:
-                raise ValueError(
-                    f"robot {self.name!r}: {label} has {len(getattr(self, label))} "
-                    f"entries, d has {n}"
-                )
-        if len(self.tool) != 3:
-            raise ValueError(f"robot {self.name!r}: tool needs 3 coordinates, got {len(self.tool)}")
-        values = [*self.d, *self.a, *self.alpha, *self.theta_offset, *self.tool]
-        if not all(math.isfinite(v) for v in values):
-            raise ValueError(f"robot {self.name!r}: DH values and tool must be finite numbers")
-        for label in ("d", "a", "alpha", "theta_offset", "tool"):
-            object.__setattr__(self, label, tuple(float(v) for v in getattr(self, label)))
-        object.__setattr__(self, "joint_names", tuple(str(v) for v in self.joint_names))
-
-    @property
-    def n_joints(self) -> int:
-        return len(self.d)
-
-    def dh_table(self) -> np.ndarray:
-        """DH table as an (n, 4) array with columns theta_offset, d, a, alpha."""
-        return np.column_stack([self.theta_offset, self.d, self.a, self.alpha])
-
-    def with_tool(self, tool) -> Robot:
-        """The same robot with another tool point (m, flange frame)."""
-        return replace(self, tool=tuple(float(v) for v in tool))
-
-    def with_deltas(
-        self,
-        delta_theta=None,
-        delta_a=None,
-        delta_d=None,
-        delta_alpha=None,
-        name: str | None = None,
-        source: str = "",
-    ) -> Robot:
-        """The robot with DH deltas added (true = nominal + delta, UR convention)."""
-
-        def add(values, delta):
-            return values if delta is None else tuple(np.add(values, delta).tolist())
-
-        return replace(
-            self,
-            name=name or self.name,
-            theta_offset=add(self.theta_offset, delta_theta),
-            a=add(self.a, delta_a),
-            d=add(self.d, delta_d),
-            alpha=add(self.alpha, delta_alpha),
-            source=source or self.source,
-        )
 
 
 def _ur(name: str, d, a, source: str) -> Robot:
@@ -165,6 +88,8 @@ BUILTIN = {
         "Khanesar et al., eq. (6)-(8): UR5 nominal values, d6 including the "
         "0.1695 m retroreflector distance",
     ),
+    "panda": arms.panda(),
+    "kr6-r900": arms.kr6_r900(),
 }
 
 
@@ -174,11 +99,13 @@ def builtin_names() -> list[str]:
 
 
 def load_robot(name_or_path: str | Path | Robot, calibration: str | Path | None = None) -> Robot:
-    """A built-in model by name, or a 6R robot from a YAML file.
+    """A built-in model by name, or a robot from a robot YAML or URDF file.
 
     Args:
         name_or_path: a built-in name (``builtin_names()``), a path to a robot
-            YAML file (schema in the README), or a Robot (returned as is).
+            YAML file (schema in data/README.md), a URDF file (its one chain from
+            the root to the single leaf; a robot YAML file picks other links),
+            or a Robot (returned as is).
         calibration: optional path to a Universal Robots controller
             ``calibration.conf`` whose [DH] deltas are added to the model.
     """
@@ -188,95 +115,16 @@ def load_robot(name_or_path: str | Path | Robot, calibration: str | Path | None 
         robot = BUILTIN[str(name_or_path).lower()]
     else:
         path = Path(name_or_path)
-        if path.suffix.lower() not in (".yaml", ".yml") and not path.exists():
+        suffix = path.suffix.lower()
+        if suffix not in (".yaml", ".yml", ".urdf") and not path.exists():
             raise DatasetError(
                 path,
                 f"unknown robot {str(name_or_path)!r}; built-in models are "
-                f"{', '.join(builtin_names())}, or give a path to a robot YAML file",
+                f"{', '.join(builtin_names())}, or give a path to a robot YAML or URDF file",
             )
-        robot = _robot_from_yaml(path)
+        robot = load_urdf(path) if suffix == ".urdf" else robot_from_yaml(path)
     if calibration is not None:
         robot = apply_calibration_conf(robot, calibration)
-    return robot
-
-
-def _is_number(value) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
-
-
-def value_problem(key: str, value) -> str | None:
-    """What is wrong with one DH value (``DH_LIMITS``) or tool coordinate (m), or None."""
-    limit, unit = DH_LIMITS.get(key, (MAX_TOOL_M, "m"))
-    if not _is_number(value):
-        return f"not a number ({value!r})"
-    if not math.isfinite(value):
-        return f"{value} is not finite"
-    if abs(value) > limit:
-        hint = "is it in mm?" if unit == "m" else "is it in degrees?"
-        return f"{value:g} {unit} lies beyond +-{limit:g} {unit}; {hint}"
-    return None
-
-
-def _joint_names_problem(names, n: int) -> str | None:
-    if not isinstance(names, list | tuple) or len(names) != n:
-        return f"'joint_names' must list {n} names, one per dh row"
-    if not all(isinstance(name, str) and name for name in names):
-        return f"'joint_names' must be non-empty text, got {names!r}"
-    if len(set(names)) != n:
-        return f"'joint_names' repeats a name: {list(names)}"
-    return None
-
-
-def _robot_from_yaml(path: Path) -> Robot:
-    spec = load_yaml(path, "robot YAML file")
-    if not isinstance(spec, dict):
-        raise DatasetError(path, "expected a mapping with name, joint_names, dh, tool_offset_m")
-    rows = spec.get("dh")
-    if not isinstance(rows, list) or not rows:
-        raise DatasetError(path, "'dh' must be a list of rows {d, a, alpha, theta_offset}")
-    if len(rows) != 6:
-        raise DatasetError(
-            path, f"the workbook handles 6-joint robots; this one has {len(rows)} dh rows"
-        )
-    columns = {"d": [], "a": [], "alpha": [], "theta_offset": []}
-    for i, row in enumerate(rows, start=1):
-        if not isinstance(row, dict):
-            raise DatasetError(path, f"dh row {i}: expected a mapping, got {row!r}")
-        unknown = set(row) - set(columns)
-        if unknown:
-            raise DatasetError(path, f"dh row {i}: unknown keys {sorted(unknown)}")
-        for key, values in columns.items():
-            value = row.get(key, 0.0)
-            problem = value_problem(key, value)
-            if problem:
-                raise DatasetError(path, f"dh row {i}, {key}: {problem}")
-            values.append(float(value))
-    n = len(rows)
-    names = spec.get("joint_names", [f"joint_{i}" for i in range(1, n + 1)])
-    problem = _joint_names_problem(names, n)
-    if problem:
-        raise DatasetError(path, problem)
-    tool = spec.get("tool_offset_m", [0.0, 0.0, 0.0])
-    if not (isinstance(tool, list) and len(tool) == 3):
-        raise DatasetError(path, f"'tool_offset_m' must be 3 numbers in m, got {tool!r}")
-    for axis, value in zip("xyz", tool, strict=True):
-        problem = value_problem("tool", value)
-        if problem:
-            raise DatasetError(path, f"tool_offset_m, {axis}: {problem}")
-    name = spec.get("name", path.stem)
-    if name_problem(name):
-        raise DatasetError(path, f"name {name!r}: {name_problem(name)} (it names output folders)")
-    try:
-        robot = Robot(
-            name,
-            joint_names=tuple(names),
-            tool=tuple(tool),
-            source=str(spec.get("source", path)),
-            file=path,
-            **columns,
-        )
-    except ValueError as err:
-        raise DatasetError(path, str(err)) from None
     return robot
 
 
@@ -316,6 +164,10 @@ def read_calibration_conf(path: str | Path) -> dict[str, list[float]]:
 def apply_calibration_conf(robot: Robot, path: str | Path) -> Robot:
     """The robot with a UR calibration.conf applied: true = nominal + delta."""
     deltas = read_calibration_conf(path)
+    if robot.n_joints != 6:
+        raise DatasetError(
+            path, f"a UR calibration.conf holds 6 joints; robot {robot.name!r} has {robot.n_joints}"
+        )
     return robot.with_deltas(
         **deltas,
         name=f"{robot.name}-calibrated",
@@ -334,7 +186,29 @@ def robot_to_dict(robot: Robot) -> dict:
         "theta_offset": list(robot.theta_offset),
         "tool": list(robot.tool),
         "source": robot.source,
-    }
+    } | _extras_to_dict(robot)
+
+
+def _extras_to_dict(robot: Robot) -> dict:
+    """The base transform and joint limits, where the robot has them (an unlimited end: null)."""
+    extras = {}
+    if robot.has_base:
+        extras["base"] = [list(row) for row in robot.base]
+    if robot.joint_limits is not None:
+        extras["joint_limits"] = [
+            [v if math.isfinite(v) else None for v in pair] for pair in robot.joint_limits
+        ]
+    return extras
+
+
+def _limits_from_dict(limits) -> tuple | None:
+    if limits is None:
+        return None
+    if not isinstance(limits, list) or not all(isinstance(p, list) and len(p) == 2 for p in limits):
+        raise ValueError("robot: joint_limits must list [lower, upper] pairs (rad)")
+    return tuple(
+        (-math.inf if lo is None else lo, math.inf if hi is None else hi) for lo, hi in limits
+    )
 
 
 def robot_from_dict(spec: dict) -> Robot:
@@ -347,7 +221,7 @@ def robot_from_dict(spec: dict) -> Robot:
     if not isinstance(spec["name"], str) or not isinstance(spec.get("source", ""), str):
         raise ValueError("robot: name and source must be text")
     names = spec["joint_names"]
-    problem = _joint_names_problem(names, len(names) if isinstance(names, list) else -1)
+    problem = joint_names_problem(names, len(names) if isinstance(names, list) else -1)
     if problem:
         raise ValueError(f"robot: {problem}")
     for key in (*DH_LIMITS, "tool"):
@@ -359,6 +233,12 @@ def robot_from_dict(spec: dict) -> Robot:
             problem = value_problem(key, value)
             if problem:
                 raise ValueError(f"robot: {key} {i}: {problem}")
+    base = spec.get("base", IDENTITY)
+    if base_problem(base):
+        raise ValueError(f"robot: base {base_problem(base)}")
+    limits = _limits_from_dict(spec.get("joint_limits"))
+    if limits is not None and limits_problem(limits, len(names)):
+        raise ValueError(f"robot: joint_limits {limits_problem(limits, len(names))}")
     return Robot(
         spec["name"],
         tuple(spec["d"]),
@@ -368,4 +248,6 @@ def robot_from_dict(spec: dict) -> Robot:
         tuple(names),
         tuple(spec["tool"]),
         spec.get("source", ""),
+        base=tuple(tuple(row) for row in base),
+        joint_limits=limits,
     )

@@ -51,7 +51,8 @@ def length_values(robot: Robot) -> dict[str, float]:
     """Name and value of every symbol of the derivation (m, or unitless).
 
     Zero lengths and twists that are multiples of pi/2 are exact in the
-    derivation and carry no symbol; all other lengths and twists do.
+    derivation and carry no symbol; all other lengths and twists do, and so do
+    the entries of a base transform other than 0 and +-1 (``b11`` .. ``b34``).
     """
     values = {}
     for i in range(robot.n_joints):
@@ -65,13 +66,29 @@ def length_values(robot: Robot) -> dict[str, float]:
     for axis, value in zip(AXES, robot.tool, strict=True):
         if value != 0.0:
             values[f"t_{axis}"] = value
+    for (row, col), value in _base_entries(robot).items():
+        if value not in _EXACT_BASE:
+            values[f"b{row + 1}{col + 1}"] = value
     return values
+
+
+#: base-transform entries that the derivation keeps as numbers, not symbols
+_EXACT_BASE = (0.0, 1.0, -1.0)
+
+
+def _base_entries(robot: Robot) -> dict:
+    """(row, column) -> value of the base transform's upper 3 x 4 (empty for the identity)."""
+    if not robot.has_base:
+        return {}
+    return {(r, c): robot.base[r][c] for r in range(3) for c in range(4)}
 
 
 def structure_key(robot: Robot) -> str:
     """A text that determines the symbolic form of the derivation."""
     twists = [str(_quarter_turns(alpha)) for alpha in robot.alpha]
-    return f"{robot.n_joints}|{sorted(length_values(robot))}|{twists}"
+    key = f"{robot.n_joints}|{sorted(length_values(robot))}|{twists}"
+    exact = {k: v for k, v in _base_entries(robot).items() if v in _EXACT_BASE}
+    return key if not robot.has_base else f"{key}|base {sorted(exact.items())}"
 
 
 @dataclass(frozen=True)
@@ -84,7 +101,7 @@ class Derivation:
         c, s: cosine and sine symbols of q_i + theta_i.
         values: value of every length or twist symbol (m, or unitless).
         transforms: link transforms (1), in c, s and the length symbols.
-        pose: their product (2) with the tool point, a 4x4 matrix.
+        pose: the base transform, their product (2) and the tool point, a 4x4 matrix.
         position: expanded x, y, z of the tool point (3)-(5), in m.
         regressors: per axis, the regressor monomials, constant 1 last.
         coefficients: per axis, the coefficient of each regressor.
@@ -156,6 +173,11 @@ def derive(robot: Robot | str) -> Derivation:
         )
     tool = [length(f"t_{axis}") for axis in AXES]
     pose = sp.eye(4)
+    if robot.has_base:
+        for (r, col), value in _base_entries(robot).items():
+            pose[r, col] = (
+                sp.Integer(int(value)) if value in _EXACT_BASE else symbol[f"b{r + 1}{col + 1}"]
+            )
     for transform in transforms:
         pose = pose * transform
     tool_frame = sp.eye(4)

@@ -8,25 +8,36 @@ from calib_lib.robot import kinematics, symbolic
 from calib_lib.robot.robots import builtin_names, load_robot
 
 
-def _random_joints(rng, n):
-    return rng.uniform(-2 * math.pi, 2 * math.pi, (n, 6))
+def _random_joints(rng, n, joints=6):
+    return rng.uniform(-2 * math.pi, 2 * math.pi, (n, joints))
+
+
+def _base_positions(robot, q):
+    """The DH chain's positions (conftest's independent product) moved by the base transform."""
+    base = np.array(robot.base)
+    return robot_positions(robot, q) @ base[:3, :3].T + base[:3, 3]
+
+
+#: columns of Phi, counted by hand from the derivation's form: a UR5 14 + 14 + 12
+REGRESSOR_COUNTS = {"panda": 69, "kr6-r900": 34}
 
 
 @pytest.mark.parametrize("name", builtin_names())
 def test_generated_fk_equals_matrix_chain(name, rng):
     robot = load_robot(name)
-    q = _random_joints(rng, 10_000)
-    assert np.abs(kinematics.fk(robot, q) - robot_positions(robot, q)).max() < 1e-12
+    q = _random_joints(rng, 10_000, robot.n_joints)
+    assert np.abs(kinematics.fk(robot, q) - _base_positions(robot, q)).max() < 1e-12
 
 
 @pytest.mark.parametrize("name", builtin_names())
 def test_phi_times_coefficients_reproduces_fk(name, rng):
     robot = load_robot(name).with_tool([0.0, 0.0, 0.1695])
-    q = _random_joints(rng, 10_000)
+    q = _random_joints(rng, 10_000, robot.n_joints)
     phi = kinematics.regressor_matrix(robot, q)
     pi = kinematics.coefficient_matrix(robot)
-    assert phi.shape == (10_000, 40) and pi.shape == (40, 3)
-    assert np.abs(phi @ pi - kinematics.fk(robot, q)).max() < 1e-12
+    p = kinematics.regressor_count(robot)
+    assert phi.shape == (10_000, p) and pi.shape == (p, 3)
+    assert np.abs(phi @ pi - _base_positions(robot, q)).max() < 1e-12
 
 
 def test_general_robot_with_offsets_twist_errors_and_side_tool(rng):

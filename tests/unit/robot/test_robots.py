@@ -66,7 +66,12 @@ def test_robot_from_yaml(tmp_path):
 @pytest.mark.parametrize(
     "change, message",
     [
-        ({"dh": [{"d": 0.1}] * 5}, "6-joint robots"),
+        ({"dh": [{"d": 0.1}] * 10}, "up to 9 joints; this one has 10 dh rows"),
+        ({"convention": "craig"}, "'convention' must be one of"),
+        ({"conventon": "modified"}, "did you mean 'convention'"),
+        ({"flange_d": 0.1}, "'flange_d' belongs to a modified table"),
+        ({"joint_limits": [[0, 1]] * 5}, "'joint_limits' \\(rad\\) must list 6"),
+        ({"joint_limits": [[1, 0]] * 6}, "joint 1: lower 1 must lie below upper 0"),
         ({"dh": [{"d": "abc"}] * 6}, "dh row 1, d: not a number"),
         ({"dh": [{"d": 0.1, "length": 2}] * 6}, "unknown keys"),
         ({"tool_offset_m": [0, 0]}, "tool_offset_m"),

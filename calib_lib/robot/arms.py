@@ -1,0 +1,80 @@
+"""Built-in arms other than Universal Robots: a 7-DoF Franka Emika Panda and a KUKA 6R.
+
+Both are converted exactly to the standard DH model: the Panda from its
+published modified DH table (``modified_dh``), the KUKA from its joint axes
+at zero (``axes_dh``), which follow from the published dimensions.
+"""
+
+from __future__ import annotations
+
+import math
+
+from calib_lib.robot import modified_dh
+from calib_lib.robot.axes_dh import dh_from_axes
+from calib_lib.robot.model import Robot
+
+_H = math.pi / 2
+#: Franka's table: a_{i-1} (m), d_i (m), alpha_{i-1} (rad); the flange 0.107 m along axis 7
+PANDA_A = (0.0, 0.0, 0.0, 0.0825, -0.0825, 0.0, 0.088)
+PANDA_D = (0.333, 0.0, 0.316, 0.0, 0.384, 0.0, 0.0)
+PANDA_ALPHA = (0.0, -_H, _H, _H, -_H, _H, _H)
+PANDA_FLANGE_D = 0.107
+PANDA_LIMITS = (
+    (-2.8973, 2.8973),
+    (-1.7628, 1.7628),
+    (-2.8973, 2.8973),
+    (-3.0718, -0.0698),
+    (-2.8973, 2.8973),
+    (-0.0175, 3.7525),
+    (-2.8973, 2.8973),
+)
+
+
+def panda() -> Robot:
+    """The Franka Emika Panda, flange frame F (tool point at the flange centre)."""
+    rows = [
+        {"a": a, "d": d, "alpha": alpha, "theta_offset": 0.0}
+        for a, d, alpha in zip(PANDA_A, PANDA_D, PANDA_ALPHA, strict=True)
+    ]
+    return Robot(
+        "panda",
+        joint_names=tuple(f"panda_joint{i}" for i in range(1, 8)),
+        source="Franka Emika, Panda 'Robot and interface specifications' (Franka Control "
+        "Interface documentation): modified DH parameters, flange d = 0.107 m, joint limits",
+        joint_limits=PANDA_LIMITS,
+        **modified_dh.to_standard(rows, PANDA_FLANGE_D),
+    )
+
+
+#: KR 6 R900 sixx dimensions (m): base to A2 height, A1-A2 offset, A2-A3, A3-A4 offset,
+#: A3 to the wrist centre, wrist centre to the flange
+KR6_DIMENSIONS = (0.400, 0.025, 0.455, 0.035, 0.420, 0.080)
+KR6_LIMITS_DEG = ((-170, 170), (-190, 45), (-120, 156), (-185, 185), (-120, 120), (-350, 350))
+
+
+def kr6_r900() -> Robot:
+    """KUKA KR 6 R900 sixx (KR AGILUS) with KUKA's joint zero and senses (HOME: A2 -90, A3 90 deg).
+
+    At zero the lower and upper arms point forward (+x); A1 turns about the
+    downward axis, A4 and A6 about the backward one, A2, A3, A5 about +y. The
+    flange frame has z out of the flange (KUKA's FLANGE frame has x there).
+    """
+    h, a1, a2, a3, d4, d6 = KR6_DIMENSIONS
+    wrist = (a1 + a2 + d4, 0.0, h + a3)
+    points = [(0, 0, 0), (a1, 0, h), (a1 + a2, 0, h), wrist, wrist, wrist]
+    directions = [(0, 0, -1), (0, 1, 0), (0, 1, 0), (-1, 0, 0), (0, 1, 0), (-1, 0, 0)]
+    tip = [[0, 0, 1, wrist[0] + d6], [0, 1, 0, 0], [-1, 0, 0, wrist[2]], [0, 0, 0, 1]]
+    dh = dh_from_axes(points, directions, tip)
+    return Robot(
+        "kr6-r900",
+        dh["d"],
+        dh["a"],
+        dh["alpha"],
+        dh["theta_offset"],
+        tuple(f"A{i}" for i in range(1, 7)),
+        source="KUKA KR 6 R900 sixx dimensions (400, 25, 455, 35, 420, 80 mm; reach 901.5 mm) "
+        "and joint limits from KUKA's specification, as quoted in secondary sources; joint "
+        "senses as KUKA's A1-A6 (not checked on a controller)",
+        base=dh["base"],
+        joint_limits=tuple((math.radians(lo), math.radians(hi)) for lo, hi in KR6_LIMITS_DEG),
+    )
