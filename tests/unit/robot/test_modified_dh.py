@@ -1,4 +1,7 @@
 import math
+import re
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -109,4 +112,21 @@ def test_the_worked_7dof_yaml_example_is_the_builtin_panda(tmp_path, rng):
         load_robot("panda").d,
         load_robot("panda").a,
         load_robot("panda").alpha,
+    )
+
+
+def test_the_readme_examples_load(tmp_path):
+    """data/README.md's robot YAML blocks: the modified one is the built-in Panda."""
+    readme = (Path(__file__).resolve().parents[3] / "data" / "README.md").read_text()
+    blocks = re.findall(r"```yaml\n(.*?)```", readme, re.S)
+    modified = next(b for b in blocks if "convention: modified" in b)
+    (tmp_path / "panda.yaml").write_text(modified)
+    robot, panda = load_robot(tmp_path / "panda.yaml"), load_robot("panda")
+    assert robot == replace(panda, name=robot.name)
+    assert robot.joint_limits == panda.joint_limits
+    standard = next(b for b in blocks if "name: my-arm" in b)
+    (tmp_path / "arm.yaml").write_text(standard)
+    arm = load_robot(tmp_path / "arm.yaml")
+    assert arm == replace(load_robot("ur5"), name="my-arm", joint_names=arm.joint_names).with_tool(
+        [0, 0, 0.1695]
     )

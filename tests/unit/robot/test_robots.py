@@ -124,3 +124,36 @@ def test_bad_calibration_conf(tmp_path):
     conf = _write_conf(tmp_path / "c2.conf", {"delta_theta": [0] * 6})
     with pytest.raises(DatasetError, match="lacks delta_a, delta_alpha, delta_d"):
         read_calibration_conf(conf)
+
+
+def test_a_ur_calibration_conf_is_refused_for_another_joint_count(tmp_path):
+    conf = _write_conf(
+        tmp_path / "calibration.conf",
+        {k: [0.0] * 6 for k in ("delta_theta", "delta_a", "delta_d", "delta_alpha")},
+    )
+    with pytest.raises(DatasetError, match="holds 6 joints; robot 'panda' has 7"):
+        load_robot("panda", calibration=conf)
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"base": ((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 2, 0), (0, 0, 0, 1))}, "not a rotation"),
+        ({"base": ((1, 0, 0, 9), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))}, "in mm"),
+        ({"base": ((1, 0, 0),)}, "4x4 matrix"),
+        ({"joint_limits": ((0, 1),) * 5}, "must list 6"),
+        ({"joint_limits": ((0, float("nan")),) * 6}, "lower 0 must lie below upper nan"),
+    ],
+)
+def test_robot_checks_its_base_and_limits(change, message):
+    from dataclasses import replace
+
+    with pytest.raises(ValueError, match=message):
+        replace(load_robot("ur5"), **change)
+
+
+def test_ur_models_keep_identity_base_and_no_limits():
+    for name in ("ur3", "ur5", "ur10", "ur3e", "ur5e", "ur10e", "ur5-paper"):
+        robot = load_robot(name)
+        assert not robot.has_base and robot.joint_limits is None
+        assert np.array_equal(robot.base_matrix(), np.eye(4))
