@@ -132,15 +132,35 @@ class Derivation:
 
 def _sort_key(monomial):
     """Regressors by degree, then alphabetically."""
-    degree = sp.Poly(monomial).total_degree() if monomial != 1 else 99
+    degree = sum(exp for _, exp in (f.as_base_exp() for f in sp.Mul.make_args(monomial)))
+    degree = degree if monomial != 1 else 99
     return (degree, sp.default_sort_key(monomial))
 
 
-def _collect(expr, gens) -> dict:
-    """Monomial -> coefficient of a polynomial in the trigonometric symbols."""
-    poly = sp.Poly(sp.expand(expr), *gens)
+def _collect(expr, gens, expanded: bool = False) -> dict:
+    """Monomial -> coefficient of a polynomial in the trigonometric symbols.
+
+    Each term of the expanded sum splits into its factors among ``gens`` (the
+    monomial) and the rest (its share of the coefficient); the monomials come
+    in the order of their exponent tuples, highest first, as ``Poly.terms``.
+    ``expanded``: expr is already a sum of products (``sp.expand``).
+    """
+    index = {g: k for k, g in enumerate(gens)}
+    shares: dict[tuple, list] = {}
+    for term in sp.Add.make_args(expr if expanded else sp.expand(expr)):
+        powers, rest = [0] * len(gens), []
+        for factor in sp.Mul.make_args(term):
+            base, exp = factor.as_base_exp()
+            if base in index:
+                powers[index[base]] += int(exp)
+            else:
+                rest.append(factor)
+        shares.setdefault(tuple(powers), []).append(sp.Mul(*rest))
     terms = {}
-    for powers, coeff in poly.terms():
+    for powers in sorted(shares, reverse=True):
+        coeff = sp.Add(*shares[powers])
+        if coeff == 0:
+            continue
         monomial = sp.Mul(*[g**k for g, k in zip(gens, powers, strict=True)])
         terms[monomial] = sp.factor_terms(coeff)
     return terms
@@ -187,7 +207,7 @@ def derive(robot: Robot | str) -> Derivation:
     gens = (*c, *s)
     regressors, coefficients = {}, {}
     for axis, expr in zip(AXES, position, strict=True):
-        terms = _collect(expr, gens)
+        terms = _collect(expr, gens, expanded=True)
         constant = terms.pop(sp.Integer(1), sp.Integer(0))
         monomials = sorted(terms, key=_sort_key)
         regressors[axis] = [*monomials, sp.Integer(1)]
