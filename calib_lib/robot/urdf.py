@@ -101,8 +101,8 @@ def _joints(path: Path, root: ET.Element) -> tuple[set, dict]:
     return links, by_child
 
 
-def _chain(path, links, by_child, base_link, tip_link) -> list[ET.Element]:
-    """The joints from base_link down to tip_link, in order."""
+def _chain(path, links, by_child, base_link, tip_link) -> tuple[list[ET.Element], str, str]:
+    """(the joints from base_link down to tip_link in order, base_link, tip_link)."""
     roots = sorted(links - set(by_child))
     if base_link is None:
         if len(roots) != 1:

@@ -18,10 +18,6 @@ def _base_positions(robot, q):
     return robot_positions(robot, q) @ base[:3, :3].T + base[:3, 3]
 
 
-#: columns of Phi, counted by hand from the derivation's form: a UR5 14 + 14 + 12
-REGRESSOR_COUNTS = {"panda": 69, "kr6-r900": 34}
-
-
 @pytest.mark.parametrize("name", builtin_names())
 def test_generated_fk_equals_matrix_chain(name, rng):
     robot = load_robot(name)

@@ -86,7 +86,7 @@ def test_panda_regressors_against_the_direct_product(rng):
     phi = kinematics.regressor_matrix("panda", q)
     expected = np.array([_panda_pose(row)[:3, 3] for row in q])
     assert np.abs(phi @ kinematics.coefficient_matrix("panda") - expected).max() < 1e-9
-    assert kinematics.regressor_count("panda") == len(kinematics.regressor_names("panda"))
+    assert kinematics.regressor_count("panda") == phi.shape[1] == 26 + 26 + 17
 
 
 def test_the_worked_7dof_yaml_example_is_the_builtin_panda(tmp_path, rng):

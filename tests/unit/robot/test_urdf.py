@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 import yaml
-from chains import Z, rot, urdf_pose
+from chains import X, Y, Z, rot, trans, urdf_pose
 
 from calib_lib.errors import DatasetError
 from calib_lib.robot import kinematics, urdf
@@ -126,6 +126,33 @@ def test_kr6_r900_reaches_its_published_positions():
     reach = 0.025 + np.linalg.norm(wrist - [0.025, 0, 0.400], axis=1).max()
     assert reach == pytest.approx(0.9015, abs=1e-4)
     assert robot.joint_limits[1] == pytest.approx((math.radians(-190), math.radians(45)))
+
+
+def _kr6_poe(q):
+    """KR 6 R900 by the product of exponentials: each joint turns the arm beyond it about its
+    axis through the point where it sits at zero (dimensions in m), then the flange point."""
+    wrist = np.array([0.025 + 0.455 + 0.420, 0, 0.400 + 0.035])
+    axes = [
+        ([0, 0, 0], -Z),
+        ([0.025, 0, 0.400], Y),
+        ([0.480, 0, 0.400], Y),
+        (wrist, -X),
+        (wrist, Y),
+        (wrist, -X),
+    ]
+    T = np.eye(4)
+    for (point, axis), angle in zip(axes, q, strict=True):
+        T = T @ trans(point) @ rot(axis, angle) @ trans(-np.asarray(point))
+    return (T @ [*(wrist + [0.080, 0, 0]), 1.0])[:3]
+
+
+def test_kr6_r900_fk_and_regressors_equal_the_product_of_exponentials(rng):
+    q = rng.uniform(-math.pi, math.pi, (300, 6))
+    expected = np.array([_kr6_poe(row) for row in q])
+    assert np.abs(kinematics.fk("kr6-r900", q) - expected).max() < 1e-9
+    phi = kinematics.regressor_matrix("kr6-r900", q)
+    assert np.abs(phi @ kinematics.coefficient_matrix("kr6-r900") - expected).max() < 1e-9
+    assert kinematics.regressor_count("kr6-r900") == phi.shape[1] == 34
 
 
 @pytest.mark.parametrize("name", ["panda", "kr6-r900", "ur5"])
