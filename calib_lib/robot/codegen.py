@@ -38,11 +38,10 @@ import stat
 import sys
 from collections.abc import Callable, Iterable, Sequence
 from functools import lru_cache
+from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
-import sympy as sp
-from sympy.printing.numpy import NumPyPrinter
 
 from calib_lib import __version__, config
 from calib_lib.files import atomic_target
@@ -50,7 +49,15 @@ from calib_lib.files import atomic_target
 #: modules whose source determines the generated functions: the SymPy derivation,
 #: the expressions built from it (kinematics) and this code generator
 DERIVATION_SOURCES = tuple(
-    Path(__file__).with_name(name) for name in ("symbolic.py", "kinematics.py", "codegen.py")
+    Path(__file__).with_name(name)
+    for name in (
+        "structure.py",
+        "symbolic.py",
+        "chain_exprs.py",
+        "kinematics.py",
+        "codegen_source.py",
+        "codegen.py",
+    )
 )
 _MEMORY: dict[str, Callable] = {}
 _WARNED: set[str] = set()  # the untrusted cache folders and files already named
@@ -61,28 +68,6 @@ class Untrusted(Exception):
     """A cache path that others could have written: ``str(err)`` says which and why."""
 
 
-class _Printer(NumPyPrinter):
-    """NumPy printer that writes floats with full double precision."""
-
-    def _print_Float(self, expr):
-        return repr(float(expr))
-
-
-def _source(name: str, inputs: Sequence[tuple[str, Sequence[sp.Symbol]]], exprs) -> str:
-    """Python source of ``name(*arrays) -> list of arrays`` computing exprs."""
-    printer = _Printer({"fully_qualified_modules": False, "inline": True})
-    lines = [f"def {name}({', '.join(arg for arg, _ in inputs)}):"]
-    for arg, symbols in inputs:
-        lines.append(f"    {arg} = asarray({arg}, dtype=float)")
-        for k, symbol in enumerate(symbols):
-            lines.append(f"    {symbol} = {arg}[..., {k}]")
-    replacements, reduced = sp.cse(list(exprs), symbols=sp.numbered_symbols("_x"))
-    for symbol, expr in replacements:
-        lines.append(f"    {symbol} = {printer.doprint(expr)}")
-    lines.append(f"    return [{', '.join(printer.doprint(e) for e in reduced)}]")
-    return "\n".join(lines) + "\n"
-
-
 def _namespace() -> dict:
     names = ("sin", "cos", "sqrt", "arctan2", "exp", "log", "tan", "arcsin", "arccos")
     return {"asarray": np.asarray, **{n: getattr(np, n) for n in names}, "pi": np.pi}
@@ -90,7 +75,7 @@ def _namespace() -> dict:
 
 def fingerprint(sources: Iterable[Path] = DERIVATION_SOURCES) -> str:
     """Hex SHA-256 of the package and SymPy versions and the given source files."""
-    digest = hashlib.sha256(f"calib_lib {__version__}|sympy {sp.__version__}".encode())
+    digest = hashlib.sha256(f"calib_lib {__version__}|sympy {version('sympy')}".encode())
     for path in sources:
         digest.update(f"|{Path(path).name}|".encode())
         digest.update(Path(path).read_bytes())
@@ -110,18 +95,19 @@ def cache_key(name: str, key: str, code_fingerprint: str) -> str:
 
 def compile_function(
     name: str,
-    inputs: Sequence[tuple[str, Sequence[sp.Symbol]]],
-    build_exprs: Callable[[], Sequence[sp.Expr]],
+    inputs: Sequence[tuple[str, Sequence[str]]],
+    build_exprs: Callable[[], Sequence],
     key: str,
 ) -> Callable:
     """A NumPy function of the given inputs, from expressions built on demand.
 
     Args:
         name: function name (appears in tracebacks).
-        inputs: (argument name, symbols) pairs; argument k is an array whose
+        inputs: (argument name, symbol names) pairs; argument k is an array whose
             last axis holds the values of its symbols in order.
-        build_exprs: returns the expressions; called only when neither cache
-            holds the function, since building may be slow.
+        build_exprs: returns the SymPy expressions in those symbols; called only
+            when neither cache holds the function, since building may be slow
+            (SymPy is imported only then).
         key: identifies the expressions among those of the same code (a
             structure description); it is hashed with ``fingerprint()``.
     Returns:
@@ -139,7 +125,9 @@ def compile_function(
         if folder is not None:
             os.close(folder)
     if source is None:
-        source = _source(name, inputs, build_exprs())
+        from calib_lib.robot.codegen_source import function_source
+
+        source = function_source(name, inputs, build_exprs())
         if folder is not None:
             _store(file_name, source)
     namespace = _namespace()

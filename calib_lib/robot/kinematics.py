@@ -23,9 +23,8 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-import sympy as sp
 
-from calib_lib.robot import codegen, symbolic
+from calib_lib.robot import codegen, structure
 from calib_lib.robot.robots import Robot, load_robot
 
 JOINT_PARAMS = ("theta", "d", "a", "alpha", "beta")
@@ -52,33 +51,26 @@ def _stacked(columns, shape) -> np.ndarray:
 @lru_cache(maxsize=64)
 def _robot_functions(robot: Robot):
     """Generated (position, pose, Phi) functions and the length values."""
-    key = symbolic.structure_key(robot)
-    names = sorted(symbolic.length_values(robot))
+    key = structure.structure_key(robot)
+    lengths = structure.length_values(robot)
+    names = sorted(lengths)
     n = robot.n_joints
-    q_syms = sp.symbols(f"q1:{n + 1}", real=True)
-    th_syms = sp.symbols(f"theta1:{n + 1}", real=True)
-    len_syms = [sp.Symbol(name, real=True) for name in names]
-    inputs = [("q", q_syms), ("theta", th_syms), ("lengths", len_syms)]
+    inputs = [
+        ("q", [f"q{i}" for i in range(1, n + 1)]),
+        ("theta", [f"theta{i}" for i in range(1, n + 1)]),
+        ("lengths", names),
+    ]
 
-    def substituted(exprs):
-        deriv = symbolic.derive(robot)
-        trig = {deriv.c[i]: sp.cos(q_syms[i] + th_syms[i]) for i in range(n)}
-        trig |= {deriv.s[i]: sp.sin(q_syms[i] + th_syms[i]) for i in range(n)}
-        return [sp.sympify(e).xreplace(trig) for e in exprs(deriv)]
+    def generated(which: str):
+        def exprs():
+            from calib_lib.robot import chain_exprs  # SymPy: only when the code is not cached
 
-    def pose_exprs(deriv):
-        return [deriv.pose[i, j] for i in range(3) for j in range(4)]
+            return chain_exprs.robot_exprs(robot, which)
 
-    def phi_exprs(deriv):
-        return [m for axis in symbolic.AXES for m in deriv.regressors[axis]]
+        return codegen.compile_function(which, inputs, exprs, key)
 
-    position = codegen.compile_function(
-        "position", inputs, lambda: substituted(lambda d: [d.pose[i, 3] for i in range(3)]), key
-    )
-    pose = codegen.compile_function("pose", inputs, lambda: substituted(pose_exprs), key)
-    phi = codegen.compile_function("regressors", inputs, lambda: substituted(phi_exprs), key)
-    values = np.array([symbolic.length_values(robot)[name] for name in names])
-    return position, pose, phi, values
+    values = np.array([lengths[name] for name in names])
+    return generated("position"), generated("pose"), generated("regressors"), values
 
 
 def _evaluate(robot, q, which: int) -> tuple[np.ndarray, tuple]:
@@ -114,7 +106,9 @@ def regressor_count(robot: Robot | str) -> int:
 
 
 def regressor_names(robot: Robot | str) -> list[str]:
-    """Names of the columns of Phi, e.g. ``x:c1*c2``."""
+    """Names of the columns of Phi, e.g. ``x:c1*c2`` (from the derivation: imports SymPy)."""
+    from calib_lib.robot import symbolic
+
     return symbolic.derive(load_robot(robot)).regressor_names()
 
 
@@ -123,11 +117,13 @@ def coefficient_matrix(robot: Robot | str) -> np.ndarray:
 
     Each axis uses its own block of Phi; the other blocks' rows are zero.
     """
+    from calib_lib.robot import symbolic
+
     values = symbolic.derive(load_robot(robot)).coefficient_values()
-    sizes = [len(values[axis]) for axis in symbolic.AXES]
+    sizes = [len(values[axis]) for axis in structure.AXES]
     pi = np.zeros((sum(sizes), 3))
     start = 0
-    for k, axis in enumerate(symbolic.AXES):
+    for k, axis in enumerate(structure.AXES):
         pi[start : start + sizes[k], k] = values[axis]
         start += sizes[k]
     return pi
@@ -158,63 +154,18 @@ def param_vector(robot: Robot | str) -> np.ndarray:
     return np.concatenate([rows.ravel(), robot.tool])
 
 
-def _hayati_transform(q, theta, d, a, alpha, beta) -> sp.Matrix:
-    """Rz(q + theta) Tz(d) Tx(a) Rx(alpha) Ry(beta)."""
-    ry = sp.Matrix(
-        [
-            [sp.cos(beta), 0, sp.sin(beta), 0],
-            [0, 1, 0, 0],
-            [-sp.sin(beta), 0, sp.cos(beta), 0],
-            [0, 0, 0, 1],
-        ]
-    )
-    return (
-        symbolic.link_transform(
-            sp.cos(q + theta), sp.sin(q + theta), d, a, sp.cos(alpha), sp.sin(alpha)
-        )
-        * ry
-    )
-
-
-def _parametric_exprs(n: int):
-    """Symbols, position and Jacobian expressions of the parametric chain.
-
-    The Jacobian uses the product rule on the chain: d p / d theta_i =
-    (A_1 ... dA_i ... A_n t)[:3], with prefix and suffix products shared, far
-    faster than differentiating the expanded product.
-    """
-    q_syms = sp.symbols(f"q1:{n + 1}", real=True)
-    p_syms = sp.symbols(param_names(n), real=True)
-    links = [_hayati_transform(q_syms[i], *p_syms[5 * i : 5 * i + 5]) for i in range(n)]
-    tool = sp.Matrix([*p_syms[5 * n :], 1])
-    prefix = [sp.eye(4)]
-    for link in links:
-        prefix.append(prefix[-1] * link)
-    suffix = [tool]
-    for link in reversed(links):
-        suffix.insert(0, link * suffix[0])
-    position = list(suffix[0])[:3]
-    columns = []
-    for i, link in enumerate(links):
-        for p in p_syms[5 * i : 5 * i + 5]:
-            columns.append(list(prefix[i] * link.diff(p) * suffix[i + 1])[:3])
-    for k in range(3):
-        columns.append(list(prefix[n][:3, k]))
-    jacobian = [columns[j][r] for r in range(3) for j in range(len(columns))]
-    return q_syms, p_syms, position, jacobian
-
-
 @lru_cache(maxsize=8)
 def _parametric_functions(n: int):
-    q_syms = sp.symbols(f"q1:{n + 1}", real=True)
-    p_syms = sp.symbols(param_names(n), real=True)
-    inputs = [("q", q_syms), ("params", p_syms)]
-    position = codegen.compile_function(
-        "position_params", inputs, lambda: _parametric_exprs(n)[2], f"hayati{n}"
-    )
-    jacobian = codegen.compile_function(
-        "jacobian_params", inputs, lambda: _parametric_exprs(n)[3], f"hayati{n}"
-    )
+    names = param_names(n)
+    inputs = [("q", [f"q{i}" for i in range(1, n + 1)]), ("params", names)]
+
+    def exprs(part: int):
+        from calib_lib.robot import chain_exprs  # SymPy: only when the code is not cached
+
+        return chain_exprs.parametric_exprs(n, names)[part]
+
+    position = codegen.compile_function("position_params", inputs, lambda: exprs(0), f"hayati{n}")
+    jacobian = codegen.compile_function("jacobian_params", inputs, lambda: exprs(1), f"hayati{n}")
     return position, jacobian
 
 

@@ -15,15 +15,20 @@ and PAPER_REGRESSORS; ``errata()`` lists every difference from the derivation.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import lru_cache
 
 import sympy as sp
 
 from calib_lib.robot.robots import Robot, load_robot
-
-AXES = ("x", "y", "z")
+from calib_lib.robot.structure import (
+    AXES,
+    EXACT_BASE,
+    QUARTER_TURNS,
+    base_entries,
+    length_values,
+    quarter_turns,
+)
 
 
 def link_transform(c, s, d, a, calpha, salpha) -> sp.Matrix:
@@ -36,59 +41,6 @@ def link_transform(c, s, d, a, calpha, salpha) -> sp.Matrix:
             [0, 0, 0, 1],
         ]
     )
-
-
-_QUARTER_TURNS = ((1, 0), (0, 1), (-1, 0), (0, -1))
-
-
-def _quarter_turns(angle: float) -> int | None:
-    """k when the twist is k * pi/2 (to 1e-12 rad), else None."""
-    quarter = angle / (math.pi / 2)
-    return int(round(quarter)) % 4 if abs(quarter - round(quarter)) < 1e-12 else None
-
-
-def length_values(robot: Robot) -> dict[str, float]:
-    """Name and value of every symbol of the derivation (m, or unitless).
-
-    Zero lengths and twists that are multiples of pi/2 are exact in the
-    derivation and carry no symbol; all other lengths and twists do, and so do
-    the entries of a base transform other than 0 and +-1 (``b11`` .. ``b34``).
-    """
-    values = {}
-    for i in range(robot.n_joints):
-        if robot.d[i] != 0.0:
-            values[f"d{i + 1}"] = robot.d[i]
-        if robot.a[i] != 0.0:
-            values[f"a{i + 1}"] = robot.a[i]
-        if _quarter_turns(robot.alpha[i]) is None:
-            values[f"calpha{i + 1}"] = math.cos(robot.alpha[i])
-            values[f"salpha{i + 1}"] = math.sin(robot.alpha[i])
-    for axis, value in zip(AXES, robot.tool, strict=True):
-        if value != 0.0:
-            values[f"t_{axis}"] = value
-    for (row, col), value in _base_entries(robot).items():
-        if value not in _EXACT_BASE:
-            values[f"b{row + 1}{col + 1}"] = value
-    return values
-
-
-#: base-transform entries that the derivation keeps as numbers, not symbols
-_EXACT_BASE = (0.0, 1.0, -1.0)
-
-
-def _base_entries(robot: Robot) -> dict:
-    """(row, column) -> value of the base transform's upper 3 x 4 (empty for the identity)."""
-    if not robot.has_base:
-        return {}
-    return {(r, c): robot.base[r][c] for r in range(3) for c in range(4)}
-
-
-def structure_key(robot: Robot) -> str:
-    """A text that determines the symbolic form of the derivation."""
-    twists = [str(_quarter_turns(alpha)) for alpha in robot.alpha]
-    key = f"{robot.n_joints}|{sorted(length_values(robot))}|{twists}"
-    exact = {k: v for k, v in _base_entries(robot).items() if v in _EXACT_BASE}
-    return key if not robot.has_base else f"{key}|base {sorted(exact.items())}"
 
 
 @dataclass(frozen=True)
@@ -182,9 +134,9 @@ def derive(robot: Robot | str) -> Derivation:
 
     transforms = []
     for i in range(n):
-        k = _quarter_turns(robot.alpha[i])
+        k = quarter_turns(robot.alpha[i])
         ca, sa = (
-            _QUARTER_TURNS[k]
+            QUARTER_TURNS[k]
             if k is not None
             else (length(f"calpha{i + 1}"), length(f"salpha{i + 1}"))
         )
@@ -194,9 +146,9 @@ def derive(robot: Robot | str) -> Derivation:
     tool = [length(f"t_{axis}") for axis in AXES]
     pose = sp.eye(4)
     if robot.has_base:
-        for (r, col), value in _base_entries(robot).items():
+        for (r, col), value in base_entries(robot).items():
             pose[r, col] = (
-                sp.Integer(int(value)) if value in _EXACT_BASE else symbol[f"b{r + 1}{col + 1}"]
+                sp.Integer(int(value)) if value in EXACT_BASE else symbol[f"b{r + 1}{col + 1}"]
             )
     for transform in transforms:
         pose = pose * transform

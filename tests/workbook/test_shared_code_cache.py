@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from calib_lib.robot import codegen, symbolic
+from calib_lib.robot import codegen, structure
 from calib_lib.robot.robots import load_robot
 
 MODELS = Path(__file__).parents[1] / "data" / "models"
@@ -24,7 +24,7 @@ STRANGER = 12345  # a uid that is not the test's
 def _names(robot) -> list[str]:
     """Every generated-code file name the workbook may load for ``robot``."""
     fingerprint = codegen.fingerprint()
-    key = symbolic.structure_key(robot)
+    key = structure.structure_key(robot)
     names = [(n, key) for n in ("position", "pose", "regressors")]
     names += [(n, f"hayati{robot.n_joints}") for n in ("position_params", "jacobian_params")]
     return [f"{n}_{codegen.cache_key(n, k, fingerprint)}.py" for n, k in names]

@@ -11,6 +11,7 @@ import sys
 import pytest
 
 HEAVY = (
+    "sympy",
     "sklearn",
     "scipy.stats",
     "scipy.signal",
@@ -33,7 +34,7 @@ def loaded_after(code: str) -> set[str]:
 @pytest.mark.parametrize(
     ("step", "allowed"),
     [
-        ("derive", set()),
+        ("derive", {"sympy"}),
         ("synchronise", set()),  # scipy.signal only once a clock is fitted
         ("fit", set()),  # the MLS-SVR (scikit-learn) only once it is fitted
         ("figures", {"matplotlib"}),
@@ -71,3 +72,15 @@ def test_a_geometric_model_needs_neither_scikit_learn_nor_the_selection():
         "sklearn",
         "calib_lib.calibrate.selection",
     }
+
+
+def test_generated_code_loads_from_the_cache_without_sympy():
+    code = (
+        "import numpy as np\n"
+        "from calib_lib.robot import kinematics\n"
+        "q = np.zeros((2, 6))\n"
+        "kinematics.fk('ur5', q), kinematics.regressor_matrix('ur5', q)\n"
+        "kinematics.jacobian_params(q, kinematics.param_vector('ur5'))"
+    )
+    loaded_after(code)  # the first run may generate (the session's cache: conftest)
+    assert loaded_after(code) == set()

@@ -12,10 +12,10 @@ import sympy as sp
 from conftest import SESSION_CACHE
 
 from calib_lib import config
-from calib_lib.robot import codegen
+from calib_lib.robot import codegen, codegen_source
 
 X = sp.Symbol("x", real=True)
-INPUTS = [("x", [X])]
+INPUTS = [("x", ["x"])]  # argument x holds the values of the symbol X
 
 
 def test_the_session_uses_its_own_cache():
@@ -26,7 +26,14 @@ def test_the_session_uses_its_own_cache():
 
 def test_fingerprint_covers_the_derivation_and_codegen_sources(tmp_path, monkeypatch):
     names = {path.name for path in codegen.DERIVATION_SOURCES}
-    assert names == {"symbolic.py", "kinematics.py", "codegen.py"}
+    assert names == {
+        "structure.py",
+        "symbolic.py",
+        "chain_exprs.py",
+        "kinematics.py",
+        "codegen_source.py",
+        "codegen.py",
+    }
     copies = [Path(shutil.copy(path, tmp_path)) for path in codegen.DERIVATION_SOURCES]
     current = codegen.fingerprint()
     assert codegen.fingerprint(copies) == current
@@ -39,8 +46,8 @@ def test_fingerprint_covers_the_derivation_and_codegen_sources(tmp_path, monkeyp
     monkeypatch.setattr(codegen, "__version__", "0.0-another")
     assert codegen.fingerprint(copies) != current
     monkeypatch.undo()
-    monkeypatch.setattr(sp, "__version__", "0.0-another")
-    assert codegen.fingerprint(copies) != current
+    monkeypatch.setattr(codegen, "version", lambda package: f"{package} 0.0-another")
+    assert codegen.fingerprint(copies) != current  # another SymPy
 
 
 def _compile(build, code_fingerprint, monkeypatch):
@@ -79,12 +86,12 @@ def test_an_unwritable_cache_only_costs_the_regeneration(tmp_path, monkeypatch):
 @pytest.mark.parametrize("name", ["position", "pose", "regressors"])
 def test_the_kinematics_cache_files_carry_the_current_fingerprint(name):
     """The real keys: what kinematics compiled is under the key of the running code."""
-    from calib_lib.robot import kinematics, symbolic
+    from calib_lib.robot import kinematics, structure
     from calib_lib.robot.robots import load_robot
 
     kinematics.pose("ur5", np.zeros(6))
     kinematics.regressor_matrix("ur5", np.zeros(6))
-    key = symbolic.structure_key(load_robot("ur5"))
+    key = structure.structure_key(load_robot("ur5"))
     digest = codegen.cache_key(name, key, codegen.fingerprint())
     assert (config.CACHE_DIR / "codegen" / f"{name}_{digest}.py").is_file()
 
@@ -99,9 +106,9 @@ PARAM_ENTRIES = ("position_params", "jacobian_params")
 
 def _entry_names(code_fingerprint: str) -> list[str]:
     """The file names the workbook would load for ``_ur5()``, by the module's own key function."""
-    from calib_lib.robot import symbolic
+    from calib_lib.robot import structure
 
-    key = symbolic.structure_key(_ur5())
+    key = structure.structure_key(_ur5())
     names = [f"{n}_{codegen.cache_key(n, key, code_fingerprint)}.py" for n in UR5_ENTRIES]
     key = "hayati6"
     return names + [f"{n}_{codegen.cache_key(n, key, code_fingerprint)}.py" for n in PARAM_ENTRIES]
@@ -274,7 +281,7 @@ def test_a_new_cache_is_private_and_is_reused(tmp_path, monkeypatch, capsys, fre
     assert [p.name for p in files] == sorted(_entry_names(codegen.fingerprint()))
     assert all(stat.S_IMODE(p.stat().st_mode) == 0o600 for p in files)
     monkeypatch.setattr(codegen, "_MEMORY", {})
-    monkeypatch.setattr(codegen, "_source", lambda *a: pytest.fail("generated again"))
+    monkeypatch.setattr(codegen_source, "function_source", lambda *a: pytest.fail("generated"))
     from calib_lib.robot import kinematics
 
     kinematics._robot_functions.cache_clear()
