@@ -4,9 +4,14 @@
 tool poses (position and commanded orientation) in the robot base frame as
 the calibrated model defines it, the joints at which the model puts the tool
 point at the target while the tool orientation of its chain is the commanded
-one (6 equations, 6 joints, Newton's method from the nominal IK on the branch
-nearest a seed), and the pose to command to a controller that uses the
-nominal kinematics: the nominal forward kinematics of those joints.
+one (6 equations, Newton's method from the nominal IK on the branch nearest
+a seed), and the pose to command to a controller that uses the nominal
+kinematics: the nominal forward kinematics of those joints. A UR-type arm
+starts from its analytic IK; where that has no solution (beyond the nominal
+reach, e.g. a nearly straight elbow of a longer calibrated arm), and for any
+other chain, the start is the numeric IK (``calib_lib.robot.numeric_ik``)
+from the seed: of the nominal robot for another chain, of the model itself
+where the nominal robot cannot reach the target.
 
 ``nominal_joints`` is what the robot does without calibration: the nominal
 analytic IK (``calib_lib.robot.ik``) of tool-down poses at tracker-frame
@@ -25,7 +30,7 @@ import numpy as np
 from tqdm import tqdm
 
 from calib_lib.errors import UsageError
-from calib_lib.robot import ik, kinematics
+from calib_lib.robot import ik, kinematics, numeric_ik
 from calib_lib.robot.geometry import matrix_rotation_vector, rotation_vector_matrix
 from calib_lib.robot.robots import Robot
 from calib_lib.robot.workspace import HOME_Q
@@ -126,12 +131,12 @@ def _model_pose(model, frame, q):
 
 
 def _pose_jacobian(model, frame, q) -> np.ndarray:
-    """d (position, orientation) / d q, (N, 6, 6) by central differences (m/rad, rad/rad)."""
-    n = len(q)
-    steps = np.concatenate([np.eye(6), -np.eye(6)]) * STEP  # (12, 6)
-    p, r = _model_pose(model, frame, (q[None] + steps[:, None]).reshape(-1, 6))
-    p, r = p.reshape(2, 6, n, 3), r.reshape(2, 6, n, 3, 3)
-    jac = np.empty((n, 6, 6))
+    """d (position, orientation) / d q, (N, 6, n) by central differences (m/rad, rad/rad)."""
+    n, joints = q.shape
+    steps = np.concatenate([np.eye(joints), -np.eye(joints)]) * STEP  # (2 n, n)
+    p, r = _model_pose(model, frame, (q[None] + steps[:, None]).reshape(-1, joints))
+    p, r = p.reshape(2, joints, n, 3), r.reshape(2, joints, n, 3, 3)
+    jac = np.empty((n, 6, joints))
     jac[:, :3] = np.transpose(p[0] - p[1], (1, 2, 0)) / (2 * STEP)
     turn = _asym(r[0] @ np.swapaxes(r[1], -1, -2))  # (6, n, 3)
     jac[:, 3:] = np.transpose(turn, (1, 2, 0)) / (2 * STEP)
@@ -181,15 +186,16 @@ class CompensationResult:
     """Compensated joints and poses of N targets (rows in the targets' order).
 
     Attributes:
-        q: (N, 6) rad, the joints at which the model reaches the target;
+        q: (N, n) rad, the joints at which the model reaches the target;
             NaN where unreachable.
-        q_nominal: (N, 6) rad, the nominal IK of the target (the start); NaN
-            where the nominal robot cannot reach it.
+        q_nominal: (N, n) rad, the nominal IK of the target (the start); NaN
+            where the nominal robot cannot reach it (the start is then the
+            model's numeric IK from the seed).
         positions: (N, 3) m, the position to command in the base frame
             (nominal FK of q); NaN where unreachable.
         rotation_vectors: (N, 3) rad, the orientation to command (nominal FK of q).
         residual_m: (N,) the model's position error at q (at the last
-            iterate where Newton's method failed; NaN without a nominal IK).
+            iterate where Newton's method failed).
         orientation_residual_rad: (N,) the same for the orientation.
         sigma_min: (N,) smallest singular value of the pose Jacobian at q.
         status: (N,) ``ok``, ``unreachable``, ``near a singularity`` or ``joint limit``.
@@ -266,8 +272,11 @@ def compensate_targets(
             defines it (``base_frame``).
         rotation_vectors: (N, 3) commanded tool orientations, UR rotation
             vectors in rad in the same frame (default: tool down, (pi, 0, 0)).
-        q_seed: (6,) or (N, 6) rad; the IK branch (and turn of each joint)
-            nearest to it is used (default ``HOME_Q``).
+        q_seed: (n,) or (N, n) rad; the IK branch (and turn of each joint)
+            nearest to it is used, and where the nominal analytic IK has no
+            solution (or for a chain that is not UR-type) the numeric IK
+            starts from it (default ``HOME_Q`` for a UR-type arm, zeros
+            otherwise).
         joint_limit: |q| above it (rad) is the status ``joint limit``.
         progress: a progress bar on stderr when there is more than one chunk.
 
@@ -278,12 +287,8 @@ def compensate_targets(
     result does not depend on the others).
     """
     targets, rotation_vectors = _as_targets(targets, rotation_vectors)
-    try:
-        ik.check_ur_structure(model.robot)
-    except ValueError as err:
-        raise UsageError(f"compensation needs the analytic IK of a UR-type arm: {err}") from None
     n = len(targets)
-    seed = np.broadcast_to(HOME_Q if q_seed is None else np.asarray(q_seed, dtype=float), (n, 6))
+    seed = _as_seed(model.robot, q_seed, n)
     shown = progress and n > CHUNK
     parts = []
     with tqdm(total=n, desc="compensate", unit="target", file=sys.stderr, disable=not shown) as bar:
@@ -302,23 +307,93 @@ def compensate_targets(
     )
 
 
+def _as_seed(robot: Robot, q_seed, n: int) -> np.ndarray:
+    """Seeds (n, joints) rad of ``compensate_targets``; ValueError for a wrong shape."""
+    joints = robot.n_joints
+    if q_seed is None:
+        q_seed = HOME_Q if ik.ur_structure_problem(robot) is None else np.zeros(joints)
+    q_seed = np.asarray(q_seed, dtype=float)
+    if q_seed.shape not in ((joints,), (n, joints)):
+        raise ValueError(
+            f"q_seed: expected shape ({joints},) or ({n}, {joints}) in rad, got {q_seed.shape}"
+        )
+    if not np.all(np.isfinite(q_seed)):
+        raise ValueError("q_seed: contains NaN or inf")
+    return np.broadcast_to(q_seed, (n, joints))
+
+
+def _nominal_ik(robot: Robot, poses, seed) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(reachable (N,), own (N,), nominal IK (N, n) rad, NaN where not) of poses (N, 4, 4).
+
+    A UR-type arm: its analytic IK on the valid branch nearest the seed;
+    ``own`` says whether that is the seed's own branch (the nearest of all 8,
+    valid or not: beyond the nominal reach, e.g. with a nearly straight
+    elbow, it is invalid and the nearest valid one lies across a
+    singularity). Another chain: the numeric IK from the seed (own where it
+    converges).
+    """
+    q_nominal = np.full(seed.shape, np.nan)
+    if ik.ur_structure_problem(robot) is None:
+        solutions, valid = ik.ik_all(robot, poses)
+        reachable = valid.any(axis=1)
+        if reachable.any():
+            q_nominal[reachable] = ik.ik(robot, poses[reachable], seed[reachable])
+        distance = np.sum((ik.nearest_turn(solutions, seed[:, None]) - seed[:, None]) ** 2, axis=-1)
+        own = valid[np.arange(len(seed)), np.argmin(distance, axis=1)]
+        return reachable, own, q_nominal
+    solved = numeric_ik.ik_robot(robot, poses, seed)
+    q_nominal[solved.converged] = solved.q[solved.converged]
+    return solved.converged, solved.converged, q_nominal
+
+
+def _model_ik(model, frame, targets, rotations, seed) -> np.ndarray:
+    """The model's own numeric IK (N, n) rad from the seeds (its last iterate where it fails)."""
+    return numeric_ik.solve(
+        lambda q: _model_pose(model, frame, q),
+        lambda q: _pose_jacobian(model, frame, q),
+        targets,
+        rotations,
+        seed,
+    ).q
+
+
 def _compensate_chunk(model, targets, rotation_vectors, seed, joint_limit) -> CompensationResult:
-    """``compensate_targets`` of checked targets (N, 3), vectors (N, 3) and seeds (N, 6)."""
+    """``compensate_targets`` of checked targets (N, 3), vectors (N, 3) and seeds (N, n).
+
+    Where the nominal IK is not on the seed's own branch (``_nominal_ik``), the
+    model's numeric IK from the seed is tried too, and kept where it reaches
+    the target nearer the seed than Newton's method from the nominal IK.
+    """
     frame = base_frame(model)
     n = len(targets)
     rotations = np.array([rotation_vector_matrix(w) for w in rotation_vectors]).reshape(n, 3, 3)
     poses = np.zeros((n, 4, 4))
     poses[:, :3, :3], poses[:, :3, 3], poses[:, 3, 3] = rotations, targets, 1.0
-    reachable = ik.ik_all(model.robot, poses)[1].any(axis=1)
-    q_nominal = np.full((n, 6), np.nan)
-    if reachable.any():
-        q_nominal[reachable] = ik.ik(model.robot, poses[reachable], seed[reachable])
+    reachable, own, q_nominal = _nominal_ik(model.robot, poses, seed)
     q = q_nominal.copy()
     residual, turn = np.full(n, np.nan), np.full(n, np.nan)
     q[reachable], residual[reachable], turn[reachable] = _newton(
         model, frame, q_nominal[reachable], targets[reachable], rotations[reachable]
     )
-    reached = reachable & (residual < POSITION_TOL) & (turn < ORIENTATION_TOL)
+    reached = (residual < POSITION_TOL) & (turn < ORIENTATION_TOL)
+    other = np.flatnonzero(~own)
+    if other.size:
+        start = _model_ik(model, frame, targets[other], rotations[other], seed[other])
+        q_own, residual_own, turn_own = _newton(
+            model, frame, start, targets[other], rotations[other]
+        )
+        hit = (residual_own < POSITION_TOL) & (turn_own < ORIENTATION_TOL)
+        nearer = np.sum((q_own - seed[other]) ** 2, axis=1) < np.sum(
+            (q[other] - seed[other]) ** 2, axis=1
+        )
+        keep = (hit & nearer) | ~reached[other]
+        k = other[keep]
+        q[k], residual[k], turn[k], reached[k] = (
+            q_own[keep],
+            residual_own[keep],
+            turn_own[keep],
+            hit[keep],
+        )
     sigma = np.full(n, np.nan)
     if reached.any():
         jac = _pose_jacobian(model, frame, q[reached])

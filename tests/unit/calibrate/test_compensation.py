@@ -271,3 +271,60 @@ def test_rotation_vectors_near_pi_keep_the_targets_spelling(held_out):
             kinematics.pose(model.robot, result.q)[0, :3, :3],
             atol=1e-12,
         )
+
+
+def test_targets_beyond_the_nominal_reach_that_the_model_reaches_are_compensated(
+    calibrated, held_out
+):
+    """Issue 27: 200 poses the true robot took (its own joints as seeds), 40 with the elbow
+    within 1.5-3 degrees of straight. The targets are its measured positions with the
+    orientation the model gives those joints (the model keeps its own orientation). Some
+    lie beyond the nominal arm's reach, where the analytic IK has no solution on the seed's
+    branch: the model's numeric IK from the seed reaches every one, near its own joints."""
+    _, true_model, _, _ = calibrated
+    model = held_out[0]
+    rng = np.random.default_rng(50)
+    q = general_joints(rng, 200)
+    q[:40, 2] = rng.choice([-1, 1], 40) * np.radians(rng.uniform(1.5, 3.0, 40))
+    measured = true_model.predict(q)
+    rotation, _ = model.base_transform()
+    vectors = [matrix_rotation_vector(r) for r in rotation @ compensation.model_rotations(model, q)]
+    targets, base_vectors = compensation.to_base_frame(model, measured, vectors)
+    result = compensation.compensate_targets(model, targets, base_vectors, q)
+    assert np.isnan(result.q_nominal[:40]).sum() >= 5  # no nominal IK: unreachable before
+    assert "unreachable" not in set(result.status)
+    assert set(result.status[:40]) <= {"ok", "near a singularity"}
+    np.testing.assert_allclose(model.predict(result.q), measured, rtol=0, atol=1e-9)
+    assert result.orientation_residual_rad.max() < compensation.ORIENTATION_TOL
+    assert np.abs(ik.nearest_turn(result.q, q) - q).max() < 0.01  # on the seed's own branch
+    # the true robot goes where it went, within the model's error (~5 um, 3D)
+    assert np.linalg.norm(true_model.predict(result.q) - measured, axis=1).max() < 50e-6
+
+
+def test_a_chain_that_is_not_ur_type_is_compensated_by_the_numeric_ik():
+    """A 7-joint arm (standard DH, a redundant chain): its nominal model commands the targets
+    themselves, at joints near the seeds that an independent DH product puts there."""
+    from conftest import chain_positions
+
+    from calib_lib.calibrate.models.nominal import NominalModel
+    from calib_lib.robot.robots import Robot
+
+    d, a = (0.34, 0.0, 0.4, 0.0, 0.4, 0.0, 0.126), (0.0, 0.01, 0.0, -0.01, 0.0, 0.02, 0.0)
+    alpha = (-np.pi / 2, np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, np.pi / 2, 0.0)
+    theta = (0.0, 0.1, 0.0, -0.2, 0.0, 0.0, 0.3)
+    robot = Robot("arm7", d, a, alpha, theta, tuple(f"j{i}" for i in range(7)), (0.01, 0, 0.1))
+    rng = np.random.default_rng(3)
+    q = rng.uniform(-2.5, 2.5, (60, 7))
+    poses = kinematics.pose(robot, q)
+    vectors = np.array([matrix_rotation_vector(r) for r in poses[:, :3, :3]])
+    seed = q + 0.05 * rng.standard_normal(q.shape)
+    model = NominalModel(robot, np.eye(3), np.zeros(3))
+    result = compensation.compensate_targets(model, poses[:, :3, 3], vectors, seed)
+    assert result.q.shape == (60, 7) and "unreachable" not in set(result.status)
+    np.testing.assert_allclose(
+        chain_positions(d, a, alpha, theta, robot.tool, result.q), poses[:, :3, 3], atol=1e-9
+    )
+    np.testing.assert_allclose(result.positions, poses[:, :3, 3], atol=1e-9)
+    assert np.abs(result.q - seed).max() < 0.5
+    with pytest.raises(ValueError, match=r"q_seed: expected shape \(7,\)"):
+        compensation.compensate_targets(model, poses[0, :3, 3], vectors[0], np.zeros(6))
