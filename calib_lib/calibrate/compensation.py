@@ -30,7 +30,7 @@ import numpy as np
 from tqdm import tqdm
 
 from calib_lib.errors import UsageError
-from calib_lib.robot import ik, kinematics, numeric_ik
+from calib_lib.robot import chain_ik, ik, kinematics, numeric_ik
 from calib_lib.robot.geometry import matrix_rotation_vector, rotation_vector_matrix
 from calib_lib.robot.robots import Robot
 from calib_lib.robot.workspace import HOME_Q
@@ -288,7 +288,7 @@ def compensate_targets(
     """
     targets, rotation_vectors = _as_targets(targets, rotation_vectors)
     n = len(targets)
-    seed = _as_seed(model.robot, q_seed, n)
+    seed = chain_ik.as_seeds(model.robot, q_seed, n)
     shown = progress and n > CHUNK
     parts = []
     with tqdm(total=n, desc="compensate", unit="target", file=sys.stderr, disable=not shown) as bar:
@@ -307,45 +307,6 @@ def compensate_targets(
     )
 
 
-def _as_seed(robot: Robot, q_seed, n: int) -> np.ndarray:
-    """Seeds (n, joints) rad of ``compensate_targets``; ValueError for a wrong shape."""
-    joints = robot.n_joints
-    if q_seed is None:
-        q_seed = HOME_Q if ik.ur_structure_problem(robot) is None else np.zeros(joints)
-    q_seed = np.asarray(q_seed, dtype=float)
-    if q_seed.shape not in ((joints,), (n, joints)):
-        raise ValueError(
-            f"q_seed: expected shape ({joints},) or ({n}, {joints}) in rad, got {q_seed.shape}"
-        )
-    if not np.all(np.isfinite(q_seed)):
-        raise ValueError("q_seed: contains NaN or inf")
-    return np.broadcast_to(q_seed, (n, joints))
-
-
-def _nominal_ik(robot: Robot, poses, seed) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(reachable (N,), own (N,), nominal IK (N, n) rad, NaN where not) of poses (N, 4, 4).
-
-    A UR-type arm: its analytic IK on the valid branch nearest the seed;
-    ``own`` says whether that is the seed's own branch (the nearest of all 8,
-    valid or not: beyond the nominal reach, e.g. with a nearly straight
-    elbow, it is invalid and the nearest valid one lies across a
-    singularity). Another chain: the numeric IK from the seed (own where it
-    converges).
-    """
-    q_nominal = np.full(seed.shape, np.nan)
-    if ik.ur_structure_problem(robot) is None:
-        solutions, valid = ik.ik_all(robot, poses)
-        reachable = valid.any(axis=1)
-        if reachable.any():
-            q_nominal[reachable] = ik.ik(robot, poses[reachable], seed[reachable])
-        distance = np.sum((ik.nearest_turn(solutions, seed[:, None]) - seed[:, None]) ** 2, axis=-1)
-        own = valid[np.arange(len(seed)), np.argmin(distance, axis=1)]
-        return reachable, own, q_nominal
-    solved = numeric_ik.ik_robot(robot, poses, seed)
-    q_nominal[solved.converged] = solved.q[solved.converged]
-    return solved.converged, solved.converged, q_nominal
-
-
 def _model_ik(model, frame, targets, rotations, seed) -> np.ndarray:
     """The model's own numeric IK (N, n) rad from the seeds (its last iterate where it fails)."""
     return numeric_ik.solve(
@@ -360,7 +321,7 @@ def _model_ik(model, frame, targets, rotations, seed) -> np.ndarray:
 def _compensate_chunk(model, targets, rotation_vectors, seed, joint_limit) -> CompensationResult:
     """``compensate_targets`` of checked targets (N, 3), vectors (N, 3) and seeds (N, n).
 
-    Where the nominal IK is not on the seed's own branch (``_nominal_ik``), the
+    Where the nominal IK is not on the seed's own branch (``chain_ik.nominal_ik``), the
     model's numeric IK from the seed is tried too, and kept where it reaches
     the target nearer the seed than Newton's method from the nominal IK.
     """
@@ -369,7 +330,7 @@ def _compensate_chunk(model, targets, rotation_vectors, seed, joint_limit) -> Co
     rotations = np.array([rotation_vector_matrix(w) for w in rotation_vectors]).reshape(n, 3, 3)
     poses = np.zeros((n, 4, 4))
     poses[:, :3, :3], poses[:, :3, 3], poses[:, 3, 3] = rotations, targets, 1.0
-    reachable, own, q_nominal = _nominal_ik(model.robot, poses, seed)
+    reachable, own, q_nominal = chain_ik.nominal_ik(model.robot, poses, seed)
     q = q_nominal.copy()
     residual, turn = np.full(n, np.nan), np.full(n, np.nan)
     q[reachable], residual[reachable], turn[reachable] = _newton(
