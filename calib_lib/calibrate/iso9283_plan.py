@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from calib_lib.calibrate import line_of_sight
-from calib_lib.robot import ik, kinematics
+from calib_lib.robot import chain_ik, ik, kinematics, numeric_ik
 from calib_lib.robot.geometry import matrix_rotation_vector
 from calib_lib.robot.iso9283_cube import (
     CYCLES,
@@ -36,18 +36,22 @@ from calib_lib.robot.iso9283_cube import (
     pose_positions,
 )
 from calib_lib.robot.robots import Robot
-from calib_lib.robot.workspace import DEFAULT_REGION, HOME_Q, Region
+from calib_lib.robot.workspace import DEFAULT_REGION, Region
 
 SHRINK = tuple(1.0 - 0.05 * k for k in range(11))  # cube side factors tried, 1 .. 0.5
 TURNS = tuple(math.radians(30 * k) for k in range(12))  # turns about the reflector axis
 MIN_WRIST_SIN = 0.1  # |sin theta5| above this: clear of the wrist singularity
 MIN_ELBOW_SIN = 0.2  # |sin theta3| above this: elbow neither stretched nor folded
+#: another chain than a UR-type arm: smallest singular value of the pose Jacobian
+#: (m/rad on rad/rad) above this at all five poses
+MIN_SIGMA = 0.02
 
 
 @dataclass(frozen=True, eq=False)
 class IsoPlan:
     """The planned test: cube, P1-P5 (5, 3) m in the base frame, the tool rotation (3, 3),
-    joints q (5, 6) rad on IK branch ``branch``, the line-of-sight check of the five poses
+    joints q (5, n) rad on IK branch ``branch`` (None: a chain that is not UR-type, by the
+    numeric IK, P2-P5 from P1's joints), the line-of-sight check of the five poses
     (None without a tracker position) and the reasons of the rejected attempts."""
 
     cube: IsoCube
@@ -55,7 +59,7 @@ class IsoPlan:
     positions: np.ndarray
     rotation: np.ndarray
     q: np.ndarray
-    branch: int
+    branch: int | None
     sight: line_of_sight.LineOfSight | None
     sight_check: line_of_sight.SightCheck | None
     rejected: dict
@@ -116,12 +120,29 @@ def _branch(robot: Robot, positions, rotation, q_seed):
     return branch, q
 
 
+def _numeric_branch(robot: Robot, positions, rotation, q_seed):
+    """(None, q (5, n)): P1 by the numeric IK from the seed (or random starts), P2-P5 from
+    P1's joints, all five clear of singularities (``MIN_SIGMA``); None when not."""
+    poses = np.tile(np.eye(4), (len(positions), 1, 1))
+    poses[:, :3, :3] = rotation
+    poses[:, :3, 3] = positions
+    seed = chain_ik.as_seeds(robot, q_seed, 1)
+    first, solved = chain_ik.nearest_numeric(robot, poses[:1], seed, np.random.default_rng(0))
+    if not solved[0]:
+        return None
+    rest = numeric_ik.ik_robot(robot, poses[1:], first)
+    q = np.vstack([first, ik.nearest_turn(rest.q, first)])
+    if not rest.converged.all() or chain_ik.sigma_min(robot, q).min() <= MIN_SIGMA:
+        return None
+    return None, q
+
+
 def plan_test(
     robot: Robot,
     region: Region = DEFAULT_REGION,
     cube: IsoCube | None = None,
     sight: line_of_sight.LineOfSight | None = None,
-    q_seed=HOME_Q,
+    q_seed=None,
 ) -> IsoPlan:
     """Plan the test: the largest workable cube (or the given one), orientation, IK branch.
 
@@ -129,7 +150,8 @@ def plan_test(
         ValueError: no cube, orientation and branch give five reachable,
             visible poses; the message counts the reasons.
     """
-    ik.check_ur_structure(robot)
+    q_seed = chain_ik.default_seed(robot) if q_seed is None else q_seed
+    solve = _branch if chain_ik.is_ur_type(robot) else _numeric_branch
     given = cube is not None
     base = cube if given else largest_cube(region)
     rejected: Counter = Counter()
@@ -143,7 +165,7 @@ def plan_test(
         if not rotations:
             rejected["tracker at P1"] += 1
         for rotation in rotations:
-            found = _branch(robot, positions, rotation, q_seed)
+            found = solve(robot, positions, rotation, q_seed)
             if found is None:
                 rejected["no IK branch reaches all five poses clear of singularities"] += 1
                 continue
@@ -161,7 +183,7 @@ def plan_test(
 
 
 def visits(plan: IsoPlan, n_cycles: int = CYCLES) -> tuple[list[tuple[str, int]], np.ndarray]:
-    """The measured visits (pose, cycle) in the test's order and their joints (V, 6) rad."""
+    """The measured visits (pose, cycle) in the test's order and their joints (V, n) rad."""
     order = cycle_order(n_cycles)
     index = {name: k for k, name in enumerate(POSE_NAMES)}
     return order, plan.q[[index[name] for name, _ in order]]
@@ -201,14 +223,14 @@ def urscript(
 
 
 def commanded_csv(robot: Robot, plan: IsoPlan, n_cycles: int = CYCLES) -> str:
-    """One row per visit: pose, cycle, q1..q6 (rad), the commanded TCP x_cmd, y_cmd, z_cmd
+    """One row per visit: pose, cycle, q1..qn (rad), the commanded TCP x_cmd, y_cmd, z_cmd
     (mm, base frame, nominal FK) and rx_cmd, ry_cmd, rz_cmd (rotation vector, rad).
 
     Add the measured x, y, z (tracker) to make it the poses.csv of a static dataset.
     """
     order, q = visits(plan, n_cycles)
     poses = kinematics.pose(robot, q)
-    header = ["pose", "cycle", *(f"q{i}" for i in range(1, 7))]
+    header = ["pose", "cycle", *(f"q{i}" for i in range(1, robot.n_joints + 1))]
     header += ["x_cmd", "y_cmd", "z_cmd", "rx_cmd", "ry_cmd", "rz_cmd"]
     rows = [",".join(header)]
     for (name, cycle), joints, pose in zip(order, q, poses, strict=True):

@@ -4,7 +4,8 @@
    of the workspace, either tool-down (the paper's programs: TCP rotation
    vector (pi, 0, 0)) or general (the tool tilted up to ``max_tilt`` from
    down about a random horizontal axis, and a random turn about itself), by
-   the analytic IK on the branch of a seed configuration. With ``aim`` (the
+   the analytic IK on the branch of a seed configuration (another chain than
+   a UR-type arm: the numeric IK). With ``aim`` (the
    tracker head) general orientations tilt from the tool z axis pointing at
    it instead of down; ``line_of_sight.keep_visible`` then drops the poses
    the tracker cannot see.
@@ -30,13 +31,14 @@ from calib_lib.calibrate.measurement import MeasurementModel, priority
 from calib_lib.calibrate.residuals import Residuals
 from calib_lib.calibrate.terms import Terms
 from calib_lib.errors import UsageError
-from calib_lib.robot import ik, kinematics
+from calib_lib.robot import chain_ik, ik, kinematics
 from calib_lib.robot.geometry import matrix_rotation_vector, rotation_vector_matrix
 from calib_lib.robot.robots import Robot
-from calib_lib.robot.workspace import DEFAULT_REGION, HOME_Q, Region
+from calib_lib.robot.workspace import DEFAULT_REGION, Region
 
 ORIENTATIONS = ("tool-down", "general")
 MAX_DRAWS = 20  # batches of 2n random poses before the region counts as out of reach
+MIN_SIGMA = 0.02  # m/rad on rad/rad: a candidate of a non-UR chain clear of singularities
 
 
 def region_points(n: int, seed: int = 0, region: Region = DEFAULT_REGION, rng=None) -> np.ndarray:
@@ -81,18 +83,23 @@ def candidate_poses(
     orientation: str = "general",
     max_tilt: float = math.radians(45),
     region: Region = DEFAULT_REGION,
-    q_seed=HOME_Q,
+    q_seed=None,
     aim=None,
 ) -> np.ndarray:
-    """Joint angles (n, 6) rad of random reachable poses in ``region``.
+    """Joint angles (n, joints) rad of random reachable poses in ``region``.
 
     Args:
-        robot: a UR-type robot with its tool point (``ik.ik_all``).
+        robot: a robot with its tool point: a UR-type arm by its analytic IK
+            (``ik.ik_all``), clear of the wrist singularity; any other chain
+            by the numeric IK from the seed and from random configurations
+            (``chain_ik.nearest_numeric``), the smallest singular value of
+            its pose Jacobian above ``MIN_SIGMA``.
         n: number of poses; seed: random seed.
         orientation: ``tool-down`` or ``general``.
         max_tilt: general orientation: largest tilt of the tool from down (rad).
         region: where the tool point goes (base frame).
-        q_seed: the IK branch (nearest solution to this configuration).
+        q_seed: the IK branch (nearest solution to this configuration;
+            default ``chain_ik.default_seed``, HOME_Q for a UR-type arm).
         aim: general orientation: a point (3,) m in the base frame (the tracker
             head) the untilted tool z axis points at; None: straight down.
 
@@ -103,6 +110,7 @@ def candidate_poses(
     if orientation not in ORIENTATIONS:
         raise ValueError(f"orientation: expected one of {', '.join(ORIENTATIONS)}")
     rng = np.random.default_rng(seed)
+    q_seed = chain_ik.default_seed(robot) if q_seed is None else q_seed
     out = []
     for _ in range(MAX_DRAWS):
         if sum(len(b) for b in out) >= n:
@@ -113,6 +121,11 @@ def candidate_poses(
             poses[:, :3, :3] = _tilted_from(rng, m, max_tilt, poses[:, :3, 3], aim)
         elif orientation == "general":
             poses[:, :3, :3] = _tilted_down(rng, m, max_tilt)
+        if not chain_ik.is_ur_type(robot):
+            q, ok = chain_ik.nearest_numeric(robot, poses, chain_ik.as_seeds(robot, q_seed, m), rng)
+            q = q[ok]
+            out.append(q[chain_ik.sigma_min(robot, q) > MIN_SIGMA])
+            continue
         solutions, valid = ik.ik_all(robot, poses)
         seed_q = np.broadcast_to(np.asarray(q_seed, dtype=float), (m, 6))[:, None, :]
         shifted = ik.nearest_turn(solutions, seed_q)

@@ -8,11 +8,15 @@ solutions, exactly as before; any other chain is solved by
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from calib_lib.robot import ik, numeric_ik
+from calib_lib.robot import ik, kinematics, numeric_ik
 from calib_lib.robot.robots import Robot
 from calib_lib.robot.workspace import HOME_Q
+
+RANDOM_STARTS = 4  # random configurations the numeric IK also starts from (``nearest_numeric``)
 
 
 def is_ur_type(robot: Robot) -> bool:
@@ -63,3 +67,32 @@ def nominal_ik(robot: Robot, poses, seed) -> tuple[np.ndarray, np.ndarray, np.nd
     solved = numeric_ik.ik_robot(robot, poses, seed)
     q_nominal[solved.converged] = solved.q[solved.converged]
     return solved.converged, solved.converged, q_nominal
+
+
+def nearest_numeric(robot: Robot, poses, seed, rng) -> tuple[np.ndarray, np.ndarray]:
+    """(q (N, n) rad, solved (N,)) of tool poses (N, 4, 4): the numeric IK from the seeds
+    (N, n), then, for the poses it does not solve, from up to ``RANDOM_STARTS`` random
+    configurations in (-pi, pi] each (drawn from ``rng``; no pull of a redundant chain
+    towards them), each joint on the turn nearest its seed (NaN where none converges)."""
+    params = kinematics.param_vector(robot)
+    q = np.full(seed.shape, np.nan)
+    left = np.arange(len(seed))
+    for attempt in range(RANDOM_STARTS + 1):
+        start = (
+            seed[left]
+            if attempt == 0
+            else rng.uniform(-math.pi, math.pi, (left.size, seed.shape[1]))
+        )
+        solved = numeric_ik.ik_params(params, poses[left], start, nearest_seed=attempt == 0)
+        hit = left[solved.converged]
+        q[hit] = ik.nearest_turn(solved.q[solved.converged], seed[hit])
+        left = left[~solved.converged]
+        if not left.size:
+            break
+    return q, np.isfinite(q[:, 0])
+
+
+def sigma_min(robot: Robot, q) -> np.ndarray:
+    """Smallest singular value (N,) of the 6 x n pose Jacobian (m/rad stacked on rad/rad)."""
+    jacobian = numeric_ik.chain_functions(kinematics.param_vector(robot))[1]
+    return np.linalg.svd(jacobian(np.atleast_2d(q)), compute_uv=False)[:, -1]

@@ -39,7 +39,7 @@ _EDGE = 1e-9
 
 
 #: what needs this module's IK, for the error on another kind of arm
-NEEDED_BY = "calib plan, and notebook 04's pose planning and compensation,"
+NEEDED_BY = "the simulator and the nominal joints of a simulated compensation study"
 
 
 def ur_structure_problem(robot: Robot) -> str | None:

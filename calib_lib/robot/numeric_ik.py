@@ -35,7 +35,10 @@ NULL_TOL = 1e-9  # rad, and (redundant chains) below this pull of the seed in th
 ITERATIONS = 100
 MU_START = 1e-3  # damping at the first step (m^2 ~ rad^2; singular values of J are ~0.1-1 m)
 MU_MIN = 1e-15
+MU_MAX = 1e10  # a target whose damping rises beyond it is given up (no step lowers |e|)
 MU_RISE, MU_FALL = 8.0, 4.0
+PROGRESS = 1e-10  # a step beyond the Newton regime that lowers |e|^2 by less: a local minimum
+STALL = 1e-13  # rad: a target whose step changes no joint by more is given up (a local minimum)
 MAX_STEP = 0.5  # rad, largest change of one joint in one step
 NEWTON_REGIME = 1e-6  # |e| below which every step is taken
 
@@ -91,7 +94,9 @@ def _as_limits(limits, n: int):
     return lower, upper
 
 
-def solve(pose_fn, jacobian_fn, positions, rotations, seed, limits=None) -> IKResult:
+def solve(
+    pose_fn, jacobian_fn, positions, rotations, seed, limits=None, nearest_seed: bool = True
+) -> IKResult:
     """Joints (N, n) at which ``pose_fn`` gives the target poses, from per-target seeds.
 
     Args:
@@ -102,6 +107,8 @@ def solve(pose_fn, jacobian_fn, positions, rotations, seed, limits=None) -> IKRe
         seed: (N, n) or (n,) rad, the start of each target (and, for n > 6,
             the configuration the solution stays nearest).
         limits: None or (lower, upper), each (n,) rad or a scalar.
+        nearest_seed: for n > 6, pull towards the seed in the null space
+            (False: any solution, fewer iterations from a far seed).
     """
     positions = np.atleast_2d(np.asarray(positions, dtype=float))
     rotations = np.asarray(rotations, dtype=float).reshape(-1, 3, 3)
@@ -119,7 +126,8 @@ def solve(pose_fn, jacobian_fn, positions, rotations, seed, limits=None) -> IKRe
     merit = np.sum(e**2, axis=1)
     mu = np.full(n_targets, MU_START)
     iterations = np.zeros(n_targets, dtype=int)
-    done = np.zeros(n_targets, dtype=bool)
+    solved = np.zeros(n_targets, dtype=bool)
+    done = np.zeros(n_targets, dtype=bool)  # solved, or stalled
     jac = np.zeros((n_targets, 6, n))
     stale = np.ones(n_targets, dtype=bool)
     for _ in range(ITERATIONS):
@@ -130,14 +138,14 @@ def solve(pose_fn, jacobian_fn, positions, rotations, seed, limits=None) -> IKRe
         if renew.size:
             jac[renew] = jacobian_fn(q[renew])
             stale[renew] = False
-        pull = seed[active] - q[active] if n > 6 else None
+        pull = seed[active] - q[active] if n > 6 and nearest_seed else None
         step, null = _steps(jac[active], e[active], mu[active], pull)
         null[merit[active] > NEWTON_REGIME**2] = 0.0  # pull once the target is nearly reached
         small = (np.linalg.norm(e[active, :3], axis=1) < POSITION_TOL) & (
             np.linalg.norm(e[active, 3:], axis=1) < ORIENTATION_TOL
         )
         finished = small & (np.max(np.abs(null), axis=1) < NULL_TOL)
-        done[active[finished]] = True
+        solved[active[finished]] = done[active[finished]] = True
         active, step = active[~finished], (step + null)[~finished]
         if not active.size:
             break
@@ -145,9 +153,12 @@ def solve(pose_fn, jacobian_fn, positions, rotations, seed, limits=None) -> IKRe
         largest = np.max(np.abs(step), axis=1, keepdims=True)
         step *= np.minimum(1.0, MAX_STEP / np.maximum(largest, 1e-300))
         candidate = np.clip(q[active] + step, lower, upper)
+        stalled = np.max(np.abs(candidate - q[active]), axis=1) < STALL
         e_new = _errors(pose_fn, candidate, positions[active], rotations[active])
         merit_new = np.sum(e_new**2, axis=1)
-        taken = (merit_new < merit[active]) | (merit[active] < NEWTON_REGIME**2)
+        far = merit[active] >= NEWTON_REGIME**2
+        taken = (merit_new < merit[active]) | ~far
+        stalled |= far & taken & (merit_new > (1 - PROGRESS) * merit[active])
         kept = active[taken]
         q[kept], e[kept], merit[kept], stale[kept] = (
             candidate[taken],
@@ -157,9 +168,10 @@ def solve(pose_fn, jacobian_fn, positions, rotations, seed, limits=None) -> IKRe
         )
         mu[kept] = np.maximum(mu[kept] / MU_FALL, MU_MIN)
         mu[active[~taken]] *= MU_RISE
+        done[active[stalled | (mu[active] > MU_MAX)]] = True
     position_error = np.linalg.norm(e[:, :3], axis=1)
     orientation_error = np.linalg.norm(e[:, 3:], axis=1)
-    converged = done | (
+    converged = solved | (
         (position_error < POSITION_TOL) & (orientation_error < ORIENTATION_TOL) & (n <= 6)
     )
     return IKResult(q, converged, position_error, orientation_error, iterations)
@@ -195,14 +207,17 @@ def _as_poses(poses) -> np.ndarray:
     return poses
 
 
-def ik_params(params, poses, seed, limits=None) -> IKResult:
+def ik_params(params, poses, seed, limits=None, nearest_seed: bool = True) -> IKResult:
     """Numeric IK of tool poses (N, 4, 4) (m) for the parametric chain ``params``, from seeds
     (N, n) or (n,) rad; see ``solve``."""
     poses = _as_poses(poses)
     pose_fn, jacobian_fn = chain_functions(params)
-    return solve(pose_fn, jacobian_fn, poses[:, :3, 3], poses[:, :3, :3], seed, limits)
+    return solve(
+        pose_fn, jacobian_fn, poses[:, :3, 3], poses[:, :3, :3], seed, limits, nearest_seed
+    )
 
 
-def ik_robot(robot: Robot | str, poses, seed, limits=None) -> IKResult:
+def ik_robot(robot: Robot | str, poses, seed, limits=None, nearest_seed: bool = True) -> IKResult:
     """Numeric IK of tool poses (N, 4, 4) for a robot (its DH table and tool point), any n."""
-    return ik_params(kinematics.param_vector(load_robot(robot)), poses, seed, limits)
+    params = kinematics.param_vector(load_robot(robot))
+    return ik_params(params, poses, seed, limits, nearest_seed)

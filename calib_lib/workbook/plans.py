@@ -133,10 +133,11 @@ class WrittenTest:
     def summary_line(self) -> str:
         plan = self.plan
         sight = "" if plan.sight is None else f"; {plan.sight_check.describe(plan.sight)}"
+        branch = "by the numeric IK" if plan.branch is None else f"on IK branch {plan.branch}"
         return (
             f"ISO 9283 test: cube side {plan.cube.side * 1e3:.1f} mm at "
-            f"{', '.join(f'{v:.3f}' for v in plan.cube.centre)} m, P1-P5 on IK branch "
-            f"{plan.branch}, {self.cycles} cycles{sight} -> {self.out}/program.script, "
+            f"{', '.join(f'{v:.3f}' for v in plan.cube.centre)} m, P1-P5 {branch}, "
+            f"{self.cycles} cycles{sight} -> {self.out}/program.script, "
             "commanded.csv, plan.json"
         )
 

@@ -263,16 +263,11 @@ def test_a_model_that_is_a_folder_gives_one_line(tmp_path, capsys):
     assert capsys.readouterr().err == f"error: {model}: is a folder, expected a model file\n"
 
 
-def test_a_non_ur_robot_names_the_step_that_needs_a_ur_type_arm(tmp_path, capsys):
+def test_a_robot_that_is_not_ur_type_plans_by_the_numeric_ik(tmp_path, capsys):
     robot = tmp_path / "robot.yaml"
     robot.write_text(UR5_YAML.replace("{a: -0.39225}", "{a: -0.39225, alpha: 0.2}"))
     plan = ["plan", "--robot", str(robot), "--candidates", "50", "--n", "10"]
-    code = main([*plan, "--out", str(tmp_path / "plan")])
-    err = capsys.readouterr().err.splitlines()
-    assert code == 2 and len(err) == 1, err
-    assert err[0].startswith(f"error: {robot}: calib plan, ") and "need a UR-type arm" in err[0]
-    robot.write_text(UR5_YAML)  # the same robot as a UR type plans
-    assert main([*plan, "--out", str(tmp_path / "plan")]) == 0
+    assert main([*plan, "--out", str(tmp_path / "plan")]) == 0, capsys.readouterr().err
 
 
 def test_an_unreachable_tool_point_ends_the_plan_with_one_line(tmp_path, capsys):

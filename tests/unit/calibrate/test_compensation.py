@@ -3,8 +3,10 @@
 import numpy as np
 import pytest
 from beyond_data import general_joints, measure, true_robot
+from chain_data import ARM7, dh_poses
 
 from calib_lib.calibrate import compensation, models, planning
+from calib_lib.calibrate.models.nominal import NominalModel
 from calib_lib.errors import UsageError
 from calib_lib.evaluate import compensation as simulated_compensation
 from calib_lib.robot import ik, kinematics
@@ -304,15 +306,7 @@ def test_targets_beyond_the_nominal_reach_that_the_model_reaches_are_compensated
 def test_a_chain_that_is_not_ur_type_is_compensated_by_the_numeric_ik():
     """A 7-joint arm (standard DH, a redundant chain): its nominal model commands the targets
     themselves, at joints near the seeds that an independent DH product puts there."""
-    from conftest import chain_positions
-
-    from calib_lib.calibrate.models.nominal import NominalModel
-    from calib_lib.robot.robots import Robot
-
-    d, a = (0.34, 0.0, 0.4, 0.0, 0.4, 0.0, 0.126), (0.0, 0.01, 0.0, -0.01, 0.0, 0.02, 0.0)
-    alpha = (-np.pi / 2, np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, np.pi / 2, 0.0)
-    theta = (0.0, 0.1, 0.0, -0.2, 0.0, 0.0, 0.3)
-    robot = Robot("arm7", d, a, alpha, theta, tuple(f"j{i}" for i in range(7)), (0.01, 0, 0.1))
+    robot = ARM7
     rng = np.random.default_rng(3)
     q = rng.uniform(-2.5, 2.5, (60, 7))
     poses = kinematics.pose(robot, q)
@@ -321,9 +315,7 @@ def test_a_chain_that_is_not_ur_type_is_compensated_by_the_numeric_ik():
     model = NominalModel(robot, np.eye(3), np.zeros(3))
     result = compensation.compensate_targets(model, poses[:, :3, 3], vectors, seed)
     assert result.q.shape == (60, 7) and "unreachable" not in set(result.status)
-    np.testing.assert_allclose(
-        chain_positions(d, a, alpha, theta, robot.tool, result.q), poses[:, :3, 3], atol=1e-9
-    )
+    np.testing.assert_allclose(dh_poses(result.q)[:, :3, 3], poses[:, :3, 3], atol=1e-9)
     np.testing.assert_allclose(result.positions, poses[:, :3, 3], atol=1e-9)
     assert np.abs(result.q - seed).max() < 0.5
     with pytest.raises(ValueError, match=r"q_seed: expected shape \(7,\)"):

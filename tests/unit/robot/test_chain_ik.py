@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from chain_data import ARM7, THETA7
 
 from calib_lib.robot import chain_ik, ik, kinematics
 from calib_lib.robot.robots import load_robot
@@ -31,3 +32,11 @@ def test_seeds():
         chain_ik.as_seeds(ur5, np.zeros((2, 6)), 3)
     with pytest.raises(ValueError, match="NaN"):
         chain_ik.as_seeds(ur5, [np.nan] * 6, 3)
+
+
+def test_sigma_min_is_zero_where_joint_axes_line_up():
+    """The 7-joint arm stretched straight up (q = 0, but for the theta offsets of joints 2
+    and 4: their small bends) has axes 1, 3, 5, 7 nearly aligned: two directions are lost."""
+    straight = -np.array(THETA7)
+    assert chain_ik.sigma_min(ARM7, straight)[0] < 1e-3
+    assert chain_ik.sigma_min(ARM7, [0.3, 0.8, -0.4, -1.2, 0.5, 1.0, 0.2])[0] > 0.05
