@@ -195,7 +195,8 @@ class CompensationResult:
             (nominal FK of q); NaN where unreachable.
         rotation_vectors: (N, 3) rad, the orientation to command (nominal FK of q).
         residual_m: (N,) the model's position error at q (at the last
-            iterate where Newton's method failed).
+            iterate where Newton's method from the nominal IK failed; NaN
+            where unreachable without a nominal IK).
         orientation_residual_rad: (N,) the same for the orientation.
         sigma_min: (N,) smallest singular value of the pose Jacobian at q.
         status: (N,) ``ok``, ``unreachable``, ``near a singularity`` or ``joint limit``.
@@ -347,7 +348,7 @@ def _compensate_chunk(model, targets, rotation_vectors, seed, joint_limit) -> Co
         nearer = np.sum((q_own - seed[other]) ** 2, axis=1) < np.sum(
             (q[other] - seed[other]) ** 2, axis=1
         )
-        keep = (hit & nearer) | ~reached[other]
+        keep = hit & (nearer | ~reached[other])  # else the residuals of the nominal start
         k = other[keep]
         q[k], residual[k], turn[k], reached[k] = (
             q_own[keep],
