@@ -9,9 +9,13 @@ and mu rises by ``MU_RISE``; near the solution (|e| < ``NEWTON_REGIME``) every
 step is taken and mu is tiny, so the last steps are Newton's (quadratic
 convergence). Joint limits are kept by projecting each step onto the box.
 
-A redundant chain (more than 6 joints) is resolved nearest the seed: the
-step adds the seed's pull in the null space of J, (I - J' (J J' + mu I)^-1 J)
-(seed - q), so the fixed point is a solution where seed - q has no component
+Steps come from the SVD of J (no normal equations, whose rounding near a
+singularity would stop short of the tolerances). A target is given up when no
+step lowers its error (``MU_MAX``, ``PROGRESS``, ``STALL``).
+
+A redundant chain (more than 6 joints) is resolved nearest the seed: once the
+target is nearly reached, the step adds the seed's pull projected on the null
+space of J, so the fixed point is a solution where seed - q has no component
 along the self-motion, a point of the solution set locally nearest the seed.
 
 ``solve`` takes the pose and joint Jacobian as functions (any kinematic
@@ -94,6 +98,30 @@ def _as_limits(limits, n: int):
     return lower, upper
 
 
+def _as_targets(positions, rotations, seed):
+    """Checked (positions (N, 3), rotations (N, 3, 3), seeds (N, n)); ValueError if not."""
+    positions = np.atleast_2d(np.asarray(positions, dtype=float))
+    rotations = np.asarray(rotations, dtype=float)
+    rotations = rotations[None] if rotations.ndim == 2 else rotations
+    seed = np.atleast_2d(np.asarray(seed, dtype=float))
+    n = len(positions)
+    if (
+        positions.shape != (n, 3)
+        or rotations.shape != (n, 3, 3)
+        or seed.ndim != 2
+        or seed.shape[0] not in (1, n)
+    ):
+        raise ValueError(
+            f"targets: positions {positions.shape}, rotations {rotations.shape} and seeds "
+            f"{seed.shape}: expected (N, 3), (N, 3, 3) and (N, n) or (1, n)"
+        )
+    if not (np.isfinite(positions).all() and np.isfinite(rotations).all()):
+        raise ValueError("targets: contain NaN or inf")
+    if not np.isfinite(seed).all():
+        raise ValueError("seed: contains NaN or inf")
+    return positions, rotations, np.broadcast_to(seed, (n, seed.shape[1]))
+
+
 def solve(
     pose_fn, jacobian_fn, positions, rotations, seed, limits=None, nearest_seed: bool = True
 ) -> IKResult:
@@ -110,17 +138,9 @@ def solve(
         nearest_seed: for n > 6, pull towards the seed in the null space
             (False: any solution, fewer iterations from a far seed).
     """
-    positions = np.atleast_2d(np.asarray(positions, dtype=float))
-    rotations = np.asarray(rotations, dtype=float).reshape(-1, 3, 3)
-    n_targets = len(positions)
-    seed = np.atleast_2d(np.asarray(seed, dtype=float))
-    n = seed.shape[1]
-    if rotations.shape[0] != n_targets or seed.shape[0] not in (1, n_targets):
-        raise ValueError(
-            f"targets: {n_targets} positions, {rotations.shape[0]} rotations, {seed.shape[0]} seeds"
-        )
+    positions, rotations, seed = _as_targets(positions, rotations, seed)
+    n_targets, n = seed.shape
     lower, upper = _as_limits(limits, n)
-    seed = np.broadcast_to(seed, (n_targets, n))
     q = np.clip(seed, lower, upper)
     e = _errors(pose_fn, q, positions, rotations)
     merit = np.sum(e**2, axis=1)

@@ -128,3 +128,7 @@ def test_bad_input_is_a_clear_error():
         numeric_ik.ik_params(params7(), np.eye(4), np.zeros(7), (1.0, -1.0))
     with pytest.raises(ValueError, match="poses"):
         numeric_ik.ik_params(params7(), np.full((4, 4), np.nan), np.zeros(7))
+    with pytest.raises(ValueError, match="seed: contains NaN"):
+        numeric_ik.ik_params(params7(), np.eye(4), np.full(7, np.nan))
+    with pytest.raises(ValueError, match=r"seeds \(2, 7\)"):
+        numeric_ik.ik_params(params7(), np.stack([np.eye(4)] * 3), np.zeros((2, 7)))
