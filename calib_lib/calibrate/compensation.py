@@ -189,8 +189,9 @@ class CompensationResult:
         q: (N, n) rad, the joints at which the model reaches the target;
             NaN where unreachable.
         q_nominal: (N, n) rad, the nominal IK of the target (the start); NaN
-            where the nominal robot cannot reach it (the start is then the
-            model's numeric IK from the seed).
+            where the nominal robot cannot reach it, or not on the seed's
+            branch where the model's numeric IK from the seed reaches it
+            instead (``_compensate_chunk``).
         positions: (N, 3) m, the position to command in the base frame
             (nominal FK of q); NaN where unreachable.
         rotation_vectors: (N, 3) rad, the orientation to command (nominal FK of q).
@@ -356,6 +357,7 @@ def _compensate_chunk(model, targets, rotation_vectors, seed, joint_limit) -> Co
             turn_own[keep],
             hit[keep],
         )
+        q_nominal[k] = np.nan  # the nominal arm does not reach it on the seed's branch
     sigma = np.full(n, np.nan)
     if reached.any():
         jac = _pose_jacobian(model, frame, q[reached])

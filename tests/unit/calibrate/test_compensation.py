@@ -293,7 +293,12 @@ def test_targets_beyond_the_nominal_reach_that_the_model_reaches_are_compensated
     vectors = [matrix_rotation_vector(r) for r in rotation @ compensation.model_rotations(model, q)]
     targets, base_vectors = compensation.to_base_frame(model, measured, vectors)
     result = compensation.compensate_targets(model, targets, base_vectors, q)
-    assert np.isnan(result.q_nominal[:40]).sum() >= 5  # no nominal IK: unreachable before
+    poses = np.tile(np.eye(4), (len(q), 1, 1))
+    poses[:, :3, :3] = [rotation_vector_matrix(w) for w in base_vectors]
+    poses[:, :3, 3] = targets
+    no_ik = ~ik.ik_all(model.robot, poses)[1].any(axis=1)
+    assert no_ik[:40].sum() >= 5  # no nominal IK at all: refused as unreachable before
+    assert np.isnan(result.q_nominal[no_ik]).all()
     assert "unreachable" not in set(result.status)
     assert set(result.status[:40]) <= {"ok", "near a singularity"}
     np.testing.assert_allclose(model.predict(result.q), measured, rtol=0, atol=1e-9)
