@@ -3,8 +3,10 @@
 import numpy as np
 import pytest
 from beyond_data import general_joints, measure, true_robot
+from chain_data import ARM7, dh_poses
 
 from calib_lib.calibrate import compensation, models, planning
+from calib_lib.calibrate.models.nominal import NominalModel
 from calib_lib.errors import UsageError
 from calib_lib.evaluate import compensation as simulated_compensation
 from calib_lib.robot import ik, kinematics
@@ -271,3 +273,55 @@ def test_rotation_vectors_near_pi_keep_the_targets_spelling(held_out):
             kinematics.pose(model.robot, result.q)[0, :3, :3],
             atol=1e-12,
         )
+
+
+def test_targets_beyond_the_nominal_reach_that_the_model_reaches_are_compensated(
+    calibrated, held_out
+):
+    """Issue 27: 200 poses the true robot took (its own joints as seeds), 40 with the elbow
+    within 1.5-3 degrees of straight. The targets are its measured positions with the
+    orientation the model gives those joints (the model keeps its own orientation). Some
+    lie beyond the nominal arm's reach, where the analytic IK has no solution on the seed's
+    branch: the model's numeric IK from the seed reaches every one, near its own joints."""
+    _, true_model, _, _ = calibrated
+    model = held_out[0]
+    rng = np.random.default_rng(50)
+    q = general_joints(rng, 200)
+    q[:40, 2] = rng.choice([-1, 1], 40) * np.radians(rng.uniform(1.5, 3.0, 40))
+    measured = true_model.predict(q)
+    rotation, _ = model.base_transform()
+    vectors = [matrix_rotation_vector(r) for r in rotation @ compensation.model_rotations(model, q)]
+    targets, base_vectors = compensation.to_base_frame(model, measured, vectors)
+    result = compensation.compensate_targets(model, targets, base_vectors, q)
+    poses = np.tile(np.eye(4), (len(q), 1, 1))
+    poses[:, :3, :3] = [rotation_vector_matrix(w) for w in base_vectors]
+    poses[:, :3, 3] = targets
+    no_ik = ~ik.ik_all(model.robot, poses)[1].any(axis=1)
+    assert no_ik[:40].sum() >= 5  # no nominal IK at all: refused as unreachable before
+    assert np.isnan(result.q_nominal[no_ik]).all()
+    assert "unreachable" not in set(result.status)
+    assert set(result.status[:40]) <= {"ok", "near a singularity"}
+    np.testing.assert_allclose(model.predict(result.q), measured, rtol=0, atol=1e-9)
+    assert result.orientation_residual_rad.max() < compensation.ORIENTATION_TOL
+    assert np.abs(ik.nearest_turn(result.q, q) - q).max() < 0.01  # on the seed's own branch
+    # the true robot goes where it went, within the model's error (~5 um, 3D)
+    assert np.linalg.norm(true_model.predict(result.q) - measured, axis=1).max() < 50e-6
+
+
+def test_a_chain_that_is_not_ur_type_is_compensated_by_the_numeric_ik():
+    """A 7-joint arm (standard DH, a redundant chain): its nominal model commands the targets
+    themselves, at joints near the seeds that an independent DH product puts there."""
+    robot = ARM7
+    rng = np.random.default_rng(3)
+    q = rng.uniform(-2.5, 2.5, (60, 7))
+    poses = kinematics.pose(robot, q)
+    vectors = np.array([matrix_rotation_vector(r) for r in poses[:, :3, :3]])
+    seed = q + 0.05 * rng.standard_normal(q.shape)
+    model = NominalModel(robot, np.eye(3), np.zeros(3))
+    result = compensation.compensate_targets(model, poses[:, :3, 3], vectors, seed)
+    assert result.q.shape == (60, 7) and "unreachable" not in set(result.status)
+    np.testing.assert_allclose(dh_poses(result.q)[:, :3, 3], poses[:, :3, 3], atol=1e-9)
+    np.testing.assert_allclose(result.positions, poses[:, :3, 3], atol=1e-9)
+    assert np.abs(result.q - seed).max() < 0.5
+    with pytest.raises(ValueError, match=r"q_seed: expected shape \(7,\)"):
+        compensation.compensate_targets(model, poses[0, :3, 3], vectors[0], np.zeros(6))
