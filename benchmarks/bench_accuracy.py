@@ -10,8 +10,9 @@ chosen without the samples it is scored on.
 Writes reports/bench/accuracy.json; prints a table (um).
 """
 
-import json
 import time
+
+from timing import write_result
 
 from calib_lib import config, io
 from calib_lib.calibrate.models import specs
@@ -67,9 +68,7 @@ def main() -> None:
                     f"  {label:22s} mean3d {row['mean3d_um']:8.1f}  p95 {row['p95_um']:8.1f}"
                     f"  max {row['max_um']:8.1f}{ratio}"
                 )
-    out = config.REPORTS_DIR / "bench" / "accuracy.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(results, indent=1) + "\n")
+    out = write_result("accuracy", results, indent=1)
     print(f"-> {out}")
 
 

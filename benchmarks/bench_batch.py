@@ -11,14 +11,14 @@ from /proc/stat minus that of this process and its children). Writes
 reports/bench/batch.json.
 """
 
-import json
 import os
 import resource
 import tempfile
 import time
 from pathlib import Path
 
-from calib_lib import config
+from timing import write_result
+
 from calib_lib.workbook.batch import default_workers, run_batch
 
 N_DATASETS = 8
@@ -82,9 +82,7 @@ def main() -> None:
         "speedup": ratio,
         "goal_speedup": GOAL,
     }
-    out = config.REPORTS_DIR / "bench" / "batch.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
+    write_result("batch", result)
 
     def others(phase):
         cores = phase["other_processes_cores"]

@@ -6,13 +6,11 @@ geometric and a hybrid calibration of a simulated robot (200 noisy poses).
 Writes reports/bench/compensate.json.
 """
 
-import json
 import time
 
 import numpy as np
-from timing import best_time
+from timing import best_time, write_result
 
-from calib_lib import config
 from calib_lib.calibrate import compensation, models, planning
 from calib_lib.evaluate.noise_floor import TrueModel
 from calib_lib.io import StaticSamples
@@ -63,9 +61,7 @@ def main() -> None:
             f"a per-target loop {loop:.2f} s -> {loop / vectorised:.0f}x; "
             f"{(status == 'ok').sum()} ok"
         )
-    out = config.REPORTS_DIR / "bench" / "compensate.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
+    write_result("compensate", result)
 
 
 if __name__ == "__main__":

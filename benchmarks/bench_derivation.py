@@ -9,15 +9,13 @@ and a second child with the same cache loads them (``cached``); the reference is
 reports/bench/derivation.json.
 """
 
-import json
 import os
 import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
-from calib_lib import config
+from timing import write_result
 
 ROBOTS = ("ur5", "kr6-r900", "panda")
 GOAL_S = 60.0
@@ -58,9 +56,7 @@ def main() -> None:
         }
         print(f"{name}: {rows[name]}")
     result = {"reference_s": round(reference, 3), "goal_cold_s": GOAL_S, "robots": rows}
-    out = Path(config.PROJECT_ROOT) / "reports" / "bench" / "derivation.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=1) + "\n")
+    out = write_result("derivation", result, indent=1)
     print(f"reference (import numpy, scipy.optimize) {reference:.2f} s -> {out}")
 
 

@@ -4,13 +4,11 @@ Goal (issue 2): at N = 100,000 random UR5 poses the generated vectorised FK is
 at least 50x faster than the loop. Writes reports/bench/fk.json.
 """
 
-import json
 import time
 
 import numpy as np
-from timing import best_time
+from timing import best_time, write_result
 
-from calib_lib import config
 from calib_lib.robot import kinematics
 
 N = 100_000
@@ -32,9 +30,7 @@ def main() -> None:
         "goal_speedup": 50,
         "max_abs_difference_m": float(error.max()),
     }
-    out = config.REPORTS_DIR / "bench" / "fk.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
+    write_result("fk", result)
     print(
         f"FK at N={N}: generated {generated * 1e3:.1f} ms, loop of 4x4 products "
         f"{loop:.2f} s -> {loop / generated:.0f}x faster "

@@ -15,8 +15,8 @@ import tempfile
 from pathlib import Path
 
 import yaml
+from timing import write_result
 
-from calib_lib import config
 from calib_lib.workbook.steps.inputs import default_dataset
 
 GOAL_RATIO = 1.5
@@ -67,9 +67,7 @@ def main() -> None:
         "goal_ratio": GOAL_RATIO,
         "joints_outliers": {"clean": clean_outliers, "absurd_stamp": damaged_outliers},
     }
-    out = config.REPORTS_DIR / "bench" / "memory.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
+    write_result("memory", result)
     print(json.dumps(result, indent=2))
     if result["ratio"] > GOAL_RATIO:
         raise SystemExit(f"peak RSS ratio {result['ratio']:.2f} > {GOAL_RATIO}")

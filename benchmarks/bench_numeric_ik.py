@@ -11,14 +11,12 @@ and the analytic UR5 IK of 1000 poses for scale. Writes
 reports/bench/numeric_ik.json.
 """
 
-import json
 import math
 import time
 
 import numpy as np
-from timing import best_time
+from timing import best_time, write_result
 
-from calib_lib import config
 from calib_lib.calibrate import compensation
 from calib_lib.calibrate.models.nominal import NominalModel
 from calib_lib.robot import ik, kinematics, numeric_ik
@@ -92,9 +90,7 @@ def main() -> None:
         f"analytic UR5 IK of {N} poses: {analytic * 1e3:.1f} ms "
         f"(numeric {vectorised / analytic:.0f}x slower)"
     )
-    out = config.REPORTS_DIR / "bench" / "numeric_ik.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
+    write_result("numeric_ik", result)
 
 
 if __name__ == "__main__":

@@ -76,23 +76,9 @@ def rng():
 
 def chain_positions(d, a, alpha, theta, tool, q):
     """Independent reference FK: per-sample product of 4x4 DH matrices (m)."""
-    q = np.atleast_2d(q)
-    out = np.empty((len(q), 3))
-    for k, joints in enumerate(q):
-        T = np.eye(4)
-        for i, qi in enumerate(joints):
-            ct, st = np.cos(qi + theta[i]), np.sin(qi + theta[i])
-            ca, sa = np.cos(alpha[i]), np.sin(alpha[i])
-            T = T @ np.array(
-                [
-                    [ct, -st * ca, st * sa, a[i] * ct],
-                    [st, ct * ca, -ct * sa, a[i] * st],
-                    [0.0, sa, ca, d[i]],
-                    [0.0, 0.0, 0.0, 1.0],
-                ]
-            )
-        out[k] = (T @ np.append(tool, 1.0))[:3]
-    return out
+    from chain_data import dh_poses
+
+    return dh_poses(q, theta, d, a, alpha, tool)[:, :3, 3]
 
 
 def robot_positions(robot, q):
