@@ -22,12 +22,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from calib_lib.calibrate.urscript_reader import Move, statements
 from calib_lib.calibrate.urscript_syntax import (
     NAME_START,
     TARGET_PARAMS,
     PoseLiteral,
     check_lines,
-    statements,
 )
 
 DECIMALS = 10  # digits after the point of rewritten numbers: 5e-11 m or rad
@@ -75,6 +75,9 @@ def find_targets(text: str, path=None) -> ProgramTargets:
     direct, seeds, tcps, other_uses = [], {}, [], {}
     target_names: set[str] = set()
     for st in statements(text, path):
+        if isinstance(st, Move):
+            direct.append((st.line, st.call, st.literal.text, st.literal, None))
+            continue
         assignment = st.assignment()
         if assignment:
             name, lo = assignment

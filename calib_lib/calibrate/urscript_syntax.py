@@ -1,9 +1,9 @@
-"""URScript's syntax in one pass: tokens, and statements with their brackets matched.
+"""URScript's syntax: tokens, and a statement's tokens with their brackets matched.
 
-``tokenize`` puts every character of a program in exactly one token; ``statements``
-splits the code into statements (at newlines outside brackets) and matches each
-bracket, its commas and its names in the same pass, so reading a program is
-linear in its length. Strings (one without its closing quote runs to the end
+``tokenize`` puts every character of a program in exactly one token;
+``urscript_reader.statements`` splits the code into ``Statement`` (at newlines outside
+brackets) and matches each bracket, its commas and its names in the same pass, so
+reading a program is linear in its length. Strings (one without its closing quote runs to the end
 of its line) and comments are tokens of their own, never read as code.
 
 Limits, each refused with one line naming the file and the line:
@@ -36,8 +36,8 @@ _TOKEN = re.compile(
 # crosses a newline, so one pass is linear; a string without its closing quote runs to
 # the end of its line (a string still: never read as code)
 NAME_START = frozenset(string.ascii_letters + "_")
-_SKIPPED = frozenset("# \t\r\f\v")  # the first characters of comments and spaces
-_OPEN, _CLOSE = frozenset("(["), frozenset(")]")
+SKIPPED = frozenset("# \t\r\f\v")  # the first characters of comments and spaces
+OPEN, CLOSE = frozenset("(["), frozenset(")]")
 BLOCK = 1 << 20  # characters tokenised at once (whole lines)
 #: parameters of the moves in URScript's order; the target ones are in TARGET_PARAMS
 PARAMS = {
@@ -100,31 +100,26 @@ def _kind(token: str) -> str:
         return "string"
     if c == "\n":
         return "newline"
-    return "space" if c in _SKIPPED else "op"
+    return "space" if c in SKIPPED else "op"
 
 
-def _blocks(text: str):
-    """(offset, text) of pieces of about BLOCK characters that end at a line end."""
-    start = 0
-    while start < len(text):
-        end = text.find("\n", start + BLOCK)
-        end = len(text) if end < 0 else end + 1
-        yield start, text[start:end]
-        start = end
-
-
-def _tokens(text: str):
-    """(token, offset) of every token of ``text``, in one pass."""
-    for offset, block in _blocks(text):
-        tokens = _TOKEN.findall(block)
-        starts = itertools.accumulate(map(len, tokens), initial=offset)  # one more: the end
+def token_spans(text: str, start: int = 0, end: int | None = None):
+    """(token, offset) of every token of the whole lines text[start:end], in one pass
+    (``BLOCK`` characters at a time)."""
+    end = len(text) if end is None else end
+    while start < end:
+        stop = text.find("\n", start + BLOCK, end)
+        stop = end if stop < 0 else stop + 1
+        tokens = _TOKEN.findall(text, start, stop)
+        starts = itertools.accumulate(map(len, tokens), initial=start)  # one more: the end
         yield from zip(tokens, starts, strict=False)
+        start = stop
 
 
 def tokenize(text: str) -> list[Token]:
     """Every character of ``text`` in exactly one token, in order."""
     out, line = [], 1
-    for token, start in _tokens(text):
+    for token, start in token_spans(text):
         out.append(Token(_kind(token), token, start, line))
         line += token == "\n"
     return out
@@ -138,45 +133,6 @@ def check_lines(text: str, path) -> None:
                 f"line {number}: {len(line)} characters, longer than the limit of "
                 f"{MAX_LINE_CHARS} for a line of a program",
             )
-
-
-def statements(text: str, path):
-    """Each statement (code tokens, split at newlines outside brackets) with its brackets
-    matched, in one pass; DatasetError for brackets nested deeper than MAX_DEPTH."""
-    st, stack, line = Statement(text), [], 1
-    for token, start in _tokens(text):
-        c = token[0]
-        if c == "\n":
-            line += 1
-            if not stack and st.texts:
-                yield st
-                st = Statement(text)
-            continue
-        if c in _SKIPPED:
-            continue
-        k = len(st.texts)
-        if token in _OPEN:
-            stack.append(k)
-            st.commas[k] = []
-            if len(stack) > MAX_DEPTH:
-                raise DatasetError(
-                    path,
-                    f"line {line}: brackets nested deeper than the limit of {MAX_DEPTH} "
-                    "for a program",
-                )
-        elif token in _CLOSE:
-            if stack:
-                st.closes[stack.pop()] = k
-        elif token == ",":
-            if stack:
-                st.commas[stack[-1]].append(k)
-        elif c in NAME_START:
-            st.names.append(k)
-        st.texts.append(token)
-        st.starts.append(start)
-        st.lines.append(line)
-    if st.texts:
-        yield st
 
 
 class Statement:
