@@ -12,7 +12,6 @@ side table lists every target, rewritten or left as written, with the reason.
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -157,47 +156,54 @@ def compensate_program(
     """
     found = urscript.find_targets(text, path)
     _check_tcps(path, found, model.robot.tool)
-    targets = _checked(found.targets)
-    chosen = [t for t in targets if not t.reason]
+    targets = found.targets
+    reasons = [t.reason for t in targets]
+    chosen = [k for k, reason in enumerate(reasons) if not reason]
+    values = np.array([targets[k].literal.values for k in chosen]).reshape(-1, 6)
+    problems = target_problems(values[:, :3], values[:, 3:]) if chosen else []
+    for k, problem in zip(chosen, problems, strict=True):
+        reasons[k] = problem
+    kept = [not problem for problem in problems]
+    chosen, values = [k for k, keep in zip(chosen, kept, strict=True) if keep], values[kept]
     _check_count(path, len(chosen), "pose literals")
-    result = None
+    table = {
+        "line": [t.line for t in targets],
+        "target": [t.context for t in targets],
+        "old": [t.text for t in targets],
+        "new": [""] * len(targets),
+        "residual_mm": np.full(len(targets), np.nan),
+        "correction_mm": np.full(len(targets), np.nan),
+        "status": ["left as written"] * len(targets),
+        "reason": reasons,
+    }
+    changes = []
     if chosen:
-        values = np.array([t.literal.values for t in chosen])
         seed = HOME_Q if q_seed is None else np.asarray(q_seed, dtype=float)
-        seeds = np.array([seed if t.seed is None else t.seed for t in chosen])
+        seeds = np.array([seed if targets[k].seed is None else targets[k].seed for k in chosen])
         result = compensate_targets(model, values[:, :3], values[:, 3:], seeds, progress=progress)
-    rows, changes, k = [], [], 0
-    for target in targets:
-        row = {"line": target.line, "target": target.context, "old": target.text, "new": ""}
-        row |= {"residual_mm": np.nan, "correction_mm": np.nan, "status": "left as written"}
-        row["reason"] = target.reason
-        if not target.reason:
-            status = result.status[k]
-            new = np.concatenate([result.positions[k], result.rotation_vectors[k]])
-            row["residual_mm"] = result.residual_m[k] * 1e3
-            if status == OK:
-                row["new"] = urscript.rewritten_literal(target.literal, new)
-                changes.append((target.literal, row["new"]))
-                row["status"] = "compensated"
-                row["correction_mm"] = np.linalg.norm(new[:3] - target.literal.values[:3]) * 1e3
-            else:
-                row["reason"] = status
-            k += 1
-        rows.append(row)
-    return urscript.splice(text, changes), pd.DataFrame(rows, columns=CHANGE_COLUMNS)
+        changes = _changes(table, [targets[k].literal for k in chosen], chosen, values, result)
+    return urscript.splice(text, changes), pd.DataFrame(table, columns=CHANGE_COLUMNS)
 
 
-def _checked(targets: list[urscript.Target]) -> list[urscript.Target]:
-    """The targets, each with the reason why its literal is no pose (``target_problems``)."""
-    chosen = [k for k, t in enumerate(targets) if not t.reason]
-    if not chosen:
-        return targets
-    values = np.array([targets[k].literal.values for k in chosen])
-    out = list(targets)
-    for k, problem in zip(chosen, target_problems(values[:, :3], values[:, 3:]), strict=True):
-        if problem:
-            out[k] = replace(targets[k], reason=problem)
-    return out
+def _changes(table: dict, literals, rows: list[int], values, result) -> list:
+    """Fill the side table's ``rows``, those of the solved ``literals`` (``values`` (N, 6),
+    ``result`` of ``compensate_targets``); (literal, new text) of each one rewritten."""
+    ok = result.status == OK
+    done = [k for k, keep in zip(rows, ok, strict=True) if keep]
+    rewritten = [literal for literal, keep in zip(literals, ok, strict=True) if keep]
+    texts = urscript.rewritten_literals(
+        rewritten, np.hstack([result.positions[ok], result.rotation_vectors[ok]])
+    )
+    table["residual_mm"][rows] = result.residual_m * 1e3
+    table["correction_mm"][done] = (
+        np.linalg.norm(result.positions[ok] - values[ok, :3], axis=1) * 1e3
+    )
+    for k, new in zip(done, texts, strict=True):
+        table["new"][k], table["status"][k] = new, "compensated"
+    for k, status in zip(rows, result.status, strict=True):
+        if status != OK:
+            table["reason"][k] = status
+    return list(zip(rewritten, texts, strict=True))
 
 
 def read_program(path) -> str:

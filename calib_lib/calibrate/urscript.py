@@ -188,14 +188,22 @@ def _variable_targets(text, assigned, other_uses, seeds) -> list[Target]:
 
 def format_number(value: float) -> str:
     """Fixed-point text of a value with DECIMALS digits, trailing zeros dropped (0.5, -0.25)."""
-    text = f"{value:.{DECIMALS}f}".rstrip("0")
-    text = text + "0" if text.endswith(".") else text
-    return "0.0" if text == "-0.0" else text
+    return format_numbers([value])[0]
+
+
+def format_numbers(values) -> list[str]:
+    """``format_number`` of each value, formatted in one operation."""
+    flat = np.asarray(values, dtype=float).ravel().tolist()
+    texts = (f"%.{DECIMALS}f\n" * len(flat) % tuple(flat)).split("\n")[:-1]
+    trimmed = [text.rstrip("0") for text in texts]  # never past the point
+    return ["0.0" if t == "-0." else t + "0" if t[-1] == "." else t for t in trimmed]
 
 
 def rewrite(text: str, changes: list[tuple[PoseLiteral, np.ndarray]]) -> str:
     """The program with the numbers of each literal replaced by new values (6,)."""
-    return splice(text, [(literal, rewritten_literal(literal, v)) for literal, v in changes])
+    literals = [literal for literal, _ in changes]
+    values = np.array([v for _, v in changes], dtype=float).reshape(-1, 6)
+    return splice(text, list(zip(literals, rewritten_literals(literals, values), strict=True)))
 
 
 def splice(text: str, replacements: list[tuple[PoseLiteral, str]]) -> str:
@@ -207,10 +215,18 @@ def splice(text: str, replacements: list[tuple[PoseLiteral, str]]) -> str:
     return "".join(pieces) + text[last:]
 
 
-def rewritten_literal(literal: PoseLiteral, values: np.ndarray) -> str:
-    """The text of one literal with the numbers of its components replaced by ``values``."""
-    pieces, last = [], literal.start
-    for (start, end), value in zip(literal.spans, values, strict=True):
-        pieces += [literal.text[last - literal.start : start - literal.start], format_number(value)]
-        last = end
-    return "".join(pieces) + literal.text[last - literal.start :]
+def rewritten_literals(literals: list[PoseLiteral], values: np.ndarray) -> list[str]:
+    """The text of each literal with the numbers of its components replaced by its row of
+    ``values`` (N, 6)."""
+    numbers = format_numbers(values)
+    rows = [numbers[k : k + 6] for k in range(0, len(numbers), 6)]
+    out = []
+    for literal, row in zip(literals, rows, strict=True):
+        text, offset = literal.text, literal.start
+        pieces, last = [], 0
+        for (start, end), number in zip(literal.spans, row, strict=True):
+            pieces += [text[last : start - offset], number]
+            last = end - offset
+        pieces.append(text[last:])
+        out.append("".join(pieces))
+    return out

@@ -41,7 +41,7 @@ MOVE = re.compile(
     r"(?:\#[^\n]*+)?(?:\n|\Z)",
     re.MULTILINE,
 )
-_COMPONENTS = range(3, 9)
+_COMPONENTS = (3, 4, 5, 6, 7, 8)
 
 
 class Move(NamedTuple):
@@ -74,8 +74,8 @@ def statements(text: str, path):
 
 def _literal(text: str, move: re.Match, line: int) -> PoseLiteral:
     start, end = move.span(2)
-    values = np.array([float(move[k]) for k in _COMPONENTS])
-    spans = tuple(move.span(k) for k in _COMPONENTS)
+    values = np.array(list(map(float, move.group(*_COMPONENTS))))
+    spans = tuple(map(move.span, _COMPONENTS))
     return PoseLiteral(start, end, line, text[start:end], values, spans)
 
 

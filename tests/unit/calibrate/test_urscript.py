@@ -1,5 +1,7 @@
 """URScript targets: found, rewritten, every other byte kept; and compensated programs."""
 
+import re
+
 import numpy as np
 import pytest
 from beyond_data import general_joints, measure, true_robot
@@ -121,6 +123,13 @@ def test_format_number(value, text):
     assert urscript.format_number(value) == text
 
 
+def test_format_numbers_of_a_block_in_order():
+    values = [[0.5, -0.25, 0.0], [-1e-12, 1 / 3, 100.0]]
+    assert urscript.format_numbers(np.array(values)) == [
+        *("0.5", "-0.25", "0.0", "0.0", "0.3333333333", "100.0")
+    ]
+
+
 @pytest.fixture(scope="module")
 def model():
     robot, true_model = true_robot(seed=31, scale=3.0)
@@ -169,6 +178,10 @@ def test_program_targets_not_ok_are_left_as_written(model):
         "not a finite number",
         "a rotation vector longer than 2 pi rad (in degrees?)",
     ]
+    old, new = (np.array(re.findall(r"-?\d+\.?\d*", table[c][1]), float) for c in ("old", "new"))
+    correction = table["correction_mm"].to_numpy(float)  # the move of the one rewritten
+    assert correction[1] == pytest.approx(np.linalg.norm(new[:3] - old[:3]) * 1e3, abs=1e-6)
+    assert np.isnan(correction[[0, 2, 3]]).all()
 
 
 def test_a_program_with_another_tcp_is_refused(model):
