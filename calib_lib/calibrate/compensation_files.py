@@ -189,8 +189,11 @@ def _changes(table: dict, literals, rows: list[int], values, result) -> list:
     """Fill the side table's ``rows``, those of the solved ``literals`` (``values`` (N, 6),
     ``result`` of ``compensate_targets``); (literal, new text) of each one rewritten."""
     ok = result.status == OK
-    done = [k for k, keep in zip(rows, ok, strict=True) if keep]
-    rewritten = [literal for literal, keep in zip(literals, ok, strict=True) if keep]
+    statuses = result.status.tolist()
+    done = [k for k, status in zip(rows, statuses, strict=True) if status == OK]
+    rewritten = [
+        literal for literal, status in zip(literals, statuses, strict=True) if status == OK
+    ]
     texts = urscript.rewritten_literals(
         rewritten, np.hstack([result.positions[ok], result.rotation_vectors[ok]])
     )
@@ -198,11 +201,12 @@ def _changes(table: dict, literals, rows: list[int], values, result) -> list:
     table["correction_mm"][done] = (
         np.linalg.norm(result.positions[ok] - values[ok, :3], axis=1) * 1e3
     )
-    for k, new in zip(done, texts, strict=True):
-        table["new"][k], table["status"][k] = new, "compensated"
-    for k, status in zip(rows, result.status, strict=True):
-        if status != OK:
-            table["reason"][k] = status
+    new, status, reason = table["new"], table["status"], table["reason"]
+    for k, text in zip(done, texts, strict=True):
+        new[k], status[k] = text, "compensated"
+    for k, why in zip(rows, statuses, strict=True):
+        if why != OK:
+            reason[k] = why
     return list(zip(rewritten, texts, strict=True))
 
 

@@ -75,8 +75,8 @@ def find_targets(text: str, path=None) -> ProgramTargets:
     direct, seeds, tcps, other_uses = [], {}, [], {}
     target_names: set[str] = set()
     for st in statements(text, path):
-        if isinstance(st, Move):
-            direct.append((st.line, st.call, st.literal.text, st.literal, None))
+        if isinstance(st, Move):  # what its tokens give: a target with no seed
+            direct.append(Target(st.line, st.call, st.literal.text, st.literal))
             continue
         assignment = st.assignment()
         if assignment:
