@@ -179,8 +179,11 @@ def compensate_program(
     changes = []
     if chosen:
         seed = HOME_Q if q_seed is None else np.asarray(q_seed, dtype=float)
-        seeds = np.array([seed if targets[k].seed is None else targets[k].seed for k in chosen])
-        result = compensate_targets(model, values[:, :3], values[:, 3:], seeds, progress=progress)
+        own = [targets[k].seed for k in chosen]  # get_inverse_kin's qnear, or None
+        if any(s is not None for s in own):
+            seed = np.array([seed if s is None else s for s in own])
+        positions, vectors = values[:, :3].copy(), values[:, 3:].copy()  # as a CSV's columns
+        result = compensate_targets(model, positions, vectors, seed, progress=progress)
         changes = _changes(table, [targets[k].literal for k in chosen], chosen, values, result)
     return urscript.splice(text, changes), pd.DataFrame(table, columns=CHANGE_COLUMNS)
 
