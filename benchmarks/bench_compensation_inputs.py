@@ -9,7 +9,6 @@ Each command runs as a child process: wall time, peak resident memory, exit stat
 and its stderr's last line. Writes reports/bench/compensation_inputs.json.
 """
 
-import json
 import os
 import subprocess
 import sys
@@ -20,9 +19,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from bench_compensate import calibration_samples
-from timing import best_time
+from timing import best_time, write_result
 
-from calib_lib import config
 from calib_lib.calibrate import compensation_files, models, planning, urscript, urscript_syntax
 from calib_lib.robot import kinematics
 from calib_lib.robot.geometry import matrix_rotation_vector
@@ -166,9 +164,7 @@ def main() -> None:
                 f"{case['peak_mb']:.0f} MB peak: {case['stderr_last'] or '(no stderr)'}"
             )
     result["load_average"] = os.getloadavg()
-    out = config.REPORTS_DIR / "bench" / "compensation_inputs.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
+    out = write_result("compensation_inputs", result)
 
 
 if __name__ == "__main__":
