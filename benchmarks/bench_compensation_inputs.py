@@ -164,7 +164,7 @@ def main() -> None:
                 f"{case['peak_mb']:.0f} MB peak: {case['stderr_last'] or '(no stderr)'}"
             )
     result["load_average"] = os.getloadavg()
-    out = write_result("compensation_inputs", result)
+    write_result("compensation_inputs", result)
 
 
 if __name__ == "__main__":
