@@ -8,9 +8,10 @@
   standard DH chain with the same joint axes, by the common-normal
   construction (as UR's own calibration: nearly parallel axes 2-3-4 give
   common normals far away, so d deltas of metres to hundreds of metres that
-  cancel in the FK). The last DH frame is put on axis 6 with the nominal
-  theta6 and d6; the tool point is re-expressed in it. ``robots.load_robot(
-  name, calibration=...)`` reads the file back.
+  cancel in the FK). The last DH frame is put on the last axis with the nominal
+  theta_n and d_n; the tool point is re-expressed in it. ``robots.load_robot(
+  name, calibration=...)`` reads the file back; calibration.conf is written for
+  UR-type arms only (it is a UR controller's file).
 - ``ros_kinematics``: a ur_description style kinematics YAML, per joint x y
   z roll pitch yaw (URDF fixed-axis rpy, R = Rz(yaw) Ry(pitch) Rx(roll)) of
   the joint frame in the previous one, the joint turning about its z; this
@@ -31,7 +32,7 @@ import yaml
 
 from calib_lib.calibrate.measurement import unit
 from calib_lib.calibrate.terms import SWITCHES
-from calib_lib.robot import kinematics
+from calib_lib.robot import ik, kinematics
 from calib_lib.robot.geometry import matrix_rotation_vector, matrix_rpy, rotate, translate
 from calib_lib.robot.robots import Robot
 
@@ -132,22 +133,23 @@ def _signed_angle(a, b, axis) -> float:
 
 
 def dh_chain(chain, nominal: Robot) -> tuple[np.ndarray, np.ndarray]:
-    """(DH table (6, 4): theta, d, a, alpha, tool point in the last DH frame (3,)).
+    """(DH table (n, 4): theta, d, a, alpha, tool point in the last DH frame (3,)).
 
     The standard DH chain with the joint axes of the parametric chain at q = 0,
     frame 0 the chain's base frame (z0 on axis 1). For each link the common
     normal of axes i and i+1 gives x_i (its sign the one nearer the chain's
     own x_i, i.e. the smaller theta change); exactly parallel axes take the
-    normal at the nominal d_i. The last frame sits on axis 6 at the nominal
-    theta6, d6 (a6 = alpha6 = 0) and the tool point is re-expressed in it.
+    normal at the nominal d_i. The last frame sits on axis n at the nominal
+    theta_n, d_n (a_n = alpha_n = 0) and the tool point is re-expressed in it.
     """
     parts = link_parts(chain)
+    joints = len(parts)
     frames = [np.eye(4)]  # F_k: frame after joint k at q = 0 (joint k+1 turns about its z)
     for rz, rest in parts:
         frames.append(frames[-1] @ rz @ rest)
-    table = np.zeros((6, 4))
+    table = np.zeros((joints, 4))
     dh = np.eye(4)
-    for i in range(5):
+    for i in range(joints - 1):
         o, x_prev, z_prev = dh[:3, 3], dh[:3, 0], dh[:3, 2]
         p, z = frames[i + 1][:3, 3], frames[i + 1][:3, 2]
         reference = frames[i + 1][:3, 0]
@@ -173,9 +175,9 @@ def dh_chain(chain, nominal: Robot) -> tuple[np.ndarray, np.ndarray]:
         table[i] = (theta, s, a, alpha)
         dh = dh @ rotate("z", theta) @ translate(z=s) @ translate(x=a) @ rotate("x", alpha)
         dh[:3, 3] = foot_a + a * x  # the same point, without accumulated rounding
-    table[5] = (nominal.theta_offset[5], nominal.d[5], 0.0, 0.0)
-    dh = dh @ rotate("z", table[5, 0]) @ translate(z=table[5, 1])
-    tool_world = frames[6] @ np.append(np.asarray(chain)[-3:], 1.0)
+    table[-1] = (nominal.theta_offset[-1], nominal.d[-1], 0.0, 0.0)
+    dh = dh @ rotate("z", table[-1, 0]) @ translate(z=table[-1, 1])
+    tool_world = frames[joints] @ np.append(np.asarray(chain)[-3:], 1.0)
     tool = np.linalg.solve(dh, tool_world)[:3]
     return table, tool
 
@@ -228,12 +230,17 @@ def fk_from_deltas(nominal: Robot, deltas: dict, q) -> np.ndarray:
 
 
 def ros_kinematics(model, hash_name: str = "calib_lib") -> dict:
-    """ur_description style kinematics (joint origins), plus tool point and base transform."""
+    """ur_description style kinematics (joint origins), plus tool point and base transform.
+
+    The links are named as in ur_description for a 6-joint UR-type arm, by the robot's
+    joint names otherwise.
+    """
     geo = _geometric(model)
     parts = link_parts(geo.chain)
+    links = ROS_LINKS if ik.ur_structure_problem(geo.robot) is None else geo.robot.joint_names
     kin = {}
     previous = np.eye(4)
-    for name, (rz, rest) in zip(ROS_LINKS, parts, strict=True):
+    for name, (rz, rest) in zip(links, parts, strict=True):
         origin = previous @ rz
         roll, pitch, yaw = matrix_rpy(origin[:3, :3])
         x, y, z = origin[:3, 3]
@@ -252,7 +259,7 @@ def ros_kinematics(model, hash_name: str = "calib_lib") -> dict:
     return {
         "kinematics": kin,
         "calib_lib": {
-            "tool_point_in_wrist_3_m": tool[:3].tolist(),
+            f"tool_point_in_{links[-1]}_m": tool[:3].tolist(),
             "tracker_from_base": {"R": rotation.tolist(), "t_m": translation.tolist()},
             "compliance_rad_per_nm": geo.compliances.tolist() if geo.terms.compliance else None,
             "convention": "joint i: origin (x y z roll pitch yaw) in the previous joint's "
@@ -266,7 +273,8 @@ def ros_yaml(spec: dict) -> str:
 
 
 def write_all(model, folder) -> dict:
-    """parameters.json, calibration.conf (+ ur_deltas.json) and kinematics.yaml into folder."""
+    """parameters.json, ur_deltas.json, kinematics.yaml and, for a UR-type arm, the controller's
+    calibration.conf into folder."""
     import json
     from pathlib import Path
 
@@ -281,4 +289,6 @@ def write_all(model, folder) -> dict:
         "calibration.conf": calibration_conf(deltas),
         "kinematics.yaml": ros_yaml(ros_kinematics(model)),
     }
+    if ik.ur_structure_problem(_geometric(model).robot) is not None:
+        del files["calibration.conf"]  # a UR controller's file
     return {name: write_text(folder / name, text) for name, text in files.items()}

@@ -54,8 +54,8 @@ def add_fit(sub) -> None:
     p.add_argument(
         "--exports",
         metavar="DIR",
-        help="geometric/hybrid: write parameters.json, ur_deltas.json, calibration.conf "
-        "and kinematics.yaml (ROS ur_description style) into DIR",
+        help="geometric/hybrid: write parameters.json, ur_deltas.json, kinematics.yaml "
+        "(ROS ur_description style) and, for a UR-type arm, calibration.conf into DIR",
     )
     add_settings(p, "fit")
     p.set_defaults(func=_fit, outputs=_fit_outputs)

@@ -206,15 +206,19 @@ def compensation_study(robot, fitted: dict, true_model, folder: RunFolder, setti
         hybrid = fitted["hybrid"]
         result = compensation.compensate_targets(hybrid, kinematics.fk(robot, reachable))
         path = folder.beyond("tables", "compensated_joints.csv")
-        frame = pd.DataFrame(result.q, columns=[f"q{i}" for i in range(1, 7)])
+        frame = pd.DataFrame(result.q, columns=[f"q{i}" for i in range(1, robot.n_joints + 1)])
         save_csv(frame, path, index=False)
-        predicted = np.linalg.norm(hybrid.predict(result.q_nominal) - targets, axis=1) * 1e6
+        both = np.isfinite(result.q).all(axis=1) & np.isfinite(result.q_nominal).all(axis=1)
+        nominal_q = result.q_nominal[both]
+        predicted = np.linalg.norm(hybrid.predict(nominal_q) - targets[both], axis=1) * 1e6
         note = (
             f"{len(targets)} targets: the hybrid model predicts a mean 3D error of "
             f"{predicted.mean():.1f} um for the nominal joints; largest joint correction "
-            f"{np.abs(result.q - result.q_nominal).max() * 1e3:.3f} mrad; compensated joints "
+            f"{np.abs(result.q[both] - nominal_q).max() * 1e3:.3f} mrad; compensated joints "
             f"in {folder.relative(path)}"
         )
+        if not both.all():
+            note += f" ({int((~both).sum())} without a nominal or a compensated solution)"
         return None, note, None, None
     summary, errors, left_out = {}, {}, {}
     for name in ("geometric", "hybrid"):

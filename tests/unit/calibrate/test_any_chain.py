@@ -1,10 +1,13 @@
 """The geometric calibration of a 7-joint arm: the parameter vector sized to the chain, the
 truth recovered to the noise floor, the identifiable rank that of the measurements."""
 
+import json
+
 import numpy as np
 import pytest
+from conftest import chain_positions
 
-from calib_lib.calibrate import measurement
+from calib_lib.calibrate import exports, measurement
 from calib_lib.calibrate.models.geometric import GeometricModel
 from calib_lib.evaluate.noise_floor import TrueModel
 from calib_lib.io import StaticSamples
@@ -57,10 +60,15 @@ def test_the_parameter_vector_is_sized_to_the_chain():
     assert len(names) == 38 + 6 and measurement.chain_size(6) == 33
 
 
-def test_a_seven_joint_arm_is_calibrated_to_the_noise_floor(truth):
+@pytest.fixture(scope="module")
+def fitted(truth):
     train, _ = measured(truth, 400, seed=1)
+    return GeometricModel.fit(train, ARM7), train
+
+
+def test_a_seven_joint_arm_is_calibrated_to_the_noise_floor(truth, fitted):
+    model, train = fitted
     test, exact = measured(truth, 200, seed=2)
-    model = GeometricModel.fit(train, ARM7)
     assert len(model.values) == 44 and model.chain.shape == (38,)
     held_out = np.linalg.norm(model.predict(test.q) - test.xyz, axis=1).mean()
     floor = np.linalg.norm(exact - test.xyz, axis=1).mean()  # the truth's error on them
@@ -84,3 +92,22 @@ def test_a_seven_joint_arm_is_calibrated_to_the_noise_floor(truth):
     scaled = jac / np.linalg.norm(jac, axis=0)
     singular = np.linalg.svd(scaled, compute_uv=False)
     assert int(model.free.sum()) == int((singular > 1e-3 * singular[0]).sum()) == 29
+
+
+def test_the_exports_of_a_seven_joint_arm_reproduce_its_fk(fitted, tmp_path):
+    """The DH deltas (common normals of 7 axes) by the suite's own DH product; the ROS
+    kinematics named by the joints; no UR controller file for an arm that is no UR."""
+    model, train = fitted
+    files = exports.write_all(model, tmp_path)
+    assert sorted(files) == ["kinematics.yaml", "parameters.json", "ur_deltas.json"]
+    deltas = json.loads(files["ur_deltas.json"].read_text())
+    assert len(deltas["delta_theta"]) == len(deltas["delta_d"]) == 7
+    robot = exports.robot_from_deltas(ARM7, deltas)
+    q = train.q[:50]
+    frame = deltas["tracker_from_base"]
+    args = (robot.d, robot.a, robot.alpha, robot.theta_offset, deltas["tool_point_m"], q)
+    positions = chain_positions(*args) @ np.array(frame["R"]).T + frame["t_m"]
+    assert np.abs(positions - model.predict(q)).max() < 1e-9
+    ros = exports.ros_kinematics(model)
+    assert list(ros["kinematics"])[:7] == list(ARM7.joint_names)
+    assert "tool_point_in_joint7_m" in ros["calib_lib"]
