@@ -364,7 +364,8 @@ def _compensate_chunk(model, targets, rotation_vectors, seed, joint_limit) -> Co
         sigma[reached] = np.linalg.svd(jac, compute_uv=False)[:, -1]
     status = np.full(n, OK, dtype=object)
     status[sigma < SINGULAR] = SINGULARITY
-    status[np.any(np.abs(q) > joint_limit, axis=1) & reached] = LIMIT
+    beyond = np.any(np.abs(q) > joint_limit, axis=1) | ~model.robot.within_limits(q)
+    status[beyond & reached] = LIMIT
     status[~reached] = UNREACHABLE
     q[~reached] = np.nan
     positions = np.full((n, 3), np.nan)

@@ -25,8 +25,15 @@ def is_ur_type(robot: Robot) -> bool:
 
 
 def default_seed(robot: Robot) -> np.ndarray:
-    """The seed (n,) rad when none is given: ``HOME_Q`` of a UR-type arm, zeros otherwise."""
-    return HOME_Q if is_ur_type(robot) else np.zeros(robot.n_joints)
+    """The seed (n,) rad when none is given: ``HOME_Q`` of a UR-type arm, otherwise the middle
+    of each joint's limits (0 for a joint without both, kept within the one it has)."""
+    if is_ur_type(robot):
+        return HOME_Q
+    lower, upper = robot.limit_arrays()
+    both = np.isfinite(lower) & np.isfinite(upper)
+    middle = np.zeros(robot.n_joints)
+    middle[both] = (lower[both] + upper[both]) / 2
+    return np.clip(middle, lower, upper)
 
 
 def as_seeds(robot: Robot, q_seed, n: int) -> np.ndarray:
@@ -72,20 +79,20 @@ def nominal_ik(robot: Robot, poses, seed) -> tuple[np.ndarray, np.ndarray, np.nd
 def nearest_numeric(robot: Robot, poses, seed, rng) -> tuple[np.ndarray, np.ndarray]:
     """(q (N, n) rad, solved (N,)) of tool poses (N, 4, 4): the numeric IK from the seeds
     (N, n), then, for the poses it does not solve, from up to ``RANDOM_STARTS`` random
-    configurations in (-pi, pi] each (drawn from ``rng``; no pull of a redundant chain
-    towards them), each joint on the turn nearest its seed (NaN where none converges)."""
-    params = kinematics.param_vector(robot)
+    configurations within the joint limits and (-pi, pi] (drawn from ``rng``; no pull of a
+    redundant chain towards them); each joint on the turn nearest its seed where that
+    stays within the limits (NaN where none converges)."""
+    lower, upper = robot.limit_arrays()
+    low, high = np.maximum(lower, -math.pi), np.minimum(upper, math.pi)
     q = np.full(seed.shape, np.nan)
     left = np.arange(len(seed))
     for attempt in range(RANDOM_STARTS + 1):
-        start = (
-            seed[left]
-            if attempt == 0
-            else rng.uniform(-math.pi, math.pi, (left.size, seed.shape[1]))
-        )
-        solved = numeric_ik.ik_params(params, poses[left], start, nearest_seed=attempt == 0)
+        start = seed[left] if attempt == 0 else rng.uniform(low, high, (left.size, len(low)))
+        solved = numeric_ik.ik_robot(robot, poses[left], start, nearest_seed=attempt == 0)
         hit = left[solved.converged]
-        q[hit] = ik.nearest_turn(solved.q[solved.converged], seed[hit])
+        turned = ik.nearest_turn(solved.q[solved.converged], seed[hit])
+        inside = robot.within_limits(turned)[:, None]  # a turn nearer the seed, if allowed
+        q[hit] = np.where(inside, turned, solved.q[solved.converged])
         left = left[~solved.converged]
         if not left.size:
             break

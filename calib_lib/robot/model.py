@@ -96,6 +96,19 @@ class Robot:
         """True when DH frame 0 is not the base frame."""
         return self.base != IDENTITY
 
+    def limit_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) joint limits (n,) in rad; -inf and +inf where none are given."""
+        if self.joint_limits is None:
+            return np.full(self.n_joints, -np.inf), np.full(self.n_joints, np.inf)
+        lower, upper = np.array(self.joint_limits, dtype=float).T
+        return lower, upper
+
+    def within_limits(self, q) -> np.ndarray:
+        """Per row of joint angles q (N, n) rad: every joint within its limits."""
+        lower, upper = self.limit_arrays()
+        q = np.atleast_2d(q)
+        return np.all((q >= lower) & (q <= upper), axis=1)
+
     def base_matrix(self) -> np.ndarray:
         """The base transform as a (4, 4) array (m)."""
         return np.array(self.base)

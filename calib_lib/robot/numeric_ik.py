@@ -238,6 +238,10 @@ def ik_params(params, poses, seed, limits=None, nearest_seed: bool = True) -> IK
 
 
 def ik_robot(robot: Robot | str, poses, seed, limits=None, nearest_seed: bool = True) -> IKResult:
-    """Numeric IK of tool poses (N, 4, 4) for a robot (its DH table and tool point), any n."""
-    params = kinematics.param_vector(load_robot(robot))
+    """Numeric IK of tool poses (N, 4, 4) for a robot (its DH table and tool point), any n;
+    within the robot's joint limits unless ``limits`` gives others."""
+    robot = load_robot(robot)
+    params = kinematics.param_vector(robot)
+    if limits is None and robot.joint_limits is not None:
+        limits = robot.limit_arrays()
     return ik_params(params, poses, seed, limits, nearest_seed)

@@ -41,3 +41,30 @@ def test_an_iso9283_test_of_a_7_joint_arm_by_the_numeric_ik():
     assert np.abs(plan.q[1:] - plan.q[0]).max() < 1.0  # one configuration: P2-P5 from P1
     header = iso9283_plan.commanded_csv(ARM7, plan, 1).splitlines()[0]
     assert header.startswith("pose,cycle,q1,q2,q3,q4,q5,q6,q7,x_cmd")
+
+
+#: Franka's published joint limits (rad), "Robot and interface specifications"
+PANDA_LIMITS = np.array(
+    [
+        [-2.8973, 2.8973],
+        [-1.7628, 1.7628],
+        [-2.8973, 2.8973],
+        [-3.0718, -0.0698],
+        [-2.8973, 2.8973],
+        [-0.0175, 3.7525],
+        [-2.8973, 2.8973],
+    ]
+)
+
+
+def test_planned_and_iso9283_joints_of_a_panda_keep_its_joint_limits():
+    from calib_lib.robot.robots import load_robot
+
+    panda = load_robot("panda")
+    seed = chain_ik.default_seed(panda)
+    assert np.all((seed > PANDA_LIMITS[:, 0]) & (seed < PANDA_LIMITS[:, 1]))
+    q = planning.candidate_poses(panda, 40, seed=3, orientation="general")
+    assert len(q) == 40
+    assert np.all((q >= PANDA_LIMITS[:, 0]) & (q <= PANDA_LIMITS[:, 1]))
+    plan = iso9283_plan.plan_test(panda)
+    assert np.all((plan.q >= PANDA_LIMITS[:, 0]) & (plan.q <= PANDA_LIMITS[:, 1]))
