@@ -24,6 +24,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from calib_lib.errors import UsageError
 from calib_lib.robot import codegen, structure
 from calib_lib.robot.robots import Robot, load_robot
 
@@ -145,8 +146,10 @@ def param_vector(robot: Robot | str) -> np.ndarray:
     """
     robot = load_robot(robot)
     if robot.has_base:
-        raise ValueError(
-            f"robot {robot.name!r}: has a base transform, which the parametric chain lacks"
+        raise UsageError(
+            f"robot {robot.name!r}: its DH frame 0 is not its base frame (a base transform); "
+            "the calibration, the numeric IK and the planners need a chain whose frame 0 is "
+            "the base: not supported yet for this robot"
         )
     rows = np.column_stack(
         [robot.theta_offset, robot.d, robot.a, robot.alpha, np.zeros(robot.n_joints)]

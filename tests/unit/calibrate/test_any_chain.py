@@ -111,3 +111,14 @@ def test_the_exports_of_a_seven_joint_arm_reproduce_its_fk(fitted, tmp_path):
     ros = exports.ros_kinematics(model)
     assert list(ros["kinematics"])[:7] == list(ARM7.joint_names)
     assert "tool_point_in_joint7_m" in ros["calib_lib"]
+
+
+def test_a_robot_whose_frame_0_is_not_its_base_is_refused_with_one_line(tmp_path, capsys):
+    """The KUKA KR 6 R900's DH frame 0 is turned by pi about x from its base: the
+    parametric chain cannot hold that yet, and calib says so instead of failing inside."""
+    from calib_lib.workbook.cli import main
+
+    assert main(["plan", "--robot", "kr6-r900", "--n", "20", "--out", str(tmp_path / "p")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: robot 'kr6-r900': its DH frame 0 is not its base frame")
+    assert "\n" not in err and not (tmp_path / "p").exists()
