@@ -25,7 +25,8 @@ import papermill
 from bs4 import BeautifulSoup
 from nbconvert import HTMLExporter
 
-from calib_lib import config, io, progress
+from calib_lib import config, io
+from calib_lib.progress import PREFIX as PROGRESS_PREFIX
 from calib_lib.errors import DatasetError
 from calib_lib.evaluate import validation
 from calib_lib.evaluate.iso9283 import iso_test
@@ -107,7 +108,7 @@ def _without_progress(output):
     if output.output_type != "stream":
         return output
     lines = "".join(output.text).splitlines(keepends=True)
-    kept = "".join(line for line in lines if not line.startswith(progress.PREFIX))
+    kept = "".join(line for line in lines if not line.startswith(PROGRESS_PREFIX))
     return nbformat.from_dict({**output, "text": kept}) if kept else None
 
 
@@ -122,9 +123,9 @@ class _ProgressLines:
     def write(self, text: str) -> None:
         *lines, self._pending = (self._pending + text).split("\n")
         for line in lines:
-            if line.startswith(progress.PREFIX):
+            if line.startswith(PROGRESS_PREFIX):
                 start = "" if self.shown else "\n"
-                print(f"{start}  {line.removeprefix(progress.PREFIX)}", flush=True)
+                print(f"{start}  {line.removeprefix(PROGRESS_PREFIX)}", flush=True)
                 self.shown += 1
 
     def flush(self) -> None:
