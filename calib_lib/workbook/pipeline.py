@@ -26,12 +26,12 @@ from bs4 import BeautifulSoup
 from nbconvert import HTMLExporter
 
 from calib_lib import config, io
-from calib_lib.progress import PREFIX as PROGRESS_PREFIX
 from calib_lib.errors import DatasetError
 from calib_lib.evaluate import validation
 from calib_lib.evaluate.iso9283 import iso_test
 from calib_lib.files import check_apart, staged_folder, write_text
 from calib_lib.io.validate import check_spread
+from calib_lib.progress import PREFIX as PROGRESS_PREFIX
 from calib_lib.robot import kinematics
 from calib_lib.robot.robots import BUILTIN, load_robot
 from calib_lib.workbook import html_safety, mathml, metrics_file, provenance, summary_page
