@@ -3,11 +3,12 @@
 Targets CSV: columns ``x,y,z`` in mm and optionally ``rx,ry,rz`` (a UR rotation
 vector in rad), in the robot base frame as the model defines it or in the
 tracker frame; other columns are ignored. The output has one row per target
-in the same order (``TARGET_COLUMNS``).
+in the same order (``target_columns``: the joints q1..qn of the model's arm first).
 
 A program's compensable pose literals (``calib_lib.calibrate.urscript``) are
 compensated in the base frame and rewritten when their status is ``ok``; the
 side table lists every target, rewritten or left as written, with the reason.
+URScript is a UR controller's language: a program needs a UR-type arm.
 """
 
 from __future__ import annotations
@@ -34,8 +35,8 @@ from calib_lib.io.validate import check_lengths
 from calib_lib.robot.workspace import HOME_Q
 
 ROTATION = ["rx", "ry", "rz"]
-TARGET_COLUMNS = [
-    *(f"q{i}" for i in range(1, 7)),
+#: the output CSV's columns after the joints q1..qn (``target_columns``)
+RESULT_COLUMNS = [
     "x_cmd",
     "y_cmd",
     "z_cmd",
@@ -90,9 +91,14 @@ def read_targets(path) -> tuple[np.ndarray, np.ndarray | None]:
     return positions, vectors
 
 
-def read_seed(path, rows: int | None) -> np.ndarray:
-    """Seed joints (6,) rad of a CSV q1..q6 of one row, or (rows, 6) of one row per target."""
-    seed = read_joint_angles(path, "rad", 6)
+def target_columns(n_joints: int) -> list[str]:
+    """The output CSV's columns for an arm of n joints: q1..qn, then ``RESULT_COLUMNS``."""
+    return [*(f"q{i}" for i in range(1, n_joints + 1)), *RESULT_COLUMNS]
+
+
+def read_seed(path, rows: int | None, n_joints: int = 6) -> np.ndarray:
+    """Seed joints (n,) rad of a CSV q1..qn of one row, or (rows, n) of one row per target."""
+    seed = read_joint_angles(path, "rad", n_joints)
     if len(seed) == 1:
         return seed[0]
     if rows is None or len(seed) != rows:
@@ -112,13 +118,14 @@ def compensate_file(
     positions, rotation_vectors = read_targets(path)
     if frame == "tracker":
         positions, rotation_vectors = to_base_frame(model, positions, rotation_vectors)
-    seed = None if seed_path is None else read_seed(seed_path, len(positions))
+    joints = model.robot.n_joints
+    seed = None if seed_path is None else read_seed(seed_path, len(positions), joints)
     result = compensate_targets(model, positions, rotation_vectors, seed, progress=progress)
     return positions, result
 
 
 def write_targets(out, result: CompensationResult, targets_base: np.ndarray) -> Path:
-    """Write the output CSV (``TARGET_COLUMNS``): mm and rad, empty cells where NaN."""
+    """Write the output CSV (``target_columns``): mm and rad, empty cells where NaN."""
     values = np.column_stack(
         [
             result.q,
@@ -129,7 +136,7 @@ def write_targets(out, result: CompensationResult, targets_base: np.ndarray) -> 
             np.linalg.norm(result.positions - targets_base, axis=1) * 1e3,
         ]
     )
-    columns = dict(zip(TARGET_COLUMNS[:-1], values.T, strict=True))
+    columns = dict(zip(target_columns(result.q.shape[1])[:-1], values.T, strict=True))
     return write_text(out, frame_text(columns | {"status": result.status}))
 
 

@@ -9,6 +9,7 @@ side table by its header) and is never, contains no and lies inside no input
 
 from __future__ import annotations
 
+import re
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,6 +18,7 @@ from calib_lib import io
 from calib_lib.calibrate import compensation_files, models
 from calib_lib.errors import UsageError
 from calib_lib.files import check_apart, check_file_output
+from calib_lib.robot import ik
 
 
 def _is_positions(path: Path) -> bool:
@@ -26,7 +28,7 @@ def _is_positions(path: Path) -> bool:
 
 def _is_compensated_targets(path: Path) -> bool:
     with open(path, "rb") as lines:
-        return lines.readline(64).startswith(b"q1,q2,q3,q4,q5,q6,")
+        return re.match(rb"q1,(q\d+,)*x_cmd,y_cmd,z_cmd,", lines.readline(256)) is not None
 
 
 def _is_compensated_program(path: Path) -> bool:
@@ -84,6 +86,10 @@ def compensate_program(model_file, program, frame: str, seed_joints, out) -> Wri
     model = models.load(model_file)
     if frame != "base":
         raise UsageError("--frame tracker: a URScript program's poses are in the base frame")
+    problem = ik.ur_structure_problem(model.robot)
+    if problem:
+        name = model.robot.name
+        raise UsageError(f"--program: URScript runs on UR-type arms; {name!r}: {problem}")
     seed = None if seed_joints is None else compensation_files.read_seed(seed_joints, None)
     text = compensation_files.read_program(program)
     new, table = compensation_files.compensate_program(model, text, program, seed)

@@ -73,8 +73,8 @@ def add_predict(sub) -> None:
     p.add_argument(
         "--joints",
         required=True,
-        help="CSV with columns q1..q6 (optional: time in s, temperature_c in deg C, used by a "
-        "model with the drift or temperature term)",
+        help="CSV with columns q1..qn, the robot's joints (optional: time in s, "
+        "temperature_c in deg C, used by a model with the drift or temperature term)",
     )
     p.add_argument("--angle-unit", choices=("rad", "deg"), default="rad")
     p.add_argument("--out", required=True, help="CSV to write: x,y,z in mm, one row per input")
@@ -111,6 +111,6 @@ def add_compensate(sub) -> None:
     p.add_argument("--out", required=True, help="CSV or program to write")
     p.add_argument("--frame", choices=("base", "tracker"), default="base", help="targets' frame")
     p.add_argument(
-        "--seed-joints", help="CSV q1..q6 (rad): IK branch seed, one row or one per target"
+        "--seed-joints", help="CSV q1..qn (rad): IK branch seed, one row or one per target"
     )
     p.set_defaults(func=_compensate, outputs=_compensate_outputs)

@@ -122,3 +122,42 @@ def test_a_robot_whose_frame_0_is_not_its_base_is_refused_with_one_line(tmp_path
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: robot 'kr6-r900': its DH frame 0 is not its base frame")
     assert "\n" not in err and not (tmp_path / "p").exists()
+
+
+def test_calib_compensate_solves_a_seven_joint_arms_targets(fitted, tmp_path, capsys):
+    """Targets the calibrated 7-joint model reaches (its own poses at known joints, in the
+    base frame), seeded near those joints: all ok, q1..q7 written, each target reached
+    by the model to 1e-6 mm; a URScript program is refused for an arm that is no UR."""
+    import pandas as pd
+
+    from calib_lib.calibrate import compensation, models
+    from calib_lib.robot.geometry import matrix_rotation_vector
+    from calib_lib.workbook.cli import main
+
+    model, train = fitted
+    q = train.q[:20]
+    rotation, translation = compensation.base_frame(model)
+    base = (model.predict(q) - translation) @ rotation
+    vectors = np.array([matrix_rotation_vector(r) for r in compensation.model_rotations(model, q)])
+    targets = pd.DataFrame(base * 1e3, columns=["x", "y", "z"])
+    targets[["rx", "ry", "rz"]] = vectors
+    targets.to_csv(tmp_path / "targets.csv", index=False)
+    seeds = pd.DataFrame(q + 0.01, columns=[f"q{i}" for i in range(1, 8)])
+    seeds.to_csv(tmp_path / "seeds.csv", index=False)
+    models.save(model, tmp_path / "model.json")
+    args = ["compensate", str(tmp_path / "model.json"), "--targets", str(tmp_path / "targets.csv")]
+    args += ["--seed-joints", str(tmp_path / "seeds.csv"), "--out", str(tmp_path / "out.csv")]
+    for _ in range(2):  # the second run replaces its own output
+        assert main(args) == 0
+    out = pd.read_csv(tmp_path / "out.csv")
+    joints = [f"q{i}" for i in range(1, 8)]
+    assert list(out.columns[:8]) == [*joints, "x_cmd"]
+    assert set(out["status"]) <= {"ok", "near a singularity"} and (out["status"] == "ok").sum() > 15
+    reached = (model.predict(out[joints].to_numpy()) - translation) @ rotation
+    assert np.abs(reached - base).max() < 1e-9
+    cell = tmp_path / "cell.script"
+    cell.write_text("def cell():\n  movel(p[0.5, 0.1, 0.4, 3.1, 0, 0])\nend\n")
+    program = ["compensate", str(tmp_path / "model.json"), "--program", str(cell)]
+    capsys.readouterr()
+    assert main([*program, "--out", str(tmp_path / "new.script")]) == 2
+    assert "URScript runs on UR-type arms; 'arm7': it has 7 joints" in capsys.readouterr().err
