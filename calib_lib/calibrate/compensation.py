@@ -277,8 +277,8 @@ def compensate_targets(
         q_seed: (n,) or (N, n) rad; the IK branch (and turn of each joint)
             nearest to it is used, and where the nominal analytic IK has no
             solution (or for a chain that is not UR-type) the numeric IK
-            starts from it (default ``HOME_Q`` for a UR-type arm, zeros
-            otherwise).
+            starts from it (default ``chain_ik.default_seed``: ``HOME_Q`` for a
+            UR-type arm, the middle of the joint limits otherwise).
         joint_limit: |q| above it (rad) is the status ``joint limit``.
         progress: a progress bar on stderr when there is more than one chunk.
 

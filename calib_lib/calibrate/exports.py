@@ -32,7 +32,7 @@ import yaml
 
 from calib_lib.calibrate.measurement import unit
 from calib_lib.calibrate.terms import SWITCHES
-from calib_lib.robot import ik, kinematics
+from calib_lib.robot import chain_ik, kinematics
 from calib_lib.robot.geometry import matrix_rotation_vector, matrix_rpy, rotate, translate
 from calib_lib.robot.robots import Robot
 
@@ -237,7 +237,7 @@ def ros_kinematics(model, hash_name: str = "calib_lib") -> dict:
     """
     geo = _geometric(model)
     parts = link_parts(geo.chain)
-    links = ROS_LINKS if ik.ur_structure_problem(geo.robot) is None else geo.robot.joint_names
+    links = ROS_LINKS if chain_ik.is_ur_type(geo.robot) else geo.robot.joint_names
     kin = {}
     previous = np.eye(4)
     for name, (rz, rest) in zip(links, parts, strict=True):
@@ -289,6 +289,6 @@ def write_all(model, folder) -> dict:
         "calibration.conf": calibration_conf(deltas),
         "kinematics.yaml": ros_yaml(ros_kinematics(model)),
     }
-    if ik.ur_structure_problem(_geometric(model).robot) is not None:
+    if not chain_ik.is_ur_type(_geometric(model).robot):
         del files["calibration.conf"]  # a UR controller's file
     return {name: write_text(folder / name, text) for name, text in files.items()}
