@@ -25,7 +25,9 @@ candidates tried (``_Evidence``), in three stages on the training samples only:
 3. the kernel residual (``models.hybrid``) on the residuals of the stage-2
    model: its hyperparameters by the hybrid's grouped-CV search, then its
    held-out errors at the best point (the same grouped folds) against the
-   residuals' own, with every grid point counted as a candidate.
+   residuals' own, with every grid point counted as a candidate; above
+   ``hybrid.MAX_EXACT`` samples through landmarks (``mlssvr.nystrom``), so that
+   its cost grows linearly with the samples, and the step names them.
 
 The procedure itself is what an outer cross-validation scores
 (``evaluate.validation`` with method ``auto``): every choice is made again
@@ -318,5 +320,8 @@ def _select_kernel(samples, robot, terms, evidence: _Evidence):
     predicted = kernel_heldout(samples.q, residual, samples.group, best)
     before = np.linalg.norm(residual, axis=1)
     after = np.linalg.norm(residual - predicted, axis=1)
-    accepted = evidence.judge("kernel", "kernel residual", before, after, len(search.table))
+    name = "kernel residual"
+    if search.approximation:
+        name += f" ({search.approximation})"
+    accepted = evidence.judge("kernel", name, before, after, len(search.table))
     return replace(terms, kernel=accepted), best if accepted else None

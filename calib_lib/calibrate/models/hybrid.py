@@ -19,6 +19,7 @@ fit to all training samples.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -30,7 +31,7 @@ from calib_lib.calibrate.models.base import StaticSamples, predict_samples, requ
 from calib_lib.calibrate.models.geometric import GeometricModel
 from calib_lib.calibrate.terms import Terms
 from calib_lib.errors import DatasetError, UsageError
-from calib_lib.mlssvr import MLSSVR, grid_search, make_folds
+from calib_lib.mlssvr import MLSSVR, grid_search, make_folds, nystrom
 from calib_lib.robot.robots import Robot
 
 #: reduced search grid: gamma = 2^(-9:4:11), lambda = 2^(-10:4:10) and kernel
@@ -41,6 +42,8 @@ LAMS = 2.0 ** np.arange(-10, 11, 4)
 PS = 2.0 ** np.arange(-1, 6, 2)
 SCALE = 1e3  # residuals are fitted in mm: the search's MSE in mm^2, alpha and b in mm
 # (the fit is linear in the residuals, so the hyperparameters chosen do not depend on it)
+MAX_EXACT = 2000  # training samples up to which the kernel residual is the exact MLS-SVR
+LANDMARKS = 1000  # beyond: the Nystrom MLS-SVR through this many landmark samples
 EXTENDED = ("gamma", "lam")  # the axes a search may extend
 MAX_EXTENSIONS = 2  # rounds of steps past a grid edge, per search (flat CV surfaces wander)
 
@@ -50,12 +53,14 @@ class KernelSearch:
     """The grouped-CV search of the kernel residual.
 
     best: gamma, lam, p and mse (mm^2) of the best point; table: every point
-    tried; extended: what was extended past the reduced grid ("" if nothing).
+    tried; extended: what was extended past the reduced grid ("" if nothing);
+    approximation: "" for the exact MLS-SVR, else its landmarks (``approximation``).
     """
 
     best: dict
     table: pd.DataFrame
     extended: str
+    approximation: str = ""
 
 
 def kernel_search(q, residual_m, groups, cv: int = 3) -> KernelSearch:
@@ -64,6 +69,11 @@ def kernel_search(q, residual_m, groups, cv: int = 3) -> KernelSearch:
     Args:
         q: (N, n) joint angles in rad; residual_m: (N, 3) m; groups: (N,) labels.
         cv: the grouped folds (contiguous groups: no seed).
+
+    Every point the extensions can reach is scored at once (one eigendecomposition,
+    or one set of landmark features, per fold and kernel width serves them all); the
+    rounds then read the points of their grids from that table, as if each round
+    had been a search of its own.
     """
     if cv < 2:
         raise UsageError(f"cv={cv}: the hybrid model's search needs at least 2 folds")
@@ -73,22 +83,17 @@ def kernel_search(q, residual_m, groups, cv: int = 3) -> KernelSearch:
             None, "hybrid model: the search needs samples of at least 2 groups, got 1"
         )
     grids = {"gamma": GAMMAS, "lam": LAMS, "p": PS}
+    reach = {name: _reach(values) if name in EXTENDED else values for name, values in grids.items()}
+    scored = _scored_grid(q, residual_m * SCALE, groups, folds, reach)
     tables, notes = [], []
     while True:
-        search = grid_search(
-            q,
-            residual_m * SCALE,
-            kernel="rbf",
-            gammas=grids["gamma"],
-            lams=grids["lam"],
-            ps=grids["p"],
-            cv=folds,
-            folds="grouped",
-            groups=groups,
-            progress=False,
-        )
-        tables.append(search.table)
-        edges = _edges(grids, search.best)
+        table = _points(scored, grids)
+        tables.append(table)
+        best = table.iloc[int(np.argmin(table["mse"].to_numpy()))]
+        best = {name: float(2.0 ** best[f"log2_{name}"]) for name in grids} | {
+            "mse": float(best["mse"])
+        }
+        edges = _edges(grids, best)
         if not edges or len(tables) > MAX_EXTENSIONS:  # the first search and the rounds
             break
         for name, side in edges:
@@ -96,19 +101,78 @@ def kernel_search(q, residual_m, groups, cv: int = 3) -> KernelSearch:
             notes.append(f"{name} to 2^{np.log2(grids[name][0 if side < 0 else -1]):g}")
     table = pd.concat(tables).drop_duplicates(["log2_gamma", "log2_lam", "log2_p"], keep="last")
     extended = "grid extended past its edge: " + ", ".join(notes) if notes else ""
-    return KernelSearch(dict(search.best), table.reset_index(drop=True), extended)
+    return KernelSearch(best, table.reset_index(drop=True), extended, approximation(len(q)))
+
+
+def approximation(n: int) -> str:
+    """How the kernel residual of n training samples is solved: "" (exact) or its landmarks."""
+    return "" if n <= MAX_EXACT else f"Nystrom, {LANDMARKS} landmarks"
+
+
+def _landmarks(q: np.ndarray) -> np.ndarray | None:
+    """The landmarks of a search on q and of its fits (None: the exact MLS-SVR)."""
+    return q[nystrom.landmark_rows(len(q), LANDMARKS)] if len(q) > MAX_EXACT else None
+
+
+def _reach(values: np.ndarray) -> np.ndarray:
+    """The grid with every point that MAX_EXTENSIONS rounds can add past either end."""
+    for side in (-1, 1):
+        for _ in range(MAX_EXTENSIONS):
+            values = _extended(values, side)
+    return values
+
+
+def _scored_grid(q, residual_mm, groups, folds: int, grids: dict) -> pd.DataFrame:
+    """CV mse (mm^2) of every grid point, exact up to MAX_EXACT samples, else Nystrom."""
+    landmarks = _landmarks(q)
+    if landmarks is None:
+        with warnings.catch_warnings():  # singular points get mse inf: never the best
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return grid_search(
+                q,
+                residual_mm,
+                kernel="rbf",
+                gammas=grids["gamma"],
+                lams=grids["lam"],
+                ps=grids["p"],
+                cv=folds,
+                folds="grouped",
+                groups=groups,
+                progress=False,
+            ).table
+    test_folds = make_folds(len(q), folds, "grouped", groups)
+    return nystrom.grid_table(
+        q, residual_mm, test_folds, landmarks, grids["gamma"], grids["lam"], grids["p"]
+    )
+
+
+def _points(scored: pd.DataFrame, grids: dict) -> pd.DataFrame:
+    """The rows of ``scored`` on the grids' points, in its (toolbox) order."""
+    on = np.ones(len(scored), dtype=bool)
+    for name, values in grids.items():
+        on &= np.isin(scored[f"log2_{name}"].to_numpy(), np.log2(values))
+    return scored[on].reset_index(drop=True)
+
+
+def _svr(q, residual_mm, hyperparameters: dict, landmarks: np.ndarray | None) -> MLSSVR:
+    """The rbf MLS-SVR of residuals (mm) at gamma, lam, p: exact, or through the landmarks."""
+    if landmarks is None:
+        return MLSSVR(kernel="rbf", **hyperparameters).fit(q, residual_mm)
+    alpha, b = nystrom.fit(q, residual_mm, **hyperparameters, landmarks=landmarks)
+    return MLSSVR.from_dual(landmarks, alpha, b, kernel="rbf", **hyperparameters)
 
 
 def kernel_heldout(q, residual_m, groups, hyperparameters: dict, cv: int = 3) -> np.ndarray:
     """Grouped-CV predictions (N, 3) m of the residuals by the MLS-SVR at given gamma, lam, p.
 
-    The folds are those of ``kernel_search`` (grouped, deterministic).
+    The folds and the landmarks are those of ``kernel_search`` (grouped, deterministic).
     """
+    landmarks = _landmarks(q)
     predicted = np.empty_like(np.asarray(residual_m, dtype=float))
     folds = make_folds(len(q), min(cv, len(np.unique(groups))), "grouped", groups)
     for test in folds:
         train = np.setdiff1d(np.arange(len(q)), test)
-        svr = MLSSVR(kernel="rbf", **hyperparameters).fit(q[train], residual_m[train] * SCALE)
+        svr = _svr(q[train], residual_m[train] * SCALE, hyperparameters, landmarks)
         predicted[test] = svr.predict(q[test]) / SCALE
     return predicted
 
@@ -200,7 +264,7 @@ class HybridModel:
         if gamma is None or lam is None or p is None:
             search = kernel_search(q, residual_m, inliers.group, cv)
             gamma, lam, p = search.best["gamma"], search.best["lam"], search.best["p"]
-        svr = MLSSVR(gamma=gamma, lam=lam, kernel="rbf", p=p).fit(q, residual_m * SCALE)
+        svr = _svr(q, residual_m * SCALE, {"gamma": gamma, "lam": lam, "p": p}, _landmarks(q))
         return cls(geometric, svr, search)
 
     def predict(self, q, temperature=None, time=None) -> np.ndarray:

@@ -61,7 +61,7 @@ class Beyond:
     geometric: object
     auto: object  # the AutoModel: its terms and the evidence of each choice
     ablation: pd.DataFrame | None  # held-out error of each term family added and removed
-    kernel_note: str  # the hybrid's search extended past its grid, or ""
+    kernel_note: str  # the hybrid's search extended past its grid or approximated, or ""
     compliance: dict  # name -> value (rad/(N m)) of the compliance option: c2, c3 of a UR
     robust_outliers: int
     exports: dict
@@ -132,6 +132,12 @@ class Beyond:
         if self.ablation is None:
             lines.append("ablation skipped (ablation = False)")
         return "\n".join(lines)
+
+
+def _kernel_note(search) -> str:
+    """The hybrid's search past its grid and its kernel's landmarks, or "" (neither)."""
+    notes = [n for n in (search.extended, search.approximation) if n]
+    return f"hybrid: {'; '.join(notes)}" if notes else ""
 
 
 def implausible(fitted: dict) -> dict:
@@ -368,7 +374,7 @@ def beyond(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> Beyond
         geometric,
         fitted["auto"],
         ablation,
-        f"hybrid: {fitted['hybrid'].search.extended}" if fitted["hybrid"].search.extended else "",
+        _kernel_note(fitted["hybrid"].search),
         fitted["geometric+compliance"].named_compliances(),
         len(fitted["geometric+robust"].outliers),
         export_files,

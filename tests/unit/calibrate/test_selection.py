@@ -457,3 +457,36 @@ def test_the_hybrids_search_is_the_kernel_search_of_its_geometric_residuals(caps
     message = r"the hybrid model needs at least 10 static samples, got 9$"
     with pytest.raises(DatasetError, match=message):
         hybrid.HybridModel.fit(samples.subset(np.arange(9)), robot, **given)
+
+
+def test_a_hybrid_of_many_samples_fits_its_kernel_through_landmarks(monkeypatch):
+    """Above MAX_EXACT samples the kernel residual is the Nystrom MLS-SVR: the search says
+    so, the model keeps LANDMARKS of the samples' joints and predicts the features' ridge
+    fit on them (``nystrom``'s primal, computed here directly); kernel_heldout on the same
+    landmarks reproduces the search's best CV error (within 1 %); the file round-trips."""
+    from calib_lib.calibrate import models
+    from calib_lib.calibrate.models import hybrid
+    from calib_lib.mlssvr import nystrom
+
+    robot, samples = _samples([(1, 3, 40e-6, 0.2)], n=150)
+    exact = hybrid.HybridModel.fit(samples, robot)
+    assert exact.search.approximation == "" and len(exact.svr.X_fit_) == 150
+    monkeypatch.setattr(hybrid, "MAX_EXACT", 100)
+    monkeypatch.setattr(hybrid, "LANDMARKS", 60)
+    model = hybrid.HybridModel.fit(samples, robot)
+    assert model.search.approximation == "Nystrom, 60 landmarks"
+    landmarks = model.svr.X_fit_
+    rows = [np.flatnonzero((samples.q == row).all(axis=1)) for row in landmarks]
+    assert len(landmarks) == 60 and all(len(r) == 1 for r in rows)
+    residual_mm = (samples.xyz - model.geometric.predict(samples.q)) * 1e3
+    hp = model.hyperparameters
+    Phi, _ = nystrom.features(samples.q, landmarks, hp["p"])
+    W, b = nystrom.fit_primal(Phi, residual_mm, hp["gamma"], hp["lam"])
+    q = samples.q[:20] + 0.05
+    direct = model.geometric.predict(q) + (nystrom.features(q, landmarks, hp["p"])[0] @ W + b) / 1e3
+    np.testing.assert_allclose(model.predict(q), direct, rtol=0, atol=1e-12)
+    predicted = hybrid.kernel_heldout(samples.q, residual_mm / 1e3, samples.group, hp)
+    mse = np.mean((predicted * 1e3 - residual_mm) ** 2)
+    assert mse == pytest.approx(model.search.table["mse"].min(), rel=0.01)
+    again = models.from_dict(model.to_dict())
+    np.testing.assert_allclose(again.predict(q), model.predict(q), rtol=0, atol=1e-15)
