@@ -1,14 +1,23 @@
-"""Issue 28: how the cost of ``calib fit --method auto`` and ``calib predict`` grows with poses.
+"""Issue 28: how the cost of ``calib fit --method auto``, ``calib run`` and ``calib predict`` grows.
 
-Static datasets of N simulated UR5 poses (a true robot of the simulator's error sizes, 20 um
-tracker noise, random joints over most of the range, one group per pose) are written to a
-temporary folder and fitted by the command a user runs, in a child process: wall time and
-peak resident memory (``/usr/bin/time``). Each auto fit is reported as a ratio to the
-geometric fit of the same data in the same run, and the log-log slope of the auto fit's time
-against N is fitted between 1000 and the largest N (goal at most 1.2). ``calib predict`` of
-2 rows is timed against ``python -c "import numpy, scipy.optimize"`` (goal under 1.5x).
+Every command runs as a user runs it, in a child process: wall time and peak resident
+memory (``/usr/bin/time``). The datasets are written to a temporary folder:
 
-Usage: ``python bench_scaling.py [N ...]`` (default 250 1000 4000). Writes
+- ``poses``: static datasets of N simulated UR5 poses (a true robot of the simulator's
+  error sizes, 20 um tracker noise, random joints over most of the range, one group per
+  pose); each auto fit also as a ratio to the geometric fit of the same data in the run;
+- ``real``: the real UR5 grid (Jacobi 2025, 1000 poses) as it is and resampled with
+  replacement to N rows (each its own group; for timing only: the copies are not new
+  measurements); ``calib run`` on 1386 rows (the size of the UR10 dataset of issue 28);
+- ``recordings``: simulated ``paper`` recordings of 38, 75 and 150 waypoints (the
+  paper's 600 s per 38 waypoints), ``calib fit --method auto`` (synchronisation
+  included) and ``calib run`` on 45 waypoints;
+- ``default``: ``calib report`` (the job of ``make report``) on the default dataset;
+- ``predict``: ``calib predict`` of 2 rows with a geometric, a hybrid and an auto model,
+  against ``python -c "import numpy, scipy.optimize"`` timed in the same run (goal 1.5x).
+
+The log-log slope of the auto fit's time against N is fitted from 1000 poses on (goal at
+most 1.2). Usage: ``python bench_scaling.py [section ...]`` (default all). Writes
 reports/bench/scaling.json.
 """
 
@@ -22,14 +31,22 @@ import numpy as np
 import yaml
 from timing import write_result
 
+from calib_lib import config
 from calib_lib.evaluate.noise_floor import TrueModel
 from calib_lib.robot import kinematics
 from calib_lib.robot.geometry import random_rotation
 from calib_lib.robot.robots import load_robot
 from calib_lib.simulate import truth
+from calib_lib.workbook.steps import inputs
 
-SIZES = (250, 1000, 4000)
+SIZES = (250, 1000, 4000, 12000)
+REAL_SIZES = (1386, 4000, 12000)
+WAYPOINTS = (38, 75, 150)
+RUN_WAYPOINTS = 45
+RUN_POSES = 1386
+SECTIONS = ("predict", "poses", "real", "recordings", "default")
 NOISE_M = 20e-6
+REAL_FILE = "3D_UR5_uncalibrated_grid_cleaned.csv"
 TOOL = (0.0, 0.0, 0.1695)
 
 
@@ -81,47 +98,128 @@ def calib(*args) -> list[str]:
     return [sys.executable, "-m", "calib_lib.workbook.cli", *map(str, args)]
 
 
-def main() -> None:
-    sizes = [int(a) for a in sys.argv[1:]] or list(SIZES)
-    result = {"poses": {}}
-    with tempfile.TemporaryDirectory() as tmp:
-        root = Path(tmp)
-        for n in sizes:
-            data = write_dataset(root / f"ur5-{n}", n)
-            geometric = timed(calib("fit", data, "--method", "geometric", "--out", root / "g.json"))
-            auto = timed(calib("fit", data, "--method", "auto", "--out", root / f"a{n}.json"))
-            row = {
-                "geometric_s": geometric[0],
-                "auto_s": auto[0],
-                "auto_over_geometric": auto[0] / geometric[0],
-                "auto_peak_mb": auto[1],
-            }
-            result["poses"][n] = row
-            print(
-                f"N = {n:6d}: auto {auto[0]:7.1f} s ({row['auto_over_geometric']:.1f}x the "
-                f"geometric fit, {geometric[0]:.1f} s), peak {auto[1]:.0f} MB",
-                flush=True,
-            )
-        joints = root / "two.csv"
-        joints.write_text("q1,q2,q3,q4,q5,q6\n0,-1.5,1.5,-1.5,-1.5,0\n0.1,-1.4,1.4,-1.6,-1.5,0.1\n")
-        reference = min(
-            timed([sys.executable, "-c", "import numpy, scipy.optimize"])[0] for _ in range(3)
-        )
-        model = root / f"a{sizes[-1]}.json"
-        predict = min(
-            timed(calib("predict", model, "--joints", joints, "--out", root / "p.csv"))[0]
-            for _ in range(3)
-        )
-    result["predict"] = {"seconds": predict, "reference_s": reference, "ratio": predict / reference}
-    large = [n for n in sizes if n >= 1000]
-    if len(large) >= 2:
-        times = [result["poses"][n]["auto_s"] for n in large]
-        result["auto_loglog_slope"] = float(np.polyfit(np.log(large), np.log(times), 1)[0])
-        print(f"auto: log-log slope {result['auto_loglog_slope']:.2f} over N = {large}")
+def resample_real(folder: Path, n: int, seed: int = 0) -> Path:
+    """The real UR5 grid with n rows drawn with replacement (each its own group)."""
+    lines = (config.REAL_UR5_DIR / REAL_FILE).read_text().splitlines()
+    rows = np.random.default_rng(seed).choice(len(lines) - 1, n) + 1
+    body = [",".join([str(i), *lines[r].split(",")[1:]]) for i, r in enumerate(rows)]
+    folder.mkdir(parents=True)
+    (folder / REAL_FILE).write_text("\n".join([lines[0], *body]) + "\n")
+    spec = yaml.safe_load((config.REAL_UR5_DIR / "dataset.yaml").read_text())
+    spec.pop("sha256")
+    spec["name"] = folder.name
+    (folder / "dataset.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
+    return folder
+
+
+def slope(sizes, seconds) -> float:
+    """Log-log slope of seconds against sizes (least squares)."""
+    return float(np.polyfit(np.log(sizes), np.log(seconds), 1)[0])
+
+
+def fits(data: Path, root: Path, label: str) -> dict:
+    """The geometric and the auto fit of one dataset: seconds, ratio, peak MB."""
+    geometric = timed(calib("fit", data, "--method", "geometric", "--out", root / "g.json"))
+    auto = timed(calib("fit", data, "--method", "auto", "--out", root / f"{label}.json"))
+    row = {
+        "geometric_s": geometric[0],
+        "auto_s": auto[0],
+        "auto_over_geometric": auto[0] / geometric[0],
+        "auto_peak_mb": auto[1],
+    }
     print(
-        f"calib predict of 2 rows: {predict:.2f} s, {result['predict']['ratio']:.2f}x "
-        f"`import numpy, scipy.optimize` ({reference:.2f} s)"
+        f"{label:>18}: auto {auto[0]:6.1f} s ({row['auto_over_geometric']:.1f}x the geometric "
+        f"fit, {geometric[0]:.1f} s), peak {auto[1]:.0f} MB",
+        flush=True,
     )
+    return row
+
+
+def run(data, root: Path, label: str, command: str = "run") -> dict:
+    """``calib run`` (or ``report --dataset``) of one dataset: seconds and peak MB."""
+    args = [command, data] if command == "run" else [command, "--dataset", data]
+    seconds, peak = timed(calib(*args, "--out", root / f"out-{label}"))
+    print(f"{label:>18}: calib {command} {seconds:6.1f} s, peak {peak:.0f} MB", flush=True)
+    return {"seconds": seconds, "peak_mb": peak}
+
+
+def poses_section(root: Path) -> dict:
+    rows = {n: fits(write_dataset(root / f"ur5-{n}", n), root, f"sim {n} poses") for n in SIZES}
+    large = [n for n in SIZES if n >= 1000]
+    return {"fits": rows, "auto_loglog_slope": slope(large, [rows[n]["auto_s"] for n in large])}
+
+
+def real_section(root: Path) -> dict:
+    rows = {1000: fits(config.REAL_UR5_DIR, root, "real 1000 poses")}
+    for n in REAL_SIZES:
+        rows[n] = fits(resample_real(root / f"real-{n}", n), root, f"real {n} rows")
+    sizes = sorted(rows)
+    return {
+        "fits": rows,
+        "auto_loglog_slope": slope(sizes, [rows[n]["auto_s"] for n in sizes]),
+        "run_1386": run(root / f"real-{RUN_POSES}", root, f"real {RUN_POSES} rows"),
+    }
+
+
+def recording(root: Path, waypoints: int) -> Path:
+    name = f"paper-{waypoints}"
+    duration = 600.0 * waypoints / 38
+    args = ["simulate", "--scenario", "paper", "--waypoints", waypoints, "--duration", duration]
+    subprocess.run(calib(*args, "--name", name, "--out", root), check=True, capture_output=True)
+    return root / name
+
+
+def recordings_section(root: Path) -> dict:
+    rows = {w: fits(recording(root, w), root, f"{w} waypoints") for w in WAYPOINTS}
+    rows["run_45"] = run(recording(root, RUN_WAYPOINTS), root, f"{RUN_WAYPOINTS} waypoints")
+    return rows
+
+
+def predict_section(root: Path) -> dict:
+    joints = root / "two.csv"
+    joints.write_text("q1,q2,q3,q4,q5,q6\n0,-1.5,1.5,-1.5,-1.5,0\n0.1,-1.4,1.4,-1.6,-1.5,0.1\n")
+    reference = min(
+        timed([sys.executable, "-c", "import numpy, scipy.optimize"])[0] for _ in range(5)
+    )
+    out = {"reference_s": reference}
+    for method in ("geometric", "hybrid", "auto"):
+        model = root / f"predict-{method}.json"
+        subprocess.run(
+            calib("fit", config.REAL_UR5_DIR, "--method", method, "--out", model),
+            check=True,
+            capture_output=True,
+        )
+        seconds = min(
+            timed(calib("predict", model, "--joints", joints, "--out", root / "p.csv"))[0]
+            for _ in range(5)
+        )
+        out[method] = {"seconds": seconds, "ratio": seconds / reference}
+        print(
+            f"calib predict of 2 rows ({method} model): {seconds:.2f} s, "
+            f"{seconds / reference:.2f}x `import numpy, scipy.optimize` ({reference:.2f} s)",
+            flush=True,
+        )
+    return out
+
+
+def main() -> None:
+    sections = sys.argv[1:] or list(SECTIONS)
+    unknown = set(sections) - set(SECTIONS)
+    if unknown:
+        raise SystemExit(f"unknown sections {sorted(unknown)}; expected some of {SECTIONS}")
+    chosen = {
+        "predict": predict_section,
+        "poses": poses_section,
+        "real": real_section,
+        "recordings": recordings_section,
+        "default": lambda root: run(inputs.default_dataset(), root, "default", "report"),
+    }
+    result = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in sections:
+            folder = Path(tmp) / name
+            folder.mkdir()
+            result[name] = chosen[name](folder)
     print(f"-> {write_result('scaling', result, indent=1)}")
 
 
