@@ -99,6 +99,7 @@ def grid_table(X, Y, folds, landmarks, gammas, lams, ps) -> pd.DataFrame:
     """
     m = Y.shape[1]
     ridge_mean, ridge_dev = _ridge_parameters(gammas[:, None], lams[None, :], m)  # (G, L)
+    ps = np.asarray(ps, dtype=float)
     sse = np.zeros((len(gammas), len(lams), len(ps)))
     for k, p in enumerate(ps):
         Phi, _ = features(X, landmarks, p)

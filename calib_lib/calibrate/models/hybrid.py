@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 from threadpoolctl import threadpool_limits
 
+from calib_lib import progress
 from calib_lib.calibrate.models import fields
 from calib_lib.calibrate.models.base import StaticSamples, predict_samples, require_samples
 from calib_lib.calibrate.models.geometric import GeometricModel
@@ -123,27 +124,34 @@ def _reach(values: np.ndarray) -> np.ndarray:
 
 
 def _scored_grid(q, residual_mm, groups, folds: int, grids: dict) -> pd.DataFrame:
-    """CV mse (mm^2) of every grid point, exact up to MAX_EXACT samples, else Nystrom."""
+    """CV mse (mm^2) of every grid point, exact up to MAX_EXACT samples, else Nystrom;
+    one kernel width at a time (a progress line when it is slow), in the toolbox's order."""
     landmarks = _landmarks(q)
-    if landmarks is None:
-        with warnings.catch_warnings():  # singular points get mse inf: never the best
-            warnings.simplefilter("ignore", RuntimeWarning)
-            return grid_search(
-                q,
-                residual_mm,
-                kernel="rbf",
-                gammas=grids["gamma"],
-                lams=grids["lam"],
-                ps=grids["p"],
-                cv=folds,
-                folds="grouped",
-                groups=groups,
-                progress=False,
-            ).table
     test_folds = make_folds(len(q), folds, "grouped", groups)
-    return nystrom.grid_table(
-        q, residual_mm, test_folds, landmarks, grids["gamma"], grids["lam"], grids["p"]
-    )
+    tables = []
+    for p in progress.each(grids["p"], f"kernel residual search ({len(q)} samples): widths"):
+        if landmarks is None:
+            with warnings.catch_warnings():  # singular points get mse inf: never the best
+                warnings.simplefilter("ignore", RuntimeWarning)
+                table = grid_search(
+                    q,
+                    residual_mm,
+                    kernel="rbf",
+                    gammas=grids["gamma"],
+                    lams=grids["lam"],
+                    ps=[p],
+                    cv=folds,
+                    folds="grouped",
+                    groups=groups,
+                    progress=False,
+                ).table
+        else:
+            table = nystrom.grid_table(
+                q, residual_mm, test_folds, landmarks, grids["gamma"], grids["lam"], [p]
+            )
+        tables.append(table)
+    order = ["log2_gamma", "log2_lam", "log2_p"]
+    return pd.concat(tables).sort_values(order, kind="stable").reset_index(drop=True)
 
 
 def _points(scored: pd.DataFrame, grids: dict) -> pd.DataFrame:
@@ -170,7 +178,7 @@ def kernel_heldout(q, residual_m, groups, hyperparameters: dict, cv: int = 3) ->
     landmarks = _landmarks(q)
     predicted = np.empty_like(np.asarray(residual_m, dtype=float))
     folds = make_folds(len(q), min(cv, len(np.unique(groups))), "grouped", groups)
-    for test in folds:
+    for test in progress.each(folds, "kernel residual: held-out folds"):
         train = np.setdiff1d(np.arange(len(q)), test)
         svr = _svr(q[train], residual_m[train] * SCALE, hyperparameters, landmarks)
         predicted[test] = svr.predict(q[test]) / SCALE
