@@ -3,8 +3,10 @@
 Folds never split a group (a waypoint's dwell, or one pose of a static
 dataset), since samples of one dwell are nearly the same measurement.
 
-- ``leave_one_group_out``: each waypoint in turn is held out (recordings);
-- ``random_group_folds``: k folds of randomly shuffled groups (static data);
+- ``leave_one_group_out``: each waypoint in turn is held out (recordings of at
+  most 10 waypoints, ``default_protocol``);
+- ``random_group_folds``: k folds of randomly shuffled groups (static data, and
+  recordings of more waypoints);
 - ``given_split``: the dataset's own train/test column.
 
 Hyperparameters of a model are chosen inside each training part (by the
@@ -50,11 +52,35 @@ def folds_for(samples: StaticSamples, protocol: str, k: int = 10, seed: int = 0)
     raise ValueError(f"protocol: expected one of {', '.join(PROTOCOLS)}, got {protocol!r}")
 
 
-def default_protocol(samples: StaticSamples, recording: bool) -> str:
-    """Leave-one-waypoint-out for recordings; the given split, else 10 group folds."""
+def default_protocol(samples: StaticSamples, recording: bool, folds: int = 10) -> str:
+    """A recording: leave one waypoint out when it has at most ``folds`` of them, else
+    ``folds`` random group folds; static data: the given split, else group folds.
+
+    Every method is fitted once per fold, and ``auto`` makes its whole choice again
+    in each one, so at most ``folds`` folds keep a run's cost that of ``folds`` fits
+    per model however many waypoints there are (38 waypoints: 10 folds took a third
+    of the time of 38).
+    """
     if recording:
-        return "leave-one-group-out"
+        groups = len(np.unique(samples.group))
+        return "leave-one-group-out" if groups <= folds else "group-kfold"
     return "split" if samples.split is not None else "group-kfold"
+
+
+def describe(protocol: str, folds: int | None = None) -> str:
+    """One sentence on what a protocol holds out (``folds``: its number of test folds)."""
+    count = f"{folds} " if folds else ""
+    if protocol == "leave-one-group-out":
+        return (
+            f"each of the {count}groups (a waypoint's dwell, or one pose) predicted by a "
+            "model fitted to the other groups"
+        )
+    if protocol == "group-kfold":
+        return (
+            f"the groups (a waypoint's dwell, or one pose) drawn at random into {count}"
+            "folds; each fold predicted by a model fitted to the other folds"
+        )
+    return "the dataset's test rows predicted by a model fitted to its train rows"
 
 
 def heldout_predictions(method: str, samples: StaticSamples, robot, folds, **options):

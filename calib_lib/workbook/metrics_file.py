@@ -9,8 +9,8 @@ Top-level keys (``SECTIONS``):
 - ``sync`` (recordings): ``offset_s``, ``drift_ppm``, ``static_count``;
 - ``table3``: {uncalibrated, calibrated}: {mae_um, sigma_um}: {x, y, z, mean},
   and ``table3_protocol``;
-- ``holdout``: {model: error statistics} on held-out samples, and
-  ``holdout_protocol``;
+- ``holdout``: {model: error statistics} on held-out samples,
+  ``holdout_protocol`` and ``holdout_folds`` (its number of test folds);
 - ``hyperparameters``: the paper-protocol MLS-SVR's gamma, lam, search;
 - ``beyond``: step 04's extra results (compliance, identifiability,
   compensation, noise floor);
@@ -37,6 +37,7 @@ SECTIONS = (
     "table3_protocol",
     "holdout",
     "holdout_protocol",
+    "holdout_folds",
     "hyperparameters",
     "beyond",
     "iso9283",

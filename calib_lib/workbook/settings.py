@@ -62,8 +62,9 @@ class RunSettings:
     search: MLS-SVR hyperparameter search of the paper protocol (notebook 02):
         "shuffled" k-fold over all static points (the toolbox's) or "grouped".
     protocol: held-out protocol (``validation.PROTOCOLS``); "" chooses by
-        dataset kind (leave-one-group-out for recordings, the split column or
-        group-kfold for static datasets).
+        dataset kind (``validation.default_protocol``: leave-one-group-out for
+        recordings of at most ``cv`` waypoints, else group-kfold with ``cv``
+        folds; the split column or group-kfold for static datasets).
     pose_counts: waypoint counts of notebook 04's simulated pose-count study
         (empty: no study; ``calib_lib.evaluate.pose_count.FULL_COUNTS`` is the full one).
     model: a calibrated model JSON (``calib fit``); an ISO 9283 test dataset is

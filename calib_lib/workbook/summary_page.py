@@ -29,7 +29,7 @@ import pandas as pd
 
 from calib_lib.calibrate import models
 from calib_lib.calibrate.models.specs import LABELS
-from calib_lib.evaluate import coverage, heldout_spread, metrics, recommendation
+from calib_lib.evaluate import coverage, heldout_spread, metrics, recommendation, validation
 from calib_lib.io import StaticSamples
 from calib_lib.plots.error_vectors_3d import error_vectors
 from calib_lib.workbook import metrics_file
@@ -57,6 +57,7 @@ class Summary:
     robot: str
     citation: str
     protocol: str
+    protocol_text: str  # what the protocol holds out (``validation.describe``)
     n_samples: int
     rows: list[ModelRow]
     recommended: str
@@ -108,6 +109,9 @@ def summarise(folder: RunFolder, samples: StaticSamples, robot, fitting_rows) ->
         robot=str(content.get("robot", "")),
         citation=str(content.get("citation") or ""),
         protocol=str(content.get("holdout_protocol", "")),
+        protocol_text=validation.describe(
+            str(content.get("holdout_protocol", "")), content.get("holdout_folds")
+        ),
         n_samples=len(samples),
         rows=rows,
         recommended=recommended,
@@ -247,8 +251,8 @@ def html(summary: Summary, dataset_folder: str) -> str:
 (folder {_link(dataset_folder)}), robot <code>{e(summary.robot)}</code>,
 {summary.n_samples} static samples.{source}</p>
 <h2>Every model, training and held out (um)</h2>
-<p>Held-out protocol <code>{e(summary.protocol)}</code>: every sample predicted by a model fitted
-without its group. The spread is the standard deviation of the per-fold mean 3D errors and its
+<p>Held-out protocol <code>{e(summary.protocol)}</code>: {e(summary.protocol_text)}.
+The spread is the standard deviation of the per-fold mean 3D errors and its
 standard error (sd / sqrt(folds)). MAE: mean of the x, y, z mean absolute errors.</p>
 {_table(summary)}
 <p><strong>Recommended: {e(summary.recommended)}</strong> (lowest held-out mean 3D error,

@@ -103,6 +103,7 @@ def paper_figures(data: io.Dataset, folder: RunFolder, settings: RunSettings) ->
         table3_protocol=TABLE3_PROTOCOL,
         holdout=heldout,
         holdout_protocol=protocol,
+        holdout_folds=len(folds),
         hyperparameters=(
             {"skipped": inputs.mlssvr_skip_reason(static.robot, points)}
             if mlssvr is None

@@ -149,7 +149,8 @@ def fitting_rows(samples: StaticSamples) -> np.ndarray:
 
 def protocol_of(data: io.Dataset, samples: StaticSamples, settings: RunSettings) -> str:
     """The held-out protocol: the settings', else by dataset kind."""
-    return settings.protocol or validation.default_protocol(samples, data.kind == "timeseries")
+    recording = data.kind == "timeseries"
+    return settings.protocol or validation.default_protocol(samples, recording, settings.cv)
 
 
 def model_key(method: str, options: dict, samples: StaticSamples, robot) -> dict:

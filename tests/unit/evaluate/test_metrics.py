@@ -175,6 +175,9 @@ def test_protocols_by_name_and_by_kind():
         validation.folds_for(samples, "loo")
     assert validation.default_protocol(samples, recording=True) == "leave-one-group-out"
     assert validation.default_protocol(split, recording=True) == "leave-one-group-out"
+    # more waypoints than folds: group folds, so that a run costs `folds` fits per model
+    assert validation.default_protocol(samples, recording=True, folds=11) == "leave-one-group-out"
+    assert validation.default_protocol(samples, recording=True, folds=5) == "group-kfold"
     assert validation.default_protocol(samples, recording=False) == "group-kfold"
     assert validation.default_protocol(split, recording=False) == "split"
 
@@ -225,7 +228,7 @@ def test_metrics_file_sections_merge_and_order(tmp_path):
 #: the sections docs/pipeline.md and the module's docstring list, in that order
 DOCUMENTED = (
     "dataset data robot citation sync table3 table3_protocol holdout holdout_protocol "
-    "hyperparameters beyond provenance"
+    "holdout_folds hyperparameters beyond provenance"
 ).split()
 
 
