@@ -76,3 +76,33 @@ def test_the_report_leaves_progress_lines_out():
     assert pipeline._without_progress(only) is None
     figure = nbformat.v4.new_output("display_data", data={"text/plain": "[progress] x"})
     assert pipeline._without_progress(figure) is figure
+
+
+def test_the_kernel_residual_search_reports_its_widths_and_folds(monkeypatch, capsys):
+    """A slow kernel search (a fake clock: 20 s per look) says how far it is; the same
+    search on a quick clock says nothing."""
+    import numpy as np
+
+    from calib_lib.calibrate.models import hybrid
+
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-1, 1, (60, 6))
+    residual = 1e-5 * np.sin(q[:, :3]) + 1e-6 * rng.standard_normal((60, 3))
+    groups = np.arange(60) // 2
+    best = {"gamma": 8.0, "lam": 0.25, "p": 2.0}
+    with progress.on_console():
+        hybrid.kernel_search(q, residual, groups)
+        hybrid.kernel_heldout(q, residual, groups, best)
+        assert capsys.readouterr().out == ""
+        monkeypatch.setattr(progress.time, "monotonic", FakeClock(20.0))
+        hybrid.kernel_search(q, residual, groups)
+        hybrid.kernel_heldout(q, residual, groups, best)
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[:3] == [
+        f"[progress] kernel residual search (60 samples): widths: {k} of 4, about {s} s left"
+        for k, s in ((1, 60), (2, 40), (3, 20))
+    ]
+    assert lines[3:] == [
+        "[progress] kernel residual: held-out folds: 1 of 3, about 40 s left",
+        "[progress] kernel residual: held-out folds: 2 of 3, about 20 s left",
+    ]
