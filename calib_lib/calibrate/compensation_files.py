@@ -14,9 +14,9 @@ URScript is a UR controller's language: a program needs a UR-type arm.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from calib_lib.calibrate import urscript, urscript_syntax
 from calib_lib.calibrate.compensation import (
@@ -33,6 +33,9 @@ from calib_lib.io.csv_streams import XYZ, columns_array, frame_text, locators, r
 from calib_lib.io.table import check_units, read_table, require_columns
 from calib_lib.io.validate import check_lengths
 from calib_lib.robot.workspace import HOME_Q
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 ROTATION = ["rx", "ry", "rz"]
 #: the output CSV's columns after the joints q1..qn (``target_columns``)
@@ -161,6 +164,8 @@ def compensate_program(
     A target's seed is its get_inverse_kin qnear, else ``q_seed`` (6,) rad; all the
     literals are solved in one vectorised call (``progress`` as in ``compensate_file``).
     """
+    import pandas as pd  # the side table of a program only
+
     found = urscript.find_targets(text, path)
     _check_tcps(path, found, model.robot.tool)
     targets = found.targets

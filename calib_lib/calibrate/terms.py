@@ -36,12 +36,15 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from calib_lib.robot import gravity
 from calib_lib.robot.robots import Robot
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 MAX_ORDER = 200  # harmonic orders beyond this are far above the joints' encoder/gear periods
 THERMAL_NAMES = ("kappa",)
@@ -208,6 +211,8 @@ def thermal_table(chain, kappa: float, std_error: float) -> pd.DataFrame:
     One row per length: length_m, growth_um_per_k, std_error_um_per_k, and
     the row ``strain (ppm/K)`` with kappa itself.
     """
+    import pandas as pd  # tables only: a model's fit and predictions need none
+
     chain = np.asarray(chain, dtype=float)
     rows = chain[:-3].reshape(-1, 5)
     lengths = {}

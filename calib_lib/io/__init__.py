@@ -7,12 +7,28 @@ real UR5 dataset's CSV).
 Every problem with a user's file raises DatasetError naming the file.
 """
 
-from calib_lib.errors import DatasetError
-from calib_lib.io.csv_streams import read_joint_angles, read_joint_conditions, write_positions
-from calib_lib.io.dataset import load_dataset, write_dataset_yaml
-from calib_lib.io.poses import read_poses, write_poses
-from calib_lib.io.records import Dataset, JointStream, StaticSamples, TrackerStream
-from calib_lib.io.streams import read_joints, read_tracker, write_joints, write_tracker
+from calib_lib.lazy import entries
+
+#: public name -> the module of this package that holds it; each is imported on first
+#: use, so reading a joints CSV imports neither the bag readers nor pandas
+_ENTRIES = {
+    "DatasetError": "calib_lib.errors",
+    "read_joint_angles": "csv_streams",
+    "read_joint_conditions": "csv_streams",
+    "write_positions": "csv_streams",
+    "load_dataset": "dataset",
+    "write_dataset_yaml": "dataset",
+    "read_poses": "poses",
+    "write_poses": "poses",
+    "Dataset": "records",
+    "JointStream": "records",
+    "StaticSamples": "records",
+    "TrackerStream": "records",
+    "read_joints": "streams",
+    "read_tracker": "streams",
+    "write_joints": "streams",
+    "write_tracker": "streams",
+}
 
 __all__ = [
     "DatasetError",
@@ -32,3 +48,8 @@ __all__ = [
     "read_joint_conditions",
     "write_positions",
 ]
+
+
+__getattr__, __dir__ = entries(
+    __name__, {n: m if "." in m else f"{__name__}.{m}" for n, m in _ENTRIES.items()}
+)

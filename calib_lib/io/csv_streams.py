@@ -12,7 +12,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from calib_lib.files import write_text
 from calib_lib.io.channels import channel_columns, read_channels
@@ -76,6 +75,8 @@ def read_tracker_csv(path: Path, length_unit: str) -> TrackerStream:
 
 def frame_text(columns: dict[str, np.ndarray], sep: str = ",") -> str:
     """Delimited text of float columns at full precision, with a header line."""
+    import pandas as pd  # the writers of streams only
+
     return pd.DataFrame(columns).to_csv(sep=sep, index=False, lineterminator="\n")
 
 
@@ -133,7 +134,6 @@ def write_positions(path, xyz, length_unit: str = "mm", decimals: int = 6) -> Pa
     """
     _, xyz = writer_arrays(Path(path), np.zeros(len(xyz)), xyz, 3, "xyz")
     xyz = xyz / unit_factor(Path(path), length_unit, "length")
-    text = pd.DataFrame(xyz, columns=XYZ).to_csv(
-        index=False, lineterminator="\n", float_format=f"%.{decimals}f"
-    )
-    return write_text(path, text)
+    cell = f"%.{decimals}f"  # as pandas' to_csv(float_format=...) writes it
+    rows = (",".join(cell % value for value in row) for row in xyz.tolist())
+    return write_text(path, "".join(f"{line}\n" for line in [",".join(XYZ), *rows]))

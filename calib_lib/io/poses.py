@@ -95,7 +95,7 @@ def _labels(table: Table) -> tuple[np.ndarray, np.ndarray] | None:
         raise DatasetError(
             table.path, f"column {given!r} needs a {missing!r} column too (they label one visit)"
         )
-    names = table.frame["pose"].tolist()
+    names = table.cells["pose"]
     bad = [i for i, name in enumerate(names) if not POSE_NAME.fullmatch(name)]
     if bad:
         raise DatasetError(
@@ -135,16 +135,16 @@ def _groups(table: Table) -> np.ndarray:
 
 
 def _splits(table: Table) -> np.ndarray:
-    values = table.frame["split"].str.lower()
-    bad = np.flatnonzero(~values.isin(SPLITS).to_numpy())
-    if bad.size:
+    values = [cell.lower() for cell in table.cells["split"]]
+    bad = [row for row, value in enumerate(values) if value not in SPLITS]
+    if bad:
         raise DatasetError(
             table.path,
             f"{table.where(bad[0], 'split')}: "
-            f"{table.frame['split'].iloc[bad[0]]!r} is not one of "
+            f"{table.cells['split'][bad[0]]!r} is not one of "
             f"{', '.join(SPLITS)}",
         )
-    return frozen_array(values.to_numpy(dtype=str), dtype=str)
+    return frozen_array(values, dtype=str)
 
 
 def write_poses(

@@ -18,7 +18,6 @@ import re
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from calib_lib.errors import DatasetError
 from calib_lib.files import write_text
@@ -133,9 +132,11 @@ def _roles(path: Path, names: list[str]) -> dict[str, str]:
 
 def _seconds(table: Table, column: str) -> np.ndarray:
     """Seconds from numbers, or from date-time text as seconds since 1970 (UTC)."""
-    cells = table.frame[column]
-    if _is_number(cells.iloc[0]):
+    if _is_number(table.cells[column][0]):
         return table.numeric(column)
+    import pandas as pd  # date-time text only
+
+    cells = pd.Series(table.cells[column], dtype=str)
     text = cells.str.replace(r"(?<=\d)T(?=\d)", " ", regex=True)
     stamps = pd.to_datetime(text, utc=True, format="ISO8601", errors="coerce")
     if stamps.isna().any():
@@ -154,6 +155,8 @@ def write_sa(path: Path, t, xyz, length_unit: str) -> Path:
     """Write t (N,) s since 1970 UTC and xyz (N, 3) m as a point export in length_unit."""
     t, xyz = writer_arrays(path, t, xyz, 3, "xyz")
     xyz = xyz / unit_factor(path, length_unit, "length")
+    import pandas as pd  # the writer of simulated exports
+
     ms = np.round(t * 1e3).astype(np.int64)
     times = pd.to_datetime(ms, unit="ms").strftime("%Y-%m-%d %H:%M:%S.%f").str[:-3]
     lines = [

@@ -9,16 +9,14 @@ the file's declared one with ``check_units``.
 
 from __future__ import annotations
 
-import csv
-import io
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from calib_lib.errors import DatasetError
+from calib_lib.io.numbers import to_floats
 from calib_lib.reading import read_text
 
 WHITESPACE = None  # delimiter value meaning "runs of spaces or tabs"
@@ -58,30 +56,31 @@ def split_line(line: str, delimiter: str | None) -> list[str]:
 
 @dataclass(frozen=True)
 class Table:
-    """Text cells (a DataFrame of str), the file line of each row, header units by column."""
+    """Text cells (column name -> its stripped cells), the file line of each row, header
+    units by column."""
 
     path: Path
-    frame: pd.DataFrame
+    cells: dict[str, list[str]]
     lines: np.ndarray
     units: dict[str, str] = field(default_factory=dict)
 
     @property
     def columns(self) -> list[str]:
-        return list(self.frame.columns)
+        return list(self.cells)
 
     def where(self, row: int, column: str) -> str:
         return f"line {self.lines[row]}, column {column!r}"
 
     def numeric(self, column: str) -> np.ndarray:
         """Column as finite floats; DatasetError naming the first bad cell."""
-        cells = self.frame[column]
-        values = pd.to_numeric(cells, errors="coerce").to_numpy(dtype=float)
+        cells = self.cells[column]
+        values = to_floats(cells)
         bad = np.flatnonzero(~np.isfinite(values))
         if bad.size:
             more = f" (and {bad.size - 1} more in this column)" if bad.size > 1 else ""
             raise DatasetError(
                 self.path,
-                f"{self.where(bad[0], column)}: {describe_bad_cell(cells.iloc[bad[0]])}{more}",
+                f"{self.where(bad[0], column)}: {describe_bad_cell(cells[bad[0]])}{more}",
             )
         return values
 
@@ -106,28 +105,18 @@ def make_table(
 ) -> Table:
     """Table from (line number, text) rows; every row must have len(header) fields."""
     width = len(header)
+    fields = []
     for number, line in rows:
-        count = len(split_line(line, delimiter))
-        if count != width:
+        fields.append(split_line(line, delimiter))
+        if len(fields[-1]) != width:
             raise DatasetError(
                 path,
-                f"line {number}: {count} fields, the header has {width} "
+                f"line {number}: {len(fields[-1])} fields, the header has {width} "
                 "(truncated or malformed row)",
             )
-    text = "\n".join(line.strip() for _, line in rows)
-    frame = pd.read_csv(
-        io.StringIO(text),
-        sep=r"\s+" if delimiter is WHITESPACE else delimiter,
-        header=None,
-        names=header,
-        dtype=str,
-        keep_default_na=False,
-        na_filter=False,
-        quoting=csv.QUOTE_NONE,
-    )
-    frame = frame.apply(lambda column: column.str.strip())
+    cells = {name: [row[i] for row in fields] for i, name in enumerate(header)}
     lines = np.array([number for number, _ in rows], dtype=int)
-    return Table(path, frame, lines, dict(units or {}))
+    return Table(path, cells, lines, dict(units or {}))
 
 
 def read_table(path: Path, delimiter: str | None | bool = True) -> Table:
@@ -182,7 +171,7 @@ def check_units(table: Table, columns, unit: str, declared: str) -> None:
 def require_columns(table: Table, names) -> None:
     """DatasetError naming the first missing column."""
     for name in names:
-        if name not in table.frame.columns:
+        if name not in table.cells:
             raise DatasetError(
                 table.path, f"missing column {name!r} (header: {', '.join(table.columns)})"
             )

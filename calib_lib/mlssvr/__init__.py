@@ -34,27 +34,37 @@ S. Xu, X. An, X. Qiao, L. Zhu, L. Li, "Multi-output least-squares support vector
 regression machines", Pattern Recognition Letters 34 (2013) 1078-1084.
 
 Modules: ``kernels`` (the kernels and input checks), ``solver`` (the linear
-systems), ``estimator`` (the scikit-learn estimator), ``search`` (folds and
-grid search).
+systems), ``estimator`` (the scikit-learn estimator), ``dual`` (a saved model's
+prediction, numpy only), ``search`` (folds and grid search).
 """
 
-from calib_lib.mlssvr.estimator import MLSSVR
-from calib_lib.mlssvr.kernels import KERNELS, kernel_matrix
-from calib_lib.mlssvr.search import (
-    DEFAULT_GAMMAS,
-    DEFAULT_LAMS,
-    DEFAULT_PS,
-    GridSearchResult,
-    grid_search,
-    grid_search_reference,
-    make_folds,
-)
-from calib_lib.mlssvr.solver import predict_dual, solve_fast, solve_reference, toolbox_metrics
+from calib_lib.lazy import entries
+
+#: public name -> its module; each is imported on first use, so a model read from a
+#: file predicts (``dual.DualMLSSVR``) without importing scikit-learn
+_MODULES = {
+    "MLSSVR": "estimator",
+    "DualMLSSVR": "dual",
+    "KERNELS": "kernels",
+    "kernel_matrix": "kernels",
+    "DEFAULT_GAMMAS": "search",
+    "DEFAULT_LAMS": "search",
+    "DEFAULT_PS": "search",
+    "GridSearchResult": "search",
+    "grid_search": "search",
+    "grid_search_reference": "search",
+    "make_folds": "search",
+    "predict_dual": "solver",
+    "solve_fast": "solver",
+    "solve_reference": "solver",
+    "toolbox_metrics": "solver",
+}
 
 __all__ = [
     "DEFAULT_GAMMAS",
     "DEFAULT_LAMS",
     "DEFAULT_PS",
+    "DualMLSSVR",
     "KERNELS",
     "MLSSVR",
     "GridSearchResult",
@@ -67,3 +77,6 @@ __all__ = [
     "solve_reference",
     "toolbox_metrics",
 ]
+
+
+__getattr__, __dir__ = entries(__name__, {n: f"{__name__}.{m}" for n, m in _MODULES.items()})

@@ -6,6 +6,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, MultiOutputMixin, RegressorMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from calib_lib.mlssvr.dual import linear_weights
 from calib_lib.mlssvr.kernels import _check_kernel, _check_matrix, _check_positive
 from calib_lib.mlssvr.solver import _linear_primal, predict_dual, solve_fast
 
@@ -152,7 +153,6 @@ class MLSSVR(MultiOutputMixin, RegressorMixin, BaseEstimator):
         model.X_fit_, model.alpha_, model.b_ = X_fit, alpha, b
         model.single_output_ = single_output
         model.n_features_in_ = X_fit.shape[1]
-        if model.kernel == "linear":  # the paper's eq. (12): Pi = Phi (sum_t alpha_t 1' + c A)
-            m = alpha.shape[1]
-            model.coef_ = X_fit.T @ (alpha.sum(axis=1, keepdims=True) + (m / model.lam) * alpha)
+        if model.kernel == "linear":
+            model.coef_ = linear_weights(X_fit, alpha, model.lam)
         return model

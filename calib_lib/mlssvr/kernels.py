@@ -11,7 +11,6 @@ from numbers import Real
 
 import numpy as np
 from scipy.spatial.distance import cdist
-from sklearn.utils import check_array
 
 #: Kernels, with the toolbox's parameterisation (d = number of features)::
 #:
@@ -28,11 +27,15 @@ BLOCK_ELEMENTS = 2**24  # kernel entries held at once (128 MB): predictions, gri
 
 def _check_matrix(A, name: str) -> np.ndarray:
     """2-D finite float64 array with at least one row and column; ValueError naming it."""
+    from sklearn.utils import check_array  # its messages; a loaded model predicts without it
+
     return check_array(A, dtype=np.float64, input_name=name)
 
 
 def _check_xy(X, Y) -> tuple[np.ndarray, np.ndarray]:
     """X (N, d) and Y as (N, m): finite, matching rows."""
+    from sklearn.utils import check_array
+
     X = _check_matrix(X, "X")
     Y = check_array(Y, dtype=np.float64, ensure_2d=False, input_name="Y")
     if Y.ndim == 1:

@@ -15,8 +15,8 @@ from numpy.linalg import LinAlgError
 from sklearn.utils import check_array
 from threadpoolctl import threadpool_limits
 
+from calib_lib.mlssvr.dual import dual_values
 from calib_lib.mlssvr.kernels import (
-    BLOCK_ELEMENTS,
     _check_kernel,
     _check_matrix,
     _check_positive,
@@ -89,14 +89,7 @@ def predict_dual(
         raise ValueError(f"b must have {alpha.shape[1]} entries, got {b.size}")
     lam = _check_positive("lam", lam)
     kernel, p, p2 = _check_kernel(kernel, p, p2)
-    m = alpha.shape[1]
-    rows = max(1, BLOCK_ELEMENTS // len(X_train))
-    out = np.empty((len(X_test), m))
-    for start in range(0, len(X_test), rows):
-        block = slice(start, start + rows)
-        KA = _kernel(X_test[block], X_train, kernel, p, p2) @ alpha
-        out[block] = KA.sum(axis=1, keepdims=True) + (m / lam) * KA + b
-    return out
+    return dual_values(X_test, X_train, alpha, b, lam, kernel, p, p2)
 
 
 def _cholesky_pair(K: np.ndarray, gamma: float, systems) -> list[np.ndarray]:

@@ -54,9 +54,9 @@ reasons, sigmas, outliers, loss) sits beside it. Files: ``geometric_file``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from calib_lib.calibrate import identifiability, plausibility, residuals, terms
 from calib_lib.calibrate import orientation as orient
@@ -71,6 +71,9 @@ from calib_lib.io.validate import check_spread
 from calib_lib.robot import kinematics
 from calib_lib.robot.geometry import matrix_quaternions
 from calib_lib.robot.robots import Robot
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 @dataclass(frozen=True, eq=False)
@@ -282,6 +285,8 @@ class GeometricModel:
         ``flag``: why the value lies outside its physical range
         (``calib_lib.calibrate.plausibility``), "" when it is plausible.
         """
+        import pandas as pd  # tables only: a model's fit and predictions need none
+
         nominal = self.nominal_values()
         nominal[self.measurement.n_chain :] = np.nan
         table = pd.DataFrame(

@@ -20,9 +20,9 @@ fit to all training samples.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 from threadpoolctl import threadpool_limits
 
 from calib_lib.calibrate.models import fields
@@ -30,8 +30,13 @@ from calib_lib.calibrate.models.base import StaticSamples, predict_samples, requ
 from calib_lib.calibrate.models.geometric import GeometricModel
 from calib_lib.calibrate.terms import Terms
 from calib_lib.errors import DatasetError, UsageError
-from calib_lib.mlssvr import MLSSVR, grid_search, make_folds
+from calib_lib.mlssvr.dual import DualMLSSVR
 from calib_lib.robot.robots import Robot
+
+if TYPE_CHECKING:  # the fits import these; a model read from a file predicts without them
+    import pandas as pd
+
+    from calib_lib.mlssvr import MLSSVR
 
 #: reduced search grid: gamma = 2^(-9:4:11), lambda = 2^(-10:4:10) and kernel
 #: widths p = 2^(-1:2:5) for joint angles in rad (correlation lengths
@@ -65,6 +70,10 @@ def kernel_search(q, residual_m, groups, cv: int = 3) -> KernelSearch:
         q: (N, n) joint angles in rad; residual_m: (N, 3) m; groups: (N,) labels.
         cv: the grouped folds (contiguous groups: no seed).
     """
+    import pandas as pd
+
+    from calib_lib.mlssvr import grid_search
+
     if cv < 2:
         raise UsageError(f"cv={cv}: the hybrid model's search needs at least 2 folds")
     folds = min(cv, len(np.unique(groups)))
@@ -104,6 +113,8 @@ def kernel_heldout(q, residual_m, groups, hyperparameters: dict, cv: int = 3) ->
 
     The folds are those of ``kernel_search`` (grouped, deterministic).
     """
+    from calib_lib.mlssvr import MLSSVR, make_folds
+
     predicted = np.empty_like(np.asarray(residual_m, dtype=float))
     folds = make_folds(len(q), min(cv, len(np.unique(groups))), "grouped", groups)
     for test in folds:
@@ -137,13 +148,14 @@ class HybridModel:
 
     Attributes:
         geometric: the fitted geometric model.
-        svr: the fitted rbf MLS-SVR (inputs q in rad, outputs residual in mm);
-            ``hyperparameters`` gives its gamma, lam and p.
+        svr: the fitted rbf MLS-SVR (inputs q in rad, outputs residual in mm), a
+            DualMLSSVR when read from a file; ``hyperparameters`` gives its gamma,
+            lam and p.
         search: the hyperparameter search (or None when they were given).
     """
 
     geometric: GeometricModel
-    svr: MLSSVR
+    svr: MLSSVR | DualMLSSVR
     search: KernelSearch | None = None
     method = "hybrid"
 
@@ -193,6 +205,8 @@ class HybridModel:
 
     @classmethod
     def _fit(cls, geometric, samples, cv, gamma, lam, p) -> HybridModel:
+        from calib_lib.mlssvr import MLSSVR
+
         inliers = samples.subset(np.setdiff1d(np.arange(len(samples)), geometric.outliers))
         q = inliers.q
         residual_m = inliers.xyz - predict_samples(geometric, inliers)
@@ -237,7 +251,7 @@ class HybridModel:
         fields.choice(s, "kernel", ("rbf",))
         fields.choice(s, "residual_unit", ("mm",))
         x_fit = fields.array(s, "X_fit", (None, geometric.robot.n_joints), 100.0)
-        svr = MLSSVR.from_dual(
+        svr = DualMLSSVR(
             x_fit,
             fields.array(s, "alpha", (len(x_fit), 3)),
             fields.array(s, "b", (3,), fields.MAX_POSITION_M * SCALE),
