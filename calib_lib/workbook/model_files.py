@@ -4,7 +4,8 @@ Each output file replaces only an earlier output of its kind
 (``files.check_file_output``: a positions CSV with the header ``x,y,z``, a
 targets CSV with ``q1..q6`` first, a program with its ``.changes.csv``, that
 side table by its header) and is never, contains no and lies inside no input
-(``check_apart``); every output is checked before anything is written.
+(``check_apart``); every output is checked before anything is written. The compensation
+modules are imported by the compensate commands only, so predict starts faster.
 """
 
 from __future__ import annotations
@@ -15,10 +16,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from calib_lib import io
-from calib_lib.calibrate import compensation_files, models
+from calib_lib.calibrate import models
 from calib_lib.errors import UsageError
 from calib_lib.files import check_apart, check_file_output
-from calib_lib.robot import ik
 
 
 def _is_positions(path: Path) -> bool:
@@ -32,6 +32,8 @@ def _is_compensated_targets(path: Path) -> bool:
 
 
 def _is_compensated_program(path: Path) -> bool:
+    from calib_lib.calibrate import compensation_files
+
     side = compensation_files.changes_path(path)
     return side.is_file() and compensation_files.is_changes_table(side)
 
@@ -62,6 +64,8 @@ def predict_file(model_file, joints, angle_unit: str, out) -> Written:
 def compensate_targets(model_file, targets, frame: str, seed_joints, out) -> Written:
     """Joint targets that bring the model's tool to the CSV ``targets`` (x, y, z mm; rx, ry,
     rz rad) given in ``frame`` (base or tracker), IK branches seeded by ``seed_joints``."""
+    from calib_lib.calibrate import compensation_files
+
     check_apart(out, [model_file, targets, *filter(None, [seed_joints])])
     check_file_output(out, "a CSV of calib compensate", _is_compensated_targets)
     model = models.load(model_file)
@@ -75,6 +79,9 @@ def compensate_program(model_file, program, frame: str, seed_joints, out) -> Wri
     """The URScript ``program`` with its pose literals compensated, and beside it
     ``<out>.changes.csv``: what changed and why a target was left as written. Its poses
     are in the base frame: ``frame`` must be "base"."""
+    from calib_lib.calibrate import compensation_files
+    from calib_lib.robot import ik
+
     inputs = [model_file, program, *filter(None, [seed_joints])]
     side = compensation_files.changes_path(out)
     check_apart(out, inputs)

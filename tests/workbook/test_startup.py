@@ -7,8 +7,12 @@ and lists which of the heavy modules an import brought in.
 import json
 import subprocess
 import sys
+from pathlib import Path
 
+import numpy as np
 import pytest
+
+MODELS = Path(__file__).parents[1] / "data" / "models"  # format 1, with their predictions
 
 HEAVY = (
     "sympy",
@@ -18,8 +22,10 @@ HEAVY = (
     "matplotlib",
     "papermill",
     "calib_lib.calibrate.selection",
-    "calib_lib.mlssvr",
+    "calib_lib.mlssvr.estimator",
 )
+#: what ``calib predict`` and ``calib compensate`` must not import (issue 28)
+NOT_FOR_A_MODEL = ("pandas", "sympy", "sklearn", "scipy.stats", "matplotlib", "papermill")
 
 
 def loaded_after(code: str) -> set[str]:
@@ -68,10 +74,10 @@ def test_a_geometric_model_needs_neither_scikit_learn_nor_the_selection():
         "assert models.predict_samples.__module__ == 'calib_lib.calibrate.models.base'"
     )
     assert loaded_after(code) == set()
-    assert loaded_after("from calib_lib.calibrate import models; models.METHODS['auto']") >= {
-        "sklearn",
-        "calib_lib.calibrate.selection",
-    }
+    auto = "from calib_lib.calibrate import models; models.METHODS['auto']"
+    assert loaded_after(auto) == {
+        "calib_lib.calibrate.selection"
+    }  # no scikit-learn: fits import it
 
 
 def test_generated_code_loads_from_the_cache_without_sympy():
@@ -84,3 +90,46 @@ def test_generated_code_loads_from_the_cache_without_sympy():
     )
     loaded_after(code)  # the first run may generate (the session's cache: conftest)
     assert loaded_after(code) == set()
+
+
+def cli_loaded(argv: list[str]) -> set[str]:
+    """The modules of NOT_FOR_A_MODEL in sys.modules after ``calib argv`` in a new
+    interpreter (exit status 0 required)."""
+    probe = (
+        "import json, sys\n"
+        "from calib_lib.workbook.cli import main\n"
+        f"assert main({argv!r}) == 0\n"
+        f"print(json.dumps([m for m in {NOT_FOR_A_MODEL!r} if m in sys.modules]))"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    return set(json.loads(out.stdout.splitlines()[-1]))
+
+
+@pytest.fixture(scope="module")
+def joints_csv(tmp_path_factory) -> tuple[Path, dict]:
+    """The joints, temperatures and times of ``predictions-v1.json`` as a CSV of calib predict."""
+    record = json.loads((MODELS / "predictions-v1.json").read_text())
+    path = tmp_path_factory.mktemp("predict") / "joints.csv"
+    rows = zip(record["q"], record["temperature_c"], record["time_s"], strict=True)
+    lines = [",".join(map(repr, [*q, c, t])) for q, c, t in rows]
+    path.write_text("q1,q2,q3,q4,q5,q6,temperature_c,time\n" + "\n".join(lines) + "\n")
+    return path, record
+
+
+@pytest.mark.parametrize(
+    ("model", "key"),
+    [("plain", "plain"), ("geometric", "geometric"), ("hybrid", "hybrid"), ("auto", "auto")],
+)
+def test_predict_imports_no_table_symbolic_learning_or_plotting_module(
+    joints_csv, tmp_path, model, key
+):
+    joints, record = joints_csv
+    out = tmp_path / "p.csv"
+    argv = ["predict", str(MODELS / f"{model}-v1.json"), "--joints", str(joints), "--out", str(out)]
+    cli_loaded(argv)  # the first run may generate the FK code (the session's cache: conftest)
+    assert cli_loaded(argv) == set()
+    written = np.loadtxt(out, delimiter=",", skiprows=1)
+    np.testing.assert_allclose(
+        written, np.array(record[key]) * 1e3, rtol=0, atol=5e-7
+    )  # 6 decimals
