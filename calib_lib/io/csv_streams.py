@@ -9,6 +9,8 @@ precision (shortest round-trip repr).
 
 from __future__ import annotations
 
+import csv
+import io
 from pathlib import Path
 
 import numpy as np
@@ -74,10 +76,23 @@ def read_tracker_csv(path: Path, length_unit: str) -> TrackerStream:
 
 
 def frame_text(columns: dict[str, np.ndarray], sep: str = ",") -> str:
-    """Delimited text of float columns at full precision, with a header line."""
-    import pandas as pd  # the writers of streams only
-
-    return pd.DataFrame(columns).to_csv(sep=sep, index=False, lineterminator="\n")
+    """Delimited text of columns with a header line, as pandas' ``to_csv`` writes it: floats
+    at full precision (shortest round-trip repr), NaN as an empty cell, other values by str,
+    a cell quoted only where it holds the separator, a quote or a line break."""
+    cells = []
+    for values in columns.values():
+        values = np.asarray(values)
+        if values.dtype.kind == "f":
+            text = values.astype(str)
+            text[np.isnan(values)] = ""
+            cells.append(text.tolist())
+        else:
+            cells.append([str(value) for value in values.tolist()])
+    out = io.StringIO()
+    writer = csv.writer(out, delimiter=sep, lineterminator="\n", quoting=csv.QUOTE_MINIMAL)
+    writer.writerow(columns)
+    writer.writerows(zip(*cells, strict=True))
+    return out.getvalue()
 
 
 def write_joints_csv(path: Path, t, q, angle_unit: str, n_joints: int) -> Path:
