@@ -130,6 +130,19 @@ def test_predict_imports_no_table_symbolic_learning_or_plotting_module(
     cli_loaded(argv)  # the first run may generate the FK code (the session's cache: conftest)
     assert cli_loaded(argv) == set()
     written = np.loadtxt(out, delimiter=",", skiprows=1)
-    np.testing.assert_allclose(
-        written, np.array(record[key]) * 1e3, rtol=0, atol=5e-7
-    )  # 6 decimals
+    expected_mm = np.array(record[key]) * 1e3  # the code of the commit that wrote the files
+    np.testing.assert_allclose(written, expected_mm, rtol=0, atol=5e-7)  # 6 decimals
+
+
+def test_compensate_targets_imports_no_table_symbolic_learning_or_plotting_module(tmp_path):
+    joints = tmp_path / "joints.csv"  # two ordinary poses of a UR5 (rad)
+    joints.write_text("q1,q2,q3,q4,q5,q6\n0,-1.5,1.5,-1.5,-1.5,0\n0.1,-1.4,1.4,-1.6,-1.5,0.1\n")
+    model, targets, out = str(MODELS / "plain-v1.json"), tmp_path / "t.csv", tmp_path / "c.csv"
+    cli_loaded(["predict", model, "--joints", str(joints), "--out", str(targets)])
+    argv = ["compensate", model, "--targets", str(targets), "--frame", "tracker"]
+    argv += ["--seed-joints", str(joints), "--out", str(out)]
+    cli_loaded(argv)  # the first run may generate the Jacobian's code
+    assert cli_loaded(argv) == set()
+    written = np.genfromtxt(out, delimiter=",", names=True, dtype=None, encoding="utf-8")
+    solved = written["status"] == "ok"  # those solved reach their target (the other: unreachable)
+    assert solved.any() and np.all(written["residual_mm"][solved] < 1e-6)
