@@ -13,7 +13,6 @@ from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from calib_lib import config, io, sync
 from calib_lib.calibrate.models import specs
@@ -178,6 +177,8 @@ def heldout_predictions(
     options, the samples, the robot and the folds) matches, else computed
     (``validation.heldout_predictions``) and saved with its folds and key.
     """
+    import pandas as pd  # the held-out tables only: calib fit needs none
+
     key = heldout_key(label, samples, robot, folds, settings)
     if cache.fresh(folder.heldout(label), key):
         return pd.read_csv(folder.heldout(label)).to_numpy(dtype=float)
@@ -190,6 +191,8 @@ def heldout_predictions(
 def save_heldout(label: str, predicted, folds, folder: RunFolder, key: dict) -> None:
     """Write held-out predictions (N, 3) m of a label as ``heldout/<label>.csv`` with its
     folds (``<label>.folds.json``) and its cache key (``heldout_key``)."""
+    import pandas as pd
+
     cache.forget(folder.heldout(label))
     write_text(folder.heldout(f"{label}.folds.json"), _folds_json(folds))
     frame = pd.DataFrame(predicted, columns=["x_m", "y_m", "z_m"])
