@@ -12,6 +12,7 @@ from calib_lib.config import MLSSVR_POLYMER_DIR
 from calib_lib.mlssvr import (
     KERNELS,
     MLSSVR,
+    DualMLSSVR,
     grid_search,
     grid_search_reference,
     kernel_matrix,
@@ -271,6 +272,38 @@ def test_from_dual_rebuilds_the_fitted_model(kernel):
             assert_rel(again.coef_, model.coef_, 1e-10)  # rebuilt by eq. (12)
     with pytest.raises(ValueError, match="features"):
         again.predict(X_new[:, :3])
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_the_numpy_predictor_predicts_what_the_estimator_does_bit_for_bit(kernel):
+    """DualMLSSVR (a model read from a file, no scikit-learn) against MLSSVR.from_dual."""
+    X, Y = random_problem(kernel, n=40, d=4, m=3, seed=7)
+    p, p2 = KERNEL_PARAMS[kernel]
+    params = {"gamma": 8.0, "lam": 0.7, "kernel": kernel, "p": p, "p2": p2}
+    model = MLSSVR(**params).fit(X, Y)
+    saved = [model.X_fit_.tolist(), model.alpha_.tolist(), model.b_.tolist()]
+    dual, again = DualMLSSVR(*saved, **params), MLSSVR.from_dual(*saved, **params)
+    X_new = np.random.default_rng(8).normal(size=(25, 4))
+    assert np.array_equal(dual.predict(X_new), again.predict(X_new))
+    assert_rel(dual.predict(X_new), model.predict(X_new), 1e-10)  # linear: coef_ by eq. (12)
+    assert (dual.gamma, dual.lam, dual.p) == (8.0, 0.7, p)
+    with pytest.raises(ValueError, match="features"):
+        dual.predict(X_new[:, :3])
+
+
+@pytest.mark.parametrize(
+    "args, params, name",
+    [
+        ((X_OK, np.zeros((11, 3)), np.zeros(3)), {}, "do not fit"),
+        ((X_OK, np.zeros((12, 3)), np.zeros(2)), {}, "do not fit"),
+        ((X_OK, np.full((12, 3), np.nan), np.zeros(3)), {}, "alpha"),
+        ((X_OK[:, 0], np.zeros((12, 3)), np.zeros(3)), {}, "X_fit"),
+        ((X_OK, np.zeros((12, 3)), np.zeros(3)), {"gamma": 0.0}, "gamma"),
+    ],
+)
+def test_the_numpy_predictor_checks_the_state(args, params, name):
+    with pytest.raises(ValueError, match=name):
+        DualMLSSVR(*args, **({"gamma": 1.0, "lam": 1.0} | params))
 
 
 @pytest.mark.parametrize(
