@@ -26,7 +26,7 @@ candidates tried (``_Evidence``), in three stages on the training samples only:
    model: its hyperparameters by the hybrid's grouped-CV search, then its
    held-out errors at the best point (the same grouped folds) against the
    residuals' own, with every grid point counted as a candidate; above
-   ``hybrid.MAX_EXACT`` samples through landmarks (``mlssvr.nystrom``), so that
+   ``kernel_residual.MAX_EXACT`` samples through landmarks (``mlssvr.nystrom``), so that
    its cost grows linearly with the samples, and the step names them.
 
 The procedure itself is what an outer cross-validation scores
@@ -311,7 +311,7 @@ def _select_kernel(samples, robot, terms, evidence: _Evidence):
     """Stage 3: (terms, its gamma, lam, p or None): the kernel residual, kept when its
     held-out errors at the search's best point pass the evidence rule (the
     search's grid points count as the candidates tried)."""
-    from calib_lib.calibrate.models.hybrid import kernel_heldout, kernel_search
+    from calib_lib.calibrate.models.kernel_residual import kernel_heldout, kernel_search
 
     model = GeometricModel.fit(samples, robot, **terms.geometric_options())
     residual = samples.xyz - predict_samples(model, samples)

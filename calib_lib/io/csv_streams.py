@@ -9,10 +9,11 @@ precision (shortest round-trip repr).
 
 from __future__ import annotations
 
+import csv
+import io
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from calib_lib.files import write_text
 from calib_lib.io.channels import channel_columns, read_channels
@@ -75,8 +76,23 @@ def read_tracker_csv(path: Path, length_unit: str) -> TrackerStream:
 
 
 def frame_text(columns: dict[str, np.ndarray], sep: str = ",") -> str:
-    """Delimited text of float columns at full precision, with a header line."""
-    return pd.DataFrame(columns).to_csv(sep=sep, index=False, lineterminator="\n")
+    """Delimited text of columns with a header line, as pandas' ``to_csv`` writes it: floats
+    at full precision (shortest round-trip repr), NaN as an empty cell, other values by str,
+    a cell quoted only where it holds the separator, a quote or a line break."""
+    cells = []
+    for values in columns.values():
+        values = np.asarray(values)
+        if values.dtype.kind == "f":
+            text = values.astype(str)
+            text[np.isnan(values)] = ""
+            cells.append(text.tolist())
+        else:
+            cells.append([str(value) for value in values.tolist()])
+    out = io.StringIO()
+    writer = csv.writer(out, delimiter=sep, lineterminator="\n", quoting=csv.QUOTE_MINIMAL)
+    writer.writerow(columns)
+    writer.writerows(zip(*cells, strict=True))
+    return out.getvalue()
 
 
 def write_joints_csv(path: Path, t, q, angle_unit: str, n_joints: int) -> Path:
@@ -133,7 +149,6 @@ def write_positions(path, xyz, length_unit: str = "mm", decimals: int = 6) -> Pa
     """
     _, xyz = writer_arrays(Path(path), np.zeros(len(xyz)), xyz, 3, "xyz")
     xyz = xyz / unit_factor(Path(path), length_unit, "length")
-    text = pd.DataFrame(xyz, columns=XYZ).to_csv(
-        index=False, lineterminator="\n", float_format=f"%.{decimals}f"
-    )
-    return write_text(path, text)
+    cell = f"%.{decimals}f"  # as pandas' to_csv(float_format=...) writes it
+    rows = (",".join(cell % value for value in row) for row in xyz.tolist())
+    return write_text(path, "".join(f"{line}\n" for line in [",".join(XYZ), *rows]))

@@ -83,7 +83,7 @@ def test_the_kernel_residual_search_reports_its_widths_and_folds(monkeypatch, ca
     search on a quick clock says nothing."""
     import numpy as np
 
-    from calib_lib.calibrate.models import hybrid
+    from calib_lib.calibrate.models import kernel_residual
 
     rng = np.random.default_rng(0)
     q = rng.uniform(-1, 1, (60, 6))
@@ -91,12 +91,12 @@ def test_the_kernel_residual_search_reports_its_widths_and_folds(monkeypatch, ca
     groups = np.arange(60) // 2
     best = {"gamma": 8.0, "lam": 0.25, "p": 2.0}
     with progress.on_console():
-        hybrid.kernel_search(q, residual, groups)
-        hybrid.kernel_heldout(q, residual, groups, best)
+        kernel_residual.kernel_search(q, residual, groups)
+        kernel_residual.kernel_heldout(q, residual, groups, best)
         assert capsys.readouterr().out == ""
         monkeypatch.setattr(progress.time, "monotonic", FakeClock(20.0))
-        hybrid.kernel_search(q, residual, groups)
-        hybrid.kernel_heldout(q, residual, groups, best)
+        kernel_residual.kernel_search(q, residual, groups)
+        kernel_residual.kernel_heldout(q, residual, groups, best)
     lines = capsys.readouterr().out.splitlines()
     assert lines[:3] == [
         f"[progress] kernel residual search (60 samples): widths: {k} of 4, about {s} s left"

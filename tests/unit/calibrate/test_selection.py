@@ -213,12 +213,12 @@ def test_auto_adds_nothing_when_the_simulated_truth_has_no_such_terms():
 
 
 def test_kernel_search_extends_gamma_and_lambda_past_their_edges_but_not_the_width():
-    from calib_lib.calibrate.models import hybrid
+    from calib_lib.calibrate.models import kernel_residual
 
     rng = np.random.default_rng(7)
     q = rng.uniform(-1, 1, (150, 6))
     residual = 1e-4 * np.stack([np.sin(q[:, 0]), np.cos(q[:, 1]), q[:, 2] ** 2], axis=1)
-    search = hybrid.kernel_search(q, residual, np.arange(150))  # noise-free: the less
+    search = kernel_residual.kernel_search(q, residual, np.arange(150))  # noise-free: the less
     # regularisation the better, so the best point sits on the grid's corner
     assert search.extended == (
         "grid extended past its edge: gamma to 2^15, lam to 2^-14, gamma to 2^19, lam to 2^-18"
@@ -229,7 +229,7 @@ def test_kernel_search_extends_gamma_and_lambda_past_their_edges_but_not_the_wid
     assert set(search.table["log2_lam"]) == {-18, -14, -10, -6, -2, 2, 6, 10}
     smooth = 1e-4 * np.sin(q[:, :3])
     noisy = smooth + 1e-4 * rng.standard_normal((150, 3))
-    assert hybrid.kernel_search(q, noisy, np.arange(150)).extended == ""
+    assert kernel_residual.kernel_search(q, noisy, np.arange(150)).extended == ""
 
 
 def test_auto_model_file_whose_terms_disagree_with_its_model_is_refused(tmp_path):
@@ -272,17 +272,17 @@ def test_the_kernel_residual_of_given_hyperparameters_and_its_heldout_folds():
     held out (to 20 % of its size; 13 % measured) on the folds of kernel_search, whose table it
     reproduces (the best point's CV mean squared error, within 1 %)."""
     from calib_lib.calibrate import models
-    from calib_lib.calibrate.models import hybrid
+    from calib_lib.calibrate.models import hybrid, kernel_residual
     from calib_lib.calibrate.models.auto import AutoModel, fit_terms
 
     rng = np.random.default_rng(7)
     q = rng.uniform(-1, 1, (150, 6))
     residual = 1e-4 * np.sin(q[:, :3])
-    search = hybrid.kernel_search(q, residual, np.arange(150) // 3)
+    search = kernel_residual.kernel_search(q, residual, np.arange(150) // 3)
     assert list(search.table.columns) == ["log2_gamma", "log2_lam", "log2_p", "mse"]
     assert list(search.table.index) == list(range(len(search.table)))
     best = {k: search.best[k] for k in ("gamma", "lam", "p")}
-    predicted = hybrid.kernel_heldout(q, residual, np.arange(150) // 3, best)
+    predicted = kernel_residual.kernel_heldout(q, residual, np.arange(150) // 3, best)
     assert np.abs(predicted - residual).mean() < 0.2 * np.abs(residual).mean()
     mse = np.mean(((predicted - residual) * hybrid.SCALE) ** 2)
     assert mse == pytest.approx(search.table["mse"].min(), rel=0.01)
@@ -305,18 +305,21 @@ def test_the_kernel_residual_of_given_hyperparameters_and_its_heldout_folds():
 
 
 def test_kernel_grid_edges_and_a_frozen_hybrid_model():
-    """``hybrid._edges``: a best value on a grid's first or last point is an edge, never
+    """``kernel_residual._edges``: a best value on a grid's first or last point is an edge, never
     on a grid of one value; a hybrid model cannot be changed after its fit."""
     import dataclasses
 
     from calib_lib.calibrate import models
-    from calib_lib.calibrate.models import hybrid
+    from calib_lib.calibrate.models import hybrid, kernel_residual
 
     grids = {"gamma": np.array([1.0, 2.0]), "lam": np.array([1.0, 2.0, 4.0]), "p": np.array([3.0])}
-    assert hybrid._edges(grids, {"gamma": 2.0, "lam": 1.0, "p": 3.0}) == [("gamma", 1), ("lam", -1)]
-    assert hybrid._edges(grids, {"gamma": 1.0, "lam": 2.0, "p": 3.0}) == [("gamma", -1)]
+    assert kernel_residual._edges(grids, {"gamma": 2.0, "lam": 1.0, "p": 3.0}) == [
+        ("gamma", 1),
+        ("lam", -1),
+    ]
+    assert kernel_residual._edges(grids, {"gamma": 1.0, "lam": 2.0, "p": 3.0}) == [("gamma", -1)]
     one = grids | {"gamma": np.array([2.0])}
-    assert hybrid._edges(one, {"gamma": 2.0, "lam": 2.0, "p": 3.0}) == []
+    assert kernel_residual._edges(one, {"gamma": 2.0, "lam": 2.0, "p": 3.0}) == []
     robot, samples = _samples(n=60)
     model = hybrid.HybridModel.fit(samples, robot, gamma=8.0, lam=0.25, p=2.0)
     with pytest.raises(dataclasses.FrozenInstanceError):
@@ -400,14 +403,14 @@ def test_the_hybrids_search_is_the_kernel_search_of_its_geometric_residuals(caps
     import dataclasses
 
     from calib_lib.calibrate import models
-    from calib_lib.calibrate.models import hybrid
+    from calib_lib.calibrate.models import hybrid, kernel_residual
     from calib_lib.errors import DatasetError, UsageError
     from calib_lib.mlssvr import MLSSVR
 
     robot, samples = _samples(n=60)
     model = hybrid.HybridModel.fit(samples, robot)
     residual_m = samples.xyz - model.geometric.predict(samples.q)
-    direct = hybrid.kernel_search(samples.q, residual_m, samples.group)
+    direct = kernel_residual.kernel_search(samples.q, residual_m, samples.group)
     pd.testing.assert_frame_equal(model.search.table, direct.table)
     grid = {  # hybrid.py's reduced grid: 2^(-9:4:11), 2^(-10:4:10), 2^(-1:2:5)
         (g, lam, p) for g in range(-9, 12, 4) for lam in range(-10, 11, 4) for p in (-1, 1, 3, 5)
@@ -422,15 +425,15 @@ def test_the_hybrids_search_is_the_kernel_search_of_its_geometric_residuals(caps
     np.testing.assert_allclose(model.svr.b_, svr.b_, rtol=1e-9)
     with pytest.raises(dataclasses.FrozenInstanceError):
         direct.extended = "changed"
-    two = hybrid.kernel_search(samples.q, residual_m, np.arange(60) % 2)
+    two = kernel_residual.kernel_search(samples.q, residual_m, np.arange(60) % 2)
     assert set(two.best) >= {"gamma", "lam", "p"}
     capsys.readouterr()
-    two_folds = hybrid.kernel_search(samples.q, residual_m, samples.group, cv=2)
+    two_folds = kernel_residual.kernel_search(samples.q, residual_m, samples.group, cv=2)
     assert capsys.readouterr() == ("", "") and not two_folds.table.equals(direct.table)
     with pytest.raises(UsageError, match=r"^cv=1: the hybrid model's search needs at least 2 f"):
-        hybrid.kernel_search(samples.q, residual_m, samples.group, cv=1)
+        kernel_residual.kernel_search(samples.q, residual_m, samples.group, cv=1)
     with pytest.raises(DatasetError, match=r"needs samples of at least 2 groups, got 1$"):
-        hybrid.kernel_search(samples.q, residual_m, np.zeros(60))
+        kernel_residual.kernel_search(samples.q, residual_m, np.zeros(60))
     spec = model.to_dict()
     for key, value, allowed in (("residual_unit", "m", "'mm'"), ("kernel", "linear", "'rbf'")):
         svr = spec["svr"] | {key: value}
@@ -465,14 +468,14 @@ def test_a_hybrid_of_many_samples_fits_its_kernel_through_landmarks(monkeypatch)
     fit on them (``nystrom``'s primal, computed here directly); kernel_heldout on the same
     landmarks reproduces the search's best CV error (within 1 %); the file round-trips."""
     from calib_lib.calibrate import models
-    from calib_lib.calibrate.models import hybrid
+    from calib_lib.calibrate.models import hybrid, kernel_residual
     from calib_lib.mlssvr import nystrom
 
     robot, samples = _samples([(1, 3, 40e-6, 0.2)], n=150)
     exact = hybrid.HybridModel.fit(samples, robot)
     assert exact.search.approximation == "" and len(exact.svr.X_fit_) == 150
-    monkeypatch.setattr(hybrid, "MAX_EXACT", 100)
-    monkeypatch.setattr(hybrid, "LANDMARKS", 60)
+    monkeypatch.setattr(kernel_residual, "MAX_EXACT", 100)
+    monkeypatch.setattr(kernel_residual, "LANDMARKS", 60)
     model = hybrid.HybridModel.fit(samples, robot)
     assert model.search.approximation == "Nystrom, 60 landmarks"
     landmarks = model.svr.X_fit_
@@ -485,7 +488,7 @@ def test_a_hybrid_of_many_samples_fits_its_kernel_through_landmarks(monkeypatch)
     q = samples.q[:20] + 0.05
     direct = model.geometric.predict(q) + (nystrom.features(q, landmarks, hp["p"])[0] @ W + b) / 1e3
     np.testing.assert_allclose(model.predict(q), direct, rtol=0, atol=1e-12)
-    predicted = hybrid.kernel_heldout(samples.q, residual_mm / 1e3, samples.group, hp)
+    predicted = kernel_residual.kernel_heldout(samples.q, residual_mm / 1e3, samples.group, hp)
     mse = np.mean((predicted * 1e3 - residual_mm) ** 2)
     assert mse == pytest.approx(model.search.table["mse"].min(), rel=0.01)
     again = models.from_dict(model.to_dict())
