@@ -18,7 +18,9 @@ that its cost grows linearly with the samples (``KernelSearch.approximation``).
 
 from __future__ import annotations
 
+import hashlib
 import warnings
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,6 +41,7 @@ MAX_EXACT = 2000  # training samples up to which the kernel residual is the exac
 LANDMARKS = 1000  # beyond: the Nystrom MLS-SVR through this many landmark samples
 EXTENDED = ("gamma", "lam")  # the axes a search may extend
 MAX_EXTENSIONS = 2  # rounds of steps past a grid edge, per search (flat CV surfaces wander)
+MEMO_SIZE = 16  # searches a process keeps, the most recent (each a table of a few hundred rows)
 
 
 @dataclass(frozen=True)
@@ -48,12 +51,16 @@ class KernelSearch:
     best: gamma, lam, p and mse (mm^2) of the best point; table: every point
     tried; extended: what was extended past the reduced grid ("" if nothing);
     approximation: "" for the exact MLS-SVR, else its landmarks (``approximation``).
+    A search may be shared by several models (``kernel_search``): never change it.
     """
 
     best: dict
     table: pd.DataFrame
     extended: str
     approximation: str = ""
+
+
+_searches: OrderedDict[str, KernelSearch] = OrderedDict()  # content key -> search
 
 
 def kernel_search(q, residual_m, groups, cv: int = 3) -> KernelSearch:
@@ -66,10 +73,36 @@ def kernel_search(q, residual_m, groups, cv: int = 3) -> KernelSearch:
     Every point the extensions can reach is scored at once (one eigendecomposition,
     or one set of landmark features, per fold and kernel width serves them all); the
     rounds then read the points of their grids from that table, as if each round
-    had been a search of its own.
+    had been a search of its own. A search of the same inputs made earlier in the
+    process is returned again (``MEMO_SIZE``): auto's kernel stage and the
+    ablation's "geometric + kernel" search the same residuals in every fold.
     """
     if cv < 2:
         raise UsageError(f"cv={cv}: the hybrid model's search needs at least 2 folds")
+    q, residual_m = np.asarray(q, dtype=float), np.asarray(residual_m, dtype=float)
+    labels = np.unique(np.asarray(groups), return_inverse=True)[1]  # the folds' partition
+    key = _content_key(q, residual_m, labels, cv, MAX_EXACT, LANDMARKS, GAMMAS, LAMS, PS)
+    search = _searches.pop(key, None) or _search(q, residual_m, groups, cv)
+    _searches[key] = search  # the most recent last
+    while len(_searches) > MEMO_SIZE:
+        _searches.popitem(last=False)
+    return search
+
+
+def _content_key(*values) -> str:
+    """SHA-256 of arrays (dtype, shape, bytes) and plain values, in order."""
+    h = hashlib.sha256()
+    for value in values:
+        if isinstance(value, np.ndarray):
+            value = np.ascontiguousarray(value)
+            h.update(f"{value.dtype.str}{value.shape}".encode())
+            h.update(value.tobytes())
+        else:
+            h.update(repr(value).encode())
+    return h.hexdigest()
+
+
+def _search(q, residual_m, groups, cv: int) -> KernelSearch:
     folds = min(cv, len(np.unique(groups)))
     if folds < 2:
         raise DatasetError(

@@ -493,3 +493,30 @@ def test_a_hybrid_of_many_samples_fits_its_kernel_through_landmarks(monkeypatch)
     assert mse == pytest.approx(model.search.table["mse"].min(), rel=0.01)
     again = models.from_dict(model.to_dict())
     np.testing.assert_allclose(again.predict(q), model.predict(q), rtol=0, atol=1e-15)
+
+
+def test_a_search_of_the_same_inputs_is_made_once_per_process(monkeypatch):
+    """kernel_search returns the search it made for the same joints, residuals and folds
+    (the ablation's "geometric + kernel" is auto's kernel stage); other residuals, other
+    folds or other landmarks are searched anew, and the memo keeps MEMO_SIZE searches."""
+    from calib_lib.calibrate.models import kernel_residual
+
+    calls = []
+    search = kernel_residual._search
+    monkeypatch.setattr(kernel_residual, "_search", lambda *a: calls.append(1) or search(*a))
+    monkeypatch.setattr(kernel_residual, "_searches", type(kernel_residual._searches)())
+    rng = np.random.default_rng(2)
+    q = rng.uniform(-1, 1, (40, 6))
+    residual = 1e-5 * np.sin(q[:, :3])
+    groups = np.arange(40) // 2
+    first = kernel_residual.kernel_search(q, residual, groups)
+    assert kernel_residual.kernel_search(q.copy(), residual.copy(), groups + 7) is first
+    assert len(calls) == 1  # relabelled groups: the same folds
+    kernel_residual.kernel_search(q, residual * 1.01, groups)
+    kernel_residual.kernel_search(q, residual, np.arange(40) % 2)
+    monkeypatch.setattr(kernel_residual, "MAX_EXACT", 10)
+    kernel_residual.kernel_search(q, residual, groups)
+    assert len(calls) == 4
+    monkeypatch.setattr(kernel_residual, "MEMO_SIZE", 2)
+    kernel_residual.kernel_search(q, residual * 2, groups)
+    assert len(kernel_residual._searches) == 2
