@@ -95,7 +95,7 @@ def test_the_kernel_residual_search_reports_its_widths_and_folds(monkeypatch, ca
         kernel_residual.kernel_heldout(q, residual, groups, best)
         assert capsys.readouterr().out == ""
         monkeypatch.setattr(progress.time, "monotonic", FakeClock(20.0))
-        kernel_residual.kernel_search(q, residual, groups)
+        kernel_residual.kernel_search(q, 2 * residual, groups)  # not the search made above
         kernel_residual.kernel_heldout(q, residual, groups, best)
     lines = capsys.readouterr().out.splitlines()
     assert lines[:3] == [
