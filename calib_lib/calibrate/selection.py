@@ -16,18 +16,20 @@ candidates tried (``_Evidence``), in three stages on the training samples only:
    are regressed on its free parameters' Jacobian columns plus the
    candidates' columns (d p / d q_j) sin(k q_j), (d p / d q_j) cos(k q_j)
    (one Gauss-Newton step of the joint fit, exact to first order); the
-   Gram matrices are formed once, so each of the hundreds of candidates costs
-   a small solve; one exchange pass then tries the other orders of each
-   chosen joint in its place; then each switch is judged again beside the
-   chosen joint-periodic terms (nonlinear fits): dropped when it no longer
-   passes the rule (the periodic terms can absorb what it did), added when
-   it now does (large periodic errors can hide it in stage 1);
-3. the kernel residual (``models.hybrid``) on the residuals of the stage-2
-   model: its hyperparameters by the hybrid's grouped-CV search, then its
+   Gram matrices are formed once, and one block elimination per fold and
+   step scores all the hundreds of candidates; one exchange pass then tries
+   the other orders of each chosen joint in its place; then each switch is
+   judged again beside the chosen joint-periodic terms (nonlinear fits):
+   dropped when it no longer passes the rule (the periodic terms can absorb
+   what it did), added when it now does (large periodic errors can hide it
+   in stage 1);
+3. the kernel residual (``models.kernel_residual``) on the residuals of the
+   stage-2 model: its hyperparameters by the hybrid's grouped-CV search, then its
    held-out errors at the best point (the same grouped folds) against the
    residuals' own, with every grid point counted as a candidate; above
-   ``kernel_residual.MAX_EXACT`` samples through landmarks (``mlssvr.nystrom``), so that
-   its cost grows linearly with the samples, and the step names them.
+   ``kernel_residual.MAX_EXACT`` samples through landmarks
+   (``mlssvr.nystrom``), so that its cost grows linearly with the samples,
+   and the step names them.
 
 The procedure itself is what an outer cross-validation scores
 (``evaluate.validation`` with method ``auto``): every choice is made again
@@ -236,6 +238,35 @@ class _LinearFold:
         coef = np.linalg.solve(gram + 1e-12 * np.trace(gram) * np.eye(len(index)), self.rhs[index])
         return np.linalg.norm(self.test_residual - self.test_columns[:, :, index] @ coef, axis=1)
 
+    def candidate_errors(self, chosen: list[int], candidates: list[int]) -> np.ndarray:
+        """(n_test, K) 3D errors (m) of the test rows with each of K candidates added to
+        ``chosen``: ``error(chosen + [c])`` for every c at once, by block elimination.
+
+        With the chosen columns S and a candidate's pair c, the augmented normal
+        equations give w = (G_cc - G_cS G_SS^-1 G_Sc)^-1 (r_c - G_cS x_S) for the pair
+        and x_S - G_SS^-1 G_Sc w for the rest, so one solve with G_SS serves all K.
+        The ridge is ``error``'s, 1e-12 trace with the pair's two unit diagonals.
+        """
+        extra = [self.n_geometric + 2 * c + s for c in chosen for s in (0, 1)]
+        base = np.r_[np.arange(self.n_geometric), extra].astype(int)
+        pair = (self.n_geometric + 2 * np.asarray(candidates)[:, None] + np.arange(2)).ravel()
+        ridge = 1e-12 * (np.trace(self.gram[np.ix_(base, base)]) + 2.0)
+        system = self.gram[np.ix_(base, base)] + ridge * np.eye(len(base))
+        solved = np.linalg.solve(
+            system, np.column_stack([self.rhs[base], self.gram[base][:, pair]])
+        )
+        x, A = solved[:, 0], solved[:, 1:]  # G_SS^-1 r_S, G_SS^-1 G_Sc (|S|, 2K)
+        k = len(candidates)
+        blocks = pair.reshape(k, 2)
+        g_cs = self.gram[pair][:, base].reshape(k, 2, len(base))
+        g_cc = self.gram[blocks[:, :, None], blocks[:, None, :]]  # (K, 2, 2)
+        schur = g_cc + ridge * np.eye(2) - g_cs @ A.T.reshape(k, 2, -1).transpose(0, 2, 1)
+        w = np.linalg.solve(schur, (self.rhs[blocks] - g_cs @ x)[..., None])[..., 0]  # (K, 2)
+        fitted = self.test_columns[:, :, base] @ x  # (n_test, 3)
+        shift = self.test_columns[:, :, pair] - self.test_columns[:, :, base] @ A  # (n, 3, 2K)
+        delta = np.einsum("nikj,kj->nik", shift.reshape(*shift.shape[:2], k, 2), w)
+        return np.linalg.norm((self.test_residual - fitted)[:, :, None] - delta, axis=1)
+
 
 def _linear_folds(fits: _InnerFits, terms: Terms, pairs) -> list[_LinearFold]:
     samples = fits.samples
@@ -278,17 +309,24 @@ def _select_harmonics(fits: _InnerFits, terms, evidence: _Evidence) -> Terms:
             out[fold.test] = fold.error(chosen)
         return out
 
+    def candidate_errors(chosen, untried):
+        out = np.empty((len(fits.samples), len(untried)))
+        for fold in linear:
+            out[fold.test] = fold.candidate_errors(chosen, untried)
+        return out
+
     chosen: list[int] = []
     current = errors(chosen)  # the linearised start: stage 1's errors up to rounding
     while len(chosen) < MAX_HARMONICS:
         untried = [c for c in range(len(pairs)) if c not in chosen]
-        scored = {c: errors(chosen + [c]) for c in progress.each(untried, "auto: pairs tried")}
-        best = min(scored, key=lambda c: scored[c].mean())
+        scored = candidate_errors(chosen, untried)  # (N, candidates)
+        column = int(np.argmin(scored.mean(axis=0)))  # the first of the best, in pair order
+        best = untried[column]
         name = f"joint {pairs[best][0]} order {pairs[best][1]}"
-        if not evidence.judge("joint-periodic", name, current, scored[best], len(scored)):
+        if not evidence.judge("joint-periodic", name, current, scored[:, column], len(untried)):
             break
         chosen.append(best)
-        current = scored[best]
+        current = scored[:, column]
     chosen = _exchange(chosen, pairs, errors)
     return replace(terms, harmonics=tuple(pairs[c] for c in chosen))
 

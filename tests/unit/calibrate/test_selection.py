@@ -520,3 +520,18 @@ def test_a_search_of_the_same_inputs_is_made_once_per_process(monkeypatch):
     monkeypatch.setattr(kernel_residual, "MEMO_SIZE", 2)
     kernel_residual.kernel_search(q, residual * 2, groups)
     assert len(kernel_residual._searches) == 2
+
+
+def test_all_candidates_at_once_score_as_each_one_solved_alone():
+    """_LinearFold.candidate_errors (block elimination) equals ``error`` (the augmented
+    system solved directly) for every candidate, with and without chosen pairs."""
+    from calib_lib.folds import random_group_folds
+
+    robot, samples = _samples([(1, 13, 60e-6, 0.3)], n=120)
+    fits = selection._InnerFits(samples, robot, random_group_folds(samples.group, 4, 0))
+    pairs = selection.harmonic_candidates(robot.n_joints, max_order=8)
+    fold = selection._linear_folds(fits, selection.Terms(), pairs)[1]
+    for chosen in ([], [3], [3, 20, 41]):
+        untried = [c for c in range(len(pairs)) if c not in chosen]
+        direct = np.stack([fold.error(chosen + [c]) for c in untried], axis=1)
+        np.testing.assert_allclose(fold.candidate_errors(chosen, untried), direct, rtol=1e-9)
