@@ -205,18 +205,22 @@ def _extended(values: np.ndarray, side: int) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class HybridModel:
-    """p = geometric(q) + MLS-SVR(q) / 1000 (m, tracker frame).
+    """p = geometric(q) + Q MLS-SVR(q) / 1000 (m, tracker frame; Q = I as fitted).
 
     Attributes:
         geometric: the fitted geometric model.
         svr: the fitted rbf MLS-SVR (inputs q in rad, outputs residual in mm);
             ``hyperparameters`` gives its gamma, lam and p.
         search: the hyperparameter search (or None when they were given).
+        residual_rotation: Q (3, 3), which turns the residual from the tracker
+            frame of the fit into that of a later session (``registration``);
+            None (the identity) for the fitted model.
     """
 
     geometric: GeometricModel
     svr: MLSSVR
     search: KernelSearch | None = None
+    residual_rotation: np.ndarray | None = None
     method = "hybrid"
 
     @property
@@ -281,14 +285,18 @@ class HybridModel:
         temperature (deg C) and time (s): conditions of the geometric part's terms.
         """
         q = np.atleast_2d(np.asarray(q, dtype=float))
-        return self.geometric.predict(q, temperature, time) + self.svr.predict(q) / SCALE
+        residual = self.svr.predict(q) / SCALE
+        if self.residual_rotation is not None:
+            residual = residual @ self.residual_rotation.T
+        return self.geometric.predict(q, temperature, time) + residual
 
     @property
     def hyperparameters(self) -> dict:
         return {"gamma": self.svr.gamma, "lam": self.svr.lam, "p": self.svr.p}
 
     def to_dict(self) -> dict:
-        return {
+        """The model's spec; "residual_rotation" only for a re-registered model."""
+        spec = {
             "method": self.method,
             "geometric": self.geometric.to_dict(),
             "svr": {
@@ -300,6 +308,9 @@ class HybridModel:
                 "b": self.svr.b_.tolist(),
             },
         }
+        if self.residual_rotation is not None:
+            spec["residual_rotation"] = self.residual_rotation.tolist()
+        return spec
 
     @classmethod
     def from_dict(cls, spec: dict) -> HybridModel:
@@ -318,4 +329,7 @@ class HybridModel:
             kernel="rbf",
             p=fields.number(s, "p", 0.0, np.inf),
         )
-        return cls(geometric, svr)
+        turned = None
+        if spec.get("residual_rotation") is not None:
+            turned = fields.rotation(spec, "residual_rotation")
+        return cls(geometric, svr, residual_rotation=turned)
