@@ -33,6 +33,14 @@ singular value of the centred cloud over sqrt(N)) must be at least
 ``MIN_CROSS_SPREAD_M`` (20 mm) and ``MIN_CROSS_RATIO`` (10 %) of the spread
 along it. Points in a plane determine the rotation and are accepted.
 
+Accuracy: the fitted frame carries its own error, about 2 / N of the residual
+variance at N poses (6 parameters from 3 N coordinates): the registered
+model predicts the new session about sqrt(1 + 2 / N) x less accurately than
+its held-out error in the old one (1.15 x at 6 poses, 1.1 x at 10), more
+where the model is worse at the registration poses (the edges of the work
+volume). On simulated sessions (tests/unit/calibrate/test_registration.py)
+6 well-spread poses gave 1.1-1.3 x, 12 gave 1.0-1.2 x.
+
 Check: the residual per coordinate, sqrt(sum |r|^2 / (3 N - 6)) (the 6
 fitted parameters taken out), is compared with the model's own fit residual
 per axis (``sigma_m`` of the geometric part; for a hybrid that of its
@@ -102,6 +110,11 @@ class Registration:
         return float(1e3 * np.linalg.norm(self.translation))
 
     @property
+    def inflation(self) -> float:
+        """sqrt(1 + 2 / N): the expected growth of the model's error from the frame's own."""
+        return float(np.sqrt(1.0 + 2.0 / len(self.residuals_m)))
+
+    @property
     def ratio(self) -> float:
         """sigma_m over the model's fit residual (NaN when the model stores none)."""
         return self.sigma_m / self.reference_m if self.reference_m > 0 else float("nan")
@@ -132,6 +145,9 @@ class Registration:
             + ", ".join(f"{self.rows[i]}: {d[i]:.1f}" for i in worst),
             f"tracker frame changed by a rotation of {self.rotation_deg:.4f} deg and a "
             f"translation of {self.translation_mm:.3f} mm",
+            f"the frame's own error from {len(d)} poses: expect about {self.inflation:.2f} x "
+            "the model's held-out error in this session (more poses, spread across the work "
+            "volume, shrink it)",
         ]
 
     def to_dict(self) -> dict:

@@ -85,6 +85,13 @@ DECLARED = {
             ("DATA/raw/s",),
         ),
     ],
+    "register": [
+        Case(
+            ("register", "{w}/m.json", "{w}/DATA/raw/s", "--out", "OUT"),
+            ("OUT",),
+            inputs=("m.json", "DATA/raw/s/poses.csv"),
+        )
+    ],
     "predict": [
         Case(
             ("predict", "{w}/m.json", "--joints", "{w}/j.csv", "--out", "OUT"),

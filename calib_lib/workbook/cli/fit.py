@@ -1,10 +1,14 @@
-"""calib fit, predict and compensate: a calibration model, its positions, its corrections.
+"""calib fit, register, predict and compensate: a calibration model, its re-registration to
+a later tracker session, its positions, its corrections.
 
-``calib fit`` is ``workbook.fitting.fit_dataset``; predict and compensate are
+``calib fit`` is ``workbook.fitting.fit_dataset``, ``calib register``
+``workbook.registering.register_dataset``; predict and compensate are
 ``workbook.model_files``'s.
 """
 
 from __future__ import annotations
+
+import sys
 
 from calib_lib.workbook.cli.options import add_settings, settings_of, the_out
 
@@ -59,6 +63,34 @@ def add_fit(sub) -> None:
     )
     add_settings(p, "fit")
     p.set_defaults(func=_fit, outputs=_fit_outputs)
+
+
+def _register(args) -> None:
+    from calib_lib.workbook.registering import register_dataset
+
+    registered = register_dataset(args.model, args.dataset, args.out, settings_of(args))
+    print(*registered.summary_lines(), sep="\n")
+    for line in registered.report.warnings():
+        print(line, file=sys.stderr)
+
+
+def add_register(sub) -> None:
+    p = sub.add_parser(
+        "register",
+        help="re-register a fitted model to a later session's tracker frame",
+        description="Fit only the robot-base to tracker transform of MODEL to the static "
+        "poses of DATASET (at least 4, spread in space), measured after the tracker was set "
+        "up again; every other parameter and error term is kept.",
+    )
+    p.add_argument("model", help="model JSON of calib fit (or of calib register)")
+    p.add_argument(
+        "dataset",
+        help="dataset folder of the new session; a recording is "
+        "synchronised first; with a split column, its train rows",
+    )
+    p.add_argument("--out", required=True, help="model JSON file to write")
+    add_settings(p, "sync")
+    p.set_defaults(func=_register, outputs=the_out)
 
 
 def _predict(args) -> None:
