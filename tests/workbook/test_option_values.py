@@ -26,6 +26,7 @@ MINIMAL = {
     "run": ["run", "x"],
     "report": ["report"],
     "fit": ["fit", "x", "--method", "nominal", "--out", "m.json"],
+    "register": ["register", "m.json", "x", "--out", "o.json"],
     "sync": ["sync", "x", "--out", "o"],
     "simulate": ["simulate", "--out", "o"],
     "plan": ["plan", "--out", "o"],

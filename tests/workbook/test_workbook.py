@@ -47,7 +47,7 @@ WORKBOOK_LAYERS = (
         "summary_page",
     },
     {"steps"},
-    {"pipeline", "fitting", "model_files", "plans"},  # one command's work each
+    {"pipeline", "fitting", "registering", "model_files", "plans"},  # one command's work each
     {"batch"},
     {"cli"},
 )
