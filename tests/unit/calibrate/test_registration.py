@@ -3,6 +3,7 @@ fitted, session B measured in a frame moved by 2 m and turned by 40 degrees
 (``session_data``)."""
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -23,6 +24,9 @@ from calib_lib.calibrate.models.auto import AutoModel
 from calib_lib.calibrate.registration import WARN_RATIO, apply, register
 from calib_lib.errors import DatasetError
 from calib_lib.io import StaticSamples
+from calib_lib.io.records import Channels
+from calib_lib.robot import kinematics
+from calib_lib.robot.geometry import matrix_quaternions, quaternion_matrices, rotation_vector_matrix
 
 POOLS = 5  # independent registrations, each from its own pool of POOL poses of session B
 POOL = 20
@@ -195,3 +199,31 @@ def test_the_residual_per_coordinate_is_that_of_the_noise_on_average():
         xyz = perfect.predict(q) + NOISE * rng.standard_normal((4, 3))
         squares.append(register(perfect, StaticSamples(q, xyz, np.arange(4)))[1].sigma_m ** 2)
     assert np.mean(squares) == pytest.approx(NOISE**2, rel=0.1)
+
+
+def test_a_full_pose_model_turns_its_probe_orientations_too(sessions):
+    """A 6-DoF probe's predicted orientations follow the new frame: R_new = R R_old."""
+    robot, true_model, a = sessions["robot"], sessions["true_model"], sessions["A"]
+    probe = rotation_vector_matrix([0.1, -0.2, 0.3])
+    flange = kinematics.base_turned(
+        robot, kinematics.flange_rotation_params(a.q, true_model.params)
+    )
+    measured = matrix_quaternions(true_model.rotation @ flange @ probe)
+    oriented = dataclasses.replace(a, channels=Channels(orientation=measured))
+    model = models.fit("geometric", oriented, robot)
+    assert model.measurement.probe_rotation0 is not None
+    moved = models.from_dict(apply(model, MOVED_R, MOVED_T).to_dict())
+    q = a.q[:10]
+    expected = MOVED_R @ quaternion_matrices(model.predict_orientation(q))
+    np.testing.assert_allclose(
+        quaternion_matrices(moved.predict_orientation(q)), expected, atol=1e-12
+    )
+
+
+def test_a_tampered_residual_rotation_names_the_file(fitted, tmp_path):
+    spec = apply(fitted["hybrid"], MOVED_R, MOVED_T).to_dict()
+    spec["residual_rotation"][0][0] += 0.01
+    path = tmp_path / "registered.json"
+    path.write_text(json.dumps(spec))
+    with pytest.raises(DatasetError, match=r"registered\.json: .*residual_rotation: not a proper"):
+        models.load(path)
