@@ -38,7 +38,7 @@ SCALE = 1e3  # residuals are fitted in mm: the search's MSE in mm^2, alpha and b
 
 @dataclass(frozen=True, eq=False)
 class HybridModel:
-    """p = geometric(q) + MLS-SVR(q) / 1000 (m, tracker frame).
+    """p = geometric(q) + Q MLS-SVR(q) / 1000 (m, tracker frame; Q = I as fitted).
 
     Attributes:
         geometric: the fitted geometric model.
@@ -46,11 +46,15 @@ class HybridModel:
             DualMLSSVR when read from a file; ``hyperparameters`` gives its gamma,
             lam and p.
         search: the hyperparameter search (or None when they were given).
+        residual_rotation: Q (3, 3), which turns the residual from the tracker
+            frame of the fit into that of a later session (``registration``);
+            None (the identity) for the fitted model.
     """
 
     geometric: GeometricModel
     svr: MLSSVR | DualMLSSVR
     search: KernelSearch | None = None
+    residual_rotation: np.ndarray | None = None
     method = "hybrid"
 
     @property
@@ -119,14 +123,18 @@ class HybridModel:
         temperature (deg C) and time (s): conditions of the geometric part's terms.
         """
         q = np.atleast_2d(np.asarray(q, dtype=float))
-        return self.geometric.predict(q, temperature, time) + self.svr.predict(q) / SCALE
+        residual = self.svr.predict(q) / SCALE
+        if self.residual_rotation is not None:
+            residual = residual @ self.residual_rotation.T
+        return self.geometric.predict(q, temperature, time) + residual
 
     @property
     def hyperparameters(self) -> dict:
         return {"gamma": self.svr.gamma, "lam": self.svr.lam, "p": self.svr.p}
 
     def to_dict(self) -> dict:
-        return {
+        """The model's spec; "residual_rotation" only for a re-registered model."""
+        spec = {
             "method": self.method,
             "geometric": self.geometric.to_dict(),
             "svr": {
@@ -138,6 +146,9 @@ class HybridModel:
                 "b": self.svr.b_.tolist(),
             },
         }
+        if self.residual_rotation is not None:
+            spec["residual_rotation"] = self.residual_rotation.tolist()
+        return spec
 
     @classmethod
     def from_dict(cls, spec: dict) -> HybridModel:
@@ -156,4 +167,7 @@ class HybridModel:
             kernel="rbf",
             p=fields.number(s, "p", 0.0, np.inf),
         )
-        return cls(geometric, svr)
+        turned = None
+        if spec.get("residual_rotation") is not None:
+            turned = fields.rotation(spec, "residual_rotation")
+        return cls(geometric, svr, residual_rotation=turned)
