@@ -16,6 +16,9 @@ from calib_lib.robot.robots import Robot, robot_from_dict
 
 MAX_POSITION_M = 100.0  # a translation or length of a model (m): the tracker's reach
 ROTATION_TOLERANCE = 1e-9  # |R'R - I| and |det R - 1| of a proper rotation
+KERNEL_SCALE = 1e3  # the kernel residual is fitted in mm (its files: residual_unit "mm"):
+# the search's MSE in mm^2, alpha and b in mm; the fit is linear in the residuals, so the
+# hyperparameters chosen do not depend on it
 
 
 class ModelFileError(ValueError):

@@ -23,6 +23,7 @@ from threadpoolctl import threadpool_limits
 
 from calib_lib.calibrate.models import fields
 from calib_lib.calibrate.models.base import StaticSamples, predict_samples, require_samples
+from calib_lib.calibrate.models.fields import KERNEL_SCALE as SCALE
 from calib_lib.calibrate.models.geometric import GeometricModel
 from calib_lib.calibrate.terms import Terms
 from calib_lib.mlssvr.dual import DualMLSSVR
@@ -31,9 +32,6 @@ from calib_lib.robot.robots import Robot
 if TYPE_CHECKING:  # the fits import these; a model read from a file predicts without them
     from calib_lib.calibrate.models.kernel_residual import KernelSearch
     from calib_lib.mlssvr import MLSSVR
-
-SCALE = 1e3  # residuals are fitted in mm: the search's MSE in mm^2, alpha and b in mm
-# (the fit is linear in the residuals, so the hyperparameters chosen do not depend on it)
 
 
 @dataclass(frozen=True, eq=False)

@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 
 from calib_lib import progress
-from calib_lib.calibrate.models.hybrid import SCALE
+from calib_lib.calibrate.models.fields import KERNEL_SCALE as SCALE
 from calib_lib.errors import DatasetError, UsageError
 from calib_lib.mlssvr import MLSSVR, grid_search, make_folds, nystrom
 
