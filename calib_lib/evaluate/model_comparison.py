@@ -32,6 +32,7 @@ def compare(
     true_model=None,
     fitted: dict | None = None,
     heldout: dict | None = None,
+    training: bool = True,
 ) -> dict:
     """{label: {"training": stats, "holdout": stats}}, plus "noise_floor" with a true model.
 
@@ -44,6 +45,8 @@ def compare(
         fitted: {label: model already fitted to the fitting rows with the
             label's options}; heldout: {label: held-out predictions (N, 3) m
             on these folds}. Labels missing from them are fitted here.
+        training: also fit each model to the fitting rows and score it there
+            (False: only the held-out statistics, no training fit).
     """
     fitted, heldout = dict(fitted or {}), dict(heldout or {})
     rows = np.arange(len(samples)) if fitting_rows is None else np.asarray(fitting_rows)
@@ -55,25 +58,25 @@ def compare(
     with threadpool_limits(1, user_api="blas"):  # many small fits: threads only compete
         for label in labels:
             method, options = specs.label_options(label, seed, cv)
-            if label not in fitted:
-                fitted[label] = models.fit(method, train, robot, **options)
+            result[label] = {}
+            if training:
+                if label not in fitted:
+                    fitted[label] = models.fit(method, train, robot, **options)
+                predicted = models.predict_samples(fitted[label], train)
+                result[label]["training"] = metrics.error_stats(predicted, train.xyz)
             if label not in heldout:
                 heldout[label] = validation.heldout_predictions(
                     method, samples, robot, folds, **options
                 )
-            result[label] = {
-                "training": metrics.error_stats(
-                    models.predict_samples(fitted[label], train), train.xyz
-                ),
-                "holdout": metrics.error_stats(heldout[label][tested], samples.xyz[tested]),
-            }
+            predicted = heldout[label][tested]
+            result[label]["holdout"] = metrics.error_stats(predicted, samples.xyz[tested])
     if true_model is not None:
-        result["noise_floor"] = {
-            "training": metrics.error_stats(true_model.predict(train.q), train.xyz),
-            "holdout": metrics.error_stats(
-                true_model.predict(samples.q[tested]), samples.xyz[tested]
-            ),
-        }
+        result["noise_floor"] = {}
+        if training:
+            floor = true_model.predict(train.q)
+            result["noise_floor"]["training"] = metrics.error_stats(floor, train.xyz)
+        floor = true_model.predict(samples.q[tested])
+        result["noise_floor"]["holdout"] = metrics.error_stats(floor, samples.xyz[tested])
     return result
 
 

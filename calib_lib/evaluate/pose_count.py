@@ -69,6 +69,7 @@ def study(
             seed=seed,
             labels=labels,
             true_model=noise_floor.from_recording(rec),
+            training=False,  # the study shows held-out errors only
         )
         for label, parts in result.items():
             s = parts["holdout"]

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 from threadpoolctl import threadpool_limits
 
-from calib_lib import io
+from calib_lib import io, progress
 from calib_lib.calibrate import compensation, exports, identifiability, models, planning
 from calib_lib.calibrate.models import specs
 from calib_lib.evaluate import ablation as term_ablation
@@ -34,6 +34,13 @@ from calib_lib.workbook.steps import inputs
 from calib_lib.workbook.steps.fit import paper_models
 
 GEOMETRIC_LABELS = ("geometric", "geometric+compliance", "geometric+robust", "hybrid", "auto")
+# comparison label -> the ablation row of the same fits on the same folds (GeometricModel.fit
+# with the same options: geometric + compliance is the geometric+compliance label)
+ABLATION_ROWS = {
+    "auto": "auto",
+    "geometric": "geometric",
+    "geometric+compliance": "geometric + compliance",
+}
 
 
 @dataclass(frozen=True)
@@ -146,7 +153,7 @@ def implausible(fitted: dict) -> dict:
 def fit_geometric_models(train, robot, seed: int) -> dict:
     """{label: model} of the comparison's geometric labels, and the robust option."""
     fitted = {}
-    for label in GEOMETRIC_LABELS:
+    for label in progress.each(GEOMETRIC_LABELS, "geometric models fitted"):
         method, options = specs.label_options(label, seed)
         fitted[label] = models.fit(method, train, robot, **options)
     return fitted
@@ -298,12 +305,12 @@ def beyond(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> Beyond
     skipped = inputs.mlssvr_skip_reason(robot, train)
     labels = [label for label in specs.LABELS if not (skipped and label == "mlssvr")]
     ablation = None
-    if settings.ablation:  # its auto and geometric rows are the comparison's
+    if settings.ablation:  # three of its rows are the comparison's held-out fits
         ablation, predicted = term_ablation.ablation(samples, robot, folds, settings.seed)
         save_csv(ablation, folder.beyond("tables", "ablation.csv"))
-        for label in ("auto", "geometric"):
+        for label, row in ABLATION_ROWS.items():
             key = inputs.heldout_key(label, samples, robot, folds, settings)
-            inputs.save_heldout(label, predicted[label], folds, folder, key)
+            inputs.save_heldout(label, predicted[row], folds, folder, key)
     with threadpool_limits(1, user_api="blas"):  # many small fits: threads only compete
         heldout = {
             label: inputs.heldout_predictions(label, samples, robot, folds, folder, settings)
