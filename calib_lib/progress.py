@@ -1,8 +1,8 @@
 """Progress of long work: what, how far, an estimate, at most every ``INTERVAL_S``.
 
 A loop over ``each(items, what)`` says nothing while it is quick. Once
-``INTERVAL_S`` have passed since it began, and again each time as long again
-has passed since its last line, it writes one line::
+``INTERVAL_S`` have passed without a line, it writes one line (after an item,
+never after the last)::
 
     [progress] held-out folds (auto): 12 of 38, about 70 s left
 
@@ -11,6 +11,10 @@ an IPython kernel (a notebook by hand, or run by papermill), the cell's
 output; elsewhere (a library call, a test) nothing. ``calib run`` forwards
 the lines of its notebooks to its console (``workbook.pipeline``) and leaves
 them out of report.html (``PREFIX`` marks them).
+
+The quiet time is counted across loops (on the same clock): since the last line
+of any loop, or since the first loop began. So a run of many loops, each quick,
+still says where it is every ``INTERVAL_S``, as long as its items are.
 """
 
 from __future__ import annotations
@@ -57,14 +61,16 @@ def each(
     default ``time.monotonic``); the estimate assumes items of equal cost."""
     items = list(items)
     clock = clock or time.monotonic
-    start = last = clock()
+    start = clock()
+    if _state.get("clock") is not clock:  # the first loop on this clock
+        _state.update(clock=clock, last=start)
     for done, item in enumerate(items):
         yield item
         now = clock()
-        if now - last >= INTERVAL_S and done + 1 < len(items):
+        if now - _state["last"] >= INTERVAL_S and done + 1 < len(items):
             left = (now - start) / (done + 1) * (len(items) - done - 1)
             sink = _sink()
             if sink is not None:
                 line = f"{what}: {done + 1} of {len(items)}, about {_duration(left)} left"
                 print(PREFIX + line, file=sink, flush=True)
-            last = now
+            _state["last"] = now

@@ -44,6 +44,18 @@ def test_a_long_loop_says_how_far_and_how_long_at_most_every_ten_seconds(capsys)
     ]
 
 
+def test_quick_loops_one_after_another_say_where_they_are_every_ten_seconds(capsys):
+    clock = FakeClock(3.0)  # 3 s a call: a runs 0-9 s, b 12-21 s, c 24-33 s
+    with progress.on_console():
+        for what in ("a", "b", "c"):
+            assert list(progress.each(range(3), what, clock=clock)) == [0, 1, 2]
+    # b's first item ends 15 s after a began (a line), c's first 12 s after that line
+    assert capsys.readouterr().out.splitlines() == [
+        "[progress] b: 1 of 3, about 6 s left",
+        "[progress] c: 1 of 3, about 6 s left",
+    ]
+
+
 def test_outside_a_console_or_a_notebook_nothing_is_written(capsys):
     assert list(progress.each(range(4), "folds", clock=FakeClock(50.0))) == [0, 1, 2, 3]
     assert capsys.readouterr().out == ""
