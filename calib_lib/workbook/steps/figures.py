@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+from threadpoolctl import threadpool_limits
 
 from calib_lib import io
 from calib_lib.evaluate import metrics, validation
@@ -91,9 +92,10 @@ def paper_figures(data: io.Dataset, folder: RunFolder, settings: RunSettings) ->
     folds = validation.folds_for(samples, protocol, k=settings.cv, seed=settings.seed)
     heldout = {}
     for model in PAPER_MODELS if mlssvr is not None else PAPER_MODELS[:1]:
-        predicted = inputs.heldout_predictions(
-            model, samples, static.robot, folds, folder, settings
-        )
+        with threadpool_limits(1, user_api="blas"):  # many small fits: threads only compete
+            predicted = inputs.heldout_predictions(
+                model, samples, static.robot, folds, folder, settings
+            )
         tested = np.isfinite(predicted[:, 0])
         heldout[model] = metrics.error_stats(predicted[tested], samples.xyz[tested])
     metrics_file.update(

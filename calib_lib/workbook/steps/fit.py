@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 
 import pandas as pd
+from threadpoolctl import threadpool_limits
 
 from calib_lib import io
 from calib_lib.calibrate import models
@@ -106,7 +107,8 @@ def fit_paper_models(data: io.Dataset, folder: RunFolder, settings: RunSettings)
     skipped = mlssvr_skip_reason(static.robot, fitting)
     if skipped:
         return PaperFit(data, fitting, split, nominal, None, (), skipped)
-    mlssvr = models.fit("mlssvr", fitting, static.robot, **keys["mlssvr"][0])
+    with threadpool_limits(1, user_api="blas"):  # the search's small solves: threads compete
+        mlssvr = models.fit("mlssvr", fitting, static.robot, **keys["mlssvr"][0])
     models.save(mlssvr, folder.model("mlssvr"))
     cache.remember(folder.model("mlssvr"), keys["mlssvr"][1])
     save_csv(mlssvr.search_table, folder.table("hyperparameters.csv"), index=False)
