@@ -14,7 +14,10 @@ them out of report.html (``PREFIX`` marks them).
 
 The quiet time is counted across loops (on the same clock): since the last line
 of any loop, or since the first loop began. So a run of many loops, each quick,
-still says where it is every ``INTERVAL_S``, as long as its items are.
+still says where it is every ``INTERVAL_S``, as long as its items are. A loop
+inside another's item names the outer loops first::
+
+    [progress] counts: 1 of 3, about 40 s left; held-out folds (hybrid): 4 of 10, about 6 s left
 """
 
 from __future__ import annotations
@@ -63,14 +66,29 @@ def each(
     clock = clock or time.monotonic
     start = clock()
     if _state.get("clock") is not clock:  # the first loop on this clock
-        _state.update(clock=clock, last=start)
-    for done, item in enumerate(items):
-        yield item
-        now = clock()
-        if now - _state["last"] >= INTERVAL_S and done + 1 < len(items):
-            left = (now - start) / (done + 1) * (len(items) - done - 1)
-            sink = _sink()
-            if sink is not None:
-                line = f"{what}: {done + 1} of {len(items)}, about {_duration(left)} left"
-                print(PREFIX + line, file=sink, flush=True)
-            _state["last"] = now
+        _state.update(clock=clock, last=start, loops=[])
+    loop = {"what": what, "done": 0, "n": len(items), "start": start}
+    loops = _state["loops"]
+    loops.append(loop)
+    try:
+        for item in items:
+            yield item
+            loop["done"] += 1
+            now = clock()
+            if now - _state["last"] >= INTERVAL_S and loop["done"] < loop["n"]:
+                sink = _sink()
+                if sink is not None:
+                    line = "; ".join(_line(outer, now) for outer in loops)
+                    print(PREFIX + line, file=sink, flush=True)
+                _state["last"] = now
+    finally:
+        loops.remove(loop)
+
+
+def _line(loop: dict, now: float) -> str:
+    """How far one running loop is, with an estimate once an item is done."""
+    done, n = loop["done"], loop["n"]
+    line = f"{loop['what']}: {done} of {n}"
+    if done:
+        line += f", about {_duration((now - loop['start']) / done * (n - done))} left"
+    return line

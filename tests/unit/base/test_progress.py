@@ -56,6 +56,17 @@ def test_quick_loops_one_after_another_say_where_they_are_every_ten_seconds(caps
     ]
 
 
+def test_a_loop_inside_another_names_the_outer_loop_first(capsys):
+    clock = FakeClock(3.0)  # 3 s a call: outer starts at 0 s, its inner loops at 3 s and 21 s
+    with progress.on_console():
+        for _ in progress.each(range(2), "outer", clock=clock):
+            assert list(progress.each(range(4), "inner", clock=clock)) == [0, 1, 2, 3]
+    assert capsys.readouterr().out.splitlines() == [
+        "[progress] outer: 0 of 2; inner: 3 of 4, about 3 s left",  # at 12 s
+        "[progress] outer: 1 of 2, about 24 s left; inner: 1 of 4, about 9 s left",  # at 24 s
+    ]
+
+
 def test_outside_a_console_or_a_notebook_nothing_is_written(capsys):
     assert list(progress.each(range(4), "folds", clock=FakeClock(50.0))) == [0, 1, 2, 3]
     assert capsys.readouterr().out == ""
