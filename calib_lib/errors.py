@@ -20,6 +20,10 @@ class DatasetError(ValueError):
         self.message = message
         super().__init__(f"{self.path if path is not None else '<input>'}: {message}")
 
+    def __reduce__(self):
+        """Pickled as its file and message (a worker process's error reaches the caller)."""
+        return type(self), (self.path, self.message)
+
 
 class UsageError(ValueError):
     """A bad argument or option value: names it and says what is wrong.

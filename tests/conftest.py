@@ -30,6 +30,9 @@ if "calib_lib" in sys.modules:
     raise RuntimeError("calib_lib was imported before tests/conftest.py set CALIB_CACHE")
 SESSION_CACHE = tempfile.mkdtemp(prefix="calib-test-cache-")
 os.environ["CALIB_CACHE"] = SESSION_CACHE
+# folds in this process, where a test's monkeypatches hold (calib_lib.parallel); the tests
+# of the worker processes (test_parallel.py, the default run) set it to 2 themselves
+os.environ.setdefault("CALIB_WORKERS", "1")
 
 import numpy as np  # noqa: E402 (after the pinning above)
 import pytest  # noqa: E402

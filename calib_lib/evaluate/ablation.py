@@ -15,12 +15,13 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import replace
+from functools import partial
 
 import numpy as np
 import pandas as pd
 from threadpoolctl import threadpool_limits
 
-from calib_lib import progress
+from calib_lib import parallel
 from calib_lib.calibrate import models, selection
 from calib_lib.calibrate.models.auto import AutoModel, fit_terms
 from calib_lib.calibrate.terms import Terms
@@ -62,19 +63,12 @@ def ablation(samples: StaticSamples, robot, folds, seed: int = 0, kernel: bool =
     families = families_of(samples, kernel)
     predictions: dict[str, np.ndarray] = {}
     used: dict[str, list] = {}
-    with threadpool_limits(1, user_api="blas"):
-        for test in progress.each(folds, "ablation of auto, folds"):
-            train = samples.subset(np.setdiff1d(np.arange(len(samples)), test))
-            held = samples.subset(test)
-            auto = AutoModel.fit(train, robot, seed, kernel=kernel)
-            fitted: dict[Terms, object] = {auto.terms: auto.model}
-            for label, terms in variants(auto.terms, families).items():
-                if terms not in fitted:
-                    hyper = auto.selection.kernel if auto.terms.kernel else None
-                    fitted[terms] = fit_terms(train, robot, terms, hyper)
-                out = predictions.setdefault(label, np.full((len(samples), 3), np.nan))
-                out[test] = models.predict_samples(fitted[terms], held)
-                used.setdefault(label, []).append(terms.label())
+    job = partial(_fold_rows, samples, robot, seed, kernel, families)
+    done = parallel.map_each(job, folds, "ablation of auto, folds")
+    for test, rows in zip(folds, done, strict=True):
+        for label, (predicted, terms) in rows.items():
+            predictions.setdefault(label, np.full((len(samples), 3), np.nan))[test] = predicted
+            used.setdefault(label, []).append(terms)
     tested = np.concatenate([np.asarray(f, dtype=int) for f in folds])
     rows = []
     for label, predicted in predictions.items():
@@ -92,3 +86,19 @@ def ablation(samples: StaticSamples, robot, folds, seed: int = 0, kernel: bool =
             }
         )
     return pd.DataFrame(rows).set_index("model"), predictions
+
+
+def _fold_rows(samples: StaticSamples, robot, seed: int, kernel: bool, families, test) -> dict:
+    """{row label: (predictions (n_test, 3) m, terms label)} of one outer fold."""
+    train = samples.subset(np.setdiff1d(np.arange(len(samples)), test))
+    held = samples.subset(test)
+    with threadpool_limits(1, user_api="blas"):
+        auto = AutoModel.fit(train, robot, seed, kernel=kernel)
+        fitted: dict[Terms, object] = {auto.terms: auto.model}
+        rows = {}
+        for label, terms in variants(auto.terms, families).items():
+            if terms not in fitted:
+                hyper = auto.selection.kernel if auto.terms.kernel else None
+                fitted[terms] = fit_terms(train, robot, terms, hyper)
+            rows[label] = (models.predict_samples(fitted[terms], held), terms.label())
+    return rows

@@ -15,14 +15,17 @@ model's own grouped CV), never on the held-out samples.
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 
-from calib_lib import progress
+from calib_lib import parallel, progress
 from calib_lib.calibrate import models
 from calib_lib.folds import random_group_folds
 from calib_lib.io import StaticSamples
 
 PROTOCOLS = ("leave-one-group-out", "group-kfold", "split")
+SLOW_METHODS = ("hybrid", "auto")  # fits of seconds, each searching: folds on the workers
 
 
 def leave_one_group_out(groups) -> list[np.ndarray]:
@@ -91,8 +94,19 @@ def heldout_predictions(method: str, samples: StaticSamples, robot, folds, **opt
     ``models.predict_samples``).
     """
     predicted = np.full((len(samples), 3), np.nan)
-    for test in progress.each(folds, f"held-out folds ({method})"):
-        train = np.setdiff1d(np.arange(len(samples)), test)
-        model = models.fit(method, samples.subset(train), robot, **options)
-        predicted[test] = models.predict_samples(model, samples.subset(test))
+    job = partial(_fold_prediction, method, samples, robot, options)
+    what = f"held-out folds ({method})"
+    if method in SLOW_METHODS:
+        done = parallel.map_each(job, folds, what)
+    else:
+        done = [job(test) for test in progress.each(folds, what)]
+    for test, fold in zip(folds, done, strict=True):
+        predicted[test] = fold
     return predicted
+
+
+def _fold_prediction(method: str, samples: StaticSamples, robot, options: dict, test):
+    """Predictions (n_test, 3) m of one fold by the model fitted to the other samples."""
+    train = np.setdiff1d(np.arange(len(samples)), test)
+    model = models.fit(method, samples.subset(train), robot, **options)
+    return models.predict_samples(model, samples.subset(test))

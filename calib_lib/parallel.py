@@ -1,0 +1,68 @@
+"""Independent pieces of work (the folds of a held-out validation) on the machine's cores.
+
+``map_each(function, items, what)`` gives ``[function(item) for item in items]``,
+computed on ``workers()`` processes, with a progress line as they finish
+(``progress.each``). Each item is computed alone, exactly as in a serial loop,
+so the results do not depend on the number of workers.
+
+The processes are fresh interpreters (spawn: no copies of a notebook kernel's
+threads or sockets), started on first use and kept for the process's later
+calls; each runs BLAS on one thread. ``function`` and the items must pickle
+(a module-level function, arrays, samples, robots). ``CALIB_WORKERS`` sets the
+number of workers; 1 computes everything in this process (the test suite, and
+each job of ``calib batch``, which already runs one job per core).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor
+
+from calib_lib import progress
+
+WORKERS_VARIABLE = "CALIB_WORKERS"
+_state: dict = {}
+
+
+def workers() -> int:
+    """The processes to use: ``CALIB_WORKERS``, else the cores this process may use."""
+    given = os.environ.get(WORKERS_VARIABLE, "").strip()
+    if given:
+        if not given.isdigit() or int(given) < 1:
+            raise ValueError(f"{WORKERS_VARIABLE}={given!r}: expected a whole number >= 1")
+        return int(given)
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def _single_threaded() -> None:
+    """A worker's initializer: BLAS on one thread, and no pools of its own."""
+    from threadpoolctl import threadpool_limits
+
+    os.environ[WORKERS_VARIABLE] = "1"
+    threadpool_limits(1, user_api="blas")
+
+
+def _pool(size: int) -> ProcessPoolExecutor:
+    """This process's pool of ``size`` workers (a new one when the size changed)."""
+    if _state.get("key") != (size, os.getpid()):
+        if "pool" in _state and _state["key"][1] == os.getpid():
+            _state["pool"].shutdown(wait=False, cancel_futures=True)
+        context = multiprocessing.get_context("spawn")
+        _state["pool"] = ProcessPoolExecutor(size, mp_context=context, initializer=_single_threaded)
+        _state["key"] = (size, os.getpid())
+    return _state["pool"]
+
+
+def map_each(function: Callable, items: Iterable, what: str) -> list:
+    """[function(item) for item in items], on the workers; progress lines named ``what``."""
+    items = list(items)
+    size = workers()
+    if size <= 1 or len(items) <= 1:
+        return [function(item) for item in progress.each(items, what)]
+    futures = [_pool(size).submit(function, item) for item in items]
+    return [future.result() for future in progress.each(futures, what)]
