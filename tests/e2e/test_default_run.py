@@ -78,14 +78,19 @@ def _relative_difference(a, b, path=""):
     return 0.0
 
 
-def test_default_run_equals_the_committed_expected_results(tmp_path, capfd):
+def test_default_run_equals_the_committed_expected_results(tmp_path, capfd, monkeypatch):
     """``calib run`` on the default dataset: progress and no warning on the console; its
     metrics.json and table3.csv as committed before the workbook layer was rebuilt
     (provenance aside; ``beyond.compensation`` since issue 17's compensation; the
     scenario's realism, the auto method and the hybrid's extended search since issue
     15; the sync's drift factor since issue 18: drift -0.0132 ppm for -0.0137, every
-    other figure within 3e-6 relative, table3.csv unchanged), to 1e-9 relative."""
+    other figure within 3e-6 relative, table3.csv unchanged; since issue 28 the
+    held-out figures of 10 group folds, not one fold per waypoint of its 38), to 1e-9
+    relative. The folds run on 2 worker processes (``calib_lib.parallel``); the
+    expected copy was made in one."""
     from calib_lib.workbook.cli import main
+
+    monkeypatch.setenv("CALIB_WORKERS", "2")
 
     folder = write_recording(simulate("paper", seed=0), tmp_path / "raw")
     assert main(["run", str(folder), "--out", str(tmp_path / "reports")]) == 0

@@ -35,6 +35,7 @@ import os
 import random
 import time
 
+from calib_lib.parallel import WORKERS_VARIABLE
 from calib_lib.workbook.kernels import kernel_manager, private_dir
 
 THREAD_VARIABLES = (
@@ -43,6 +44,7 @@ THREAD_VARIABLES = (
     "MKL_NUM_THREADS",
     "NUMEXPR_NUM_THREADS",
     "VECLIB_MAXIMUM_THREADS",
+    WORKERS_VARIABLE,  # a job's folds in its own process: the batch has a job per core
 )
 ENGINE_NAME = "calib-batch"
 ATTEMPTS = 3  # kernel start-ups per notebook
@@ -52,7 +54,8 @@ _state: dict = {}
 
 
 def single_thread_env() -> dict[str, str]:
-    """The environment variables that limit BLAS, OpenMP and numexpr to one thread."""
+    """The environment variables that limit BLAS, OpenMP, numexpr and the folds
+    (``calib_lib.parallel``) to one thread."""
     return dict.fromkeys(THREAD_VARIABLES, "1")
 
 
