@@ -21,7 +21,18 @@ from calib_lib.workbook.steps import inputs
 PACKAGE = Path(__file__).resolve().parents[2] / "calib_lib"
 # low to high; a module may import from its own layer or below
 LAYERS = (
-    {"config", "errors", "files", "folds", "lazy", "paper", "progress", "reading", "values"},
+    {
+        "config",
+        "errors",
+        "files",
+        "folds",
+        "lazy",
+        "paper",
+        "parallel",
+        "progress",
+        "reading",
+        "values",
+    },
     {"robot"},
     {"io"},
     {"sync", "mlssvr", "simulate"},
