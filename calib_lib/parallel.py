@@ -6,8 +6,9 @@ computed on ``workers()`` processes, with a progress line as they finish
 so the results do not depend on the number of workers.
 
 The processes are fresh interpreters (spawn: no copies of a notebook kernel's
-threads or sockets), started on first use and kept for the process's later
-calls; each runs BLAS on one thread. ``function`` and the items must pickle
+threads or sockets), started for each call and shut down before it returns
+(a pool left to the interpreter's exit leaks its semaphores when a notebook
+kernel is stopped); each runs BLAS on one thread. ``function`` and the items must pickle
 (a module-level function, arrays, samples, robots). ``CALIB_WORKERS`` sets the
 number of workers; 1 computes everything in this process (the test suite, and
 each job of ``calib batch``, which already runs one job per core).
@@ -23,7 +24,6 @@ from concurrent.futures import ProcessPoolExecutor
 from calib_lib import progress
 
 WORKERS_VARIABLE = "CALIB_WORKERS"
-_state: dict = {}
 
 
 def workers() -> int:
@@ -47,22 +47,18 @@ def _single_threaded() -> None:
     threadpool_limits(1, user_api="blas")
 
 
-def _pool(size: int) -> ProcessPoolExecutor:
-    """This process's pool of ``size`` workers (a new one when the size changed)."""
-    if _state.get("key") != (size, os.getpid()):
-        if "pool" in _state and _state["key"][1] == os.getpid():
-            _state["pool"].shutdown(wait=False, cancel_futures=True)
-        context = multiprocessing.get_context("spawn")
-        _state["pool"] = ProcessPoolExecutor(size, mp_context=context, initializer=_single_threaded)
-        _state["key"] = (size, os.getpid())
-    return _state["pool"]
-
-
 def map_each(function: Callable, items: Iterable, what: str) -> list:
     """[function(item) for item in items], on the workers; progress lines named ``what``."""
     items = list(items)
     size = workers()
     if size <= 1 or len(items) <= 1:
         return [function(item) for item in progress.each(items, what)]
-    futures = [_pool(size).submit(function, item) for item in items]
-    return [future.result() for future in progress.each(futures, what)]
+    context = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(
+        min(size, len(items)), mp_context=context, initializer=_single_threaded
+    )
+    try:
+        futures = [pool.submit(function, item) for item in items]
+        return [future.result() for future in progress.each(futures, what)]
+    finally:  # after an error, the items not begun are not computed
+        pool.shutdown(wait=True, cancel_futures=True)
