@@ -6,9 +6,10 @@ computed on ``workers()`` processes, with a progress line as they finish
 so the results do not depend on the number of workers.
 
 The processes are fresh interpreters (spawn: no copies of a notebook kernel's
-threads or sockets), started for each call and shut down before it returns
-(a pool left to the interpreter's exit leaks its semaphores when a notebook
-kernel is stopped); each runs BLAS on one thread. ``function`` and the items must pickle
+threads or sockets), started for each call, or once for all the calls inside
+``shared_pool()``, and shut down before it returns (a pool left to the
+interpreter's exit leaks its semaphores when a notebook kernel is stopped);
+each runs BLAS on one thread. ``function`` and the items must pickle
 (a module-level function, arrays, samples, robots). ``CALIB_WORKERS`` sets the
 number of workers; 1 computes everything in this process (the test suite, and
 each job of ``calib batch``, which already runs one job per core).
@@ -20,10 +21,12 @@ import multiprocessing
 import os
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 
 from calib_lib import progress
 
 WORKERS_VARIABLE = "CALIB_WORKERS"
+_state: dict = {}  # "pool": the pool of an open ``shared_pool``
 
 
 def workers() -> int:
@@ -47,18 +50,44 @@ def _single_threaded() -> None:
     threadpool_limits(1, user_api="blas")
 
 
+def _new_pool(size: int) -> ProcessPoolExecutor:
+    context = multiprocessing.get_context("spawn")
+    return ProcessPoolExecutor(size, mp_context=context, initializer=_single_threaded)
+
+
+@contextmanager
+def shared_pool():
+    """Within it, the calls of ``map_each`` share one pool of workers, started once (each
+    worker's imports take seconds) and shut down when it ends."""
+    if workers() <= 1 or "pool" in _state:
+        yield
+        return
+    _state["pool"] = _new_pool(workers())
+    try:
+        yield
+    finally:
+        _state.pop("pool").shutdown(wait=True, cancel_futures=True)
+
+
 def map_each(function: Callable, items: Iterable, what: str) -> list:
     """[function(item) for item in items], on the workers; progress lines named ``what``."""
     items = list(items)
-    size = workers()
-    if size <= 1 or len(items) <= 1:
+    if workers() <= 1 or len(items) <= 1:
         return [function(item) for item in progress.each(items, what)]
-    context = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(
-        min(size, len(items)), mp_context=context, initializer=_single_threaded
-    )
+    if "pool" in _state:
+        return _computed(_state["pool"], function, items, what)
+    pool = _new_pool(min(workers(), len(items)))
     try:
-        futures = [pool.submit(function, item) for item in items]
-        return [future.result() for future in progress.each(futures, what)]
+        return _computed(pool, function, items, what)
     finally:  # after an error, the items not begun are not computed
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _computed(pool: ProcessPoolExecutor, function: Callable, items: list, what: str) -> list:
+    futures = [pool.submit(function, item) for item in items]
+    try:
+        return [future.result() for future in progress.each(futures, what)]
+    except BaseException:
+        for future in futures:
+            future.cancel()
+        raise

@@ -16,9 +16,15 @@ output folder never is, contains or lies inside an input.
 from __future__ import annotations
 
 import os
+import sys
 import time
 from html import escape
 from pathlib import Path
+
+# jsonschema checks the "iri" formats with rfc3987_syntax when that is installed (an extra
+# of jupyter-events), and importing it compiles 38 grammars: 1.5 s of every run. No notebook
+# schema uses those formats, so a run's process goes without it (jsonschema skips them).
+sys.modules.setdefault("rfc3987_syntax", None)
 
 import nbformat
 import papermill

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 from threadpoolctl import threadpool_limits
 
-from calib_lib import io, progress
+from calib_lib import io, parallel, progress
 from calib_lib.calibrate import compensation, exports, identifiability, models, planning
 from calib_lib.calibrate.models import specs
 from calib_lib.evaluate import ablation as term_ablation
@@ -286,7 +286,14 @@ def compensation_study(robot, fitted: dict, true_model, folder: RunFolder, setti
 
 
 def beyond(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> Beyond:
-    """Everything of notebook 04; writes models/, beyond/ and its metrics.json sections."""
+    """Everything of notebook 04; writes models/, beyond/ and its metrics.json sections.
+
+    Its held-out folds (ablation, hybrid) share one pool of worker processes."""
+    with parallel.shared_pool():
+        return _beyond(data, folder, settings)
+
+
+def _beyond(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> Beyond:
     static, samples = inputs.static_samples(data, folder, settings)
     robot = static.robot
     rows = inputs.fitting_rows(samples)

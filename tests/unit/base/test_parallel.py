@@ -13,6 +13,12 @@ def square_or_fail(x):
     return np.arange(3.0) * x
 
 
+def worker_pid(_):
+    import os
+
+    return os.getpid()
+
+
 @pytest.fixture
 def two_workers(monkeypatch):
     monkeypatch.setenv(parallel.WORKERS_VARIABLE, "2")
@@ -24,6 +30,20 @@ def test_results_keep_the_items_order_and_errors_reach_the_caller(two_workers):
     with pytest.raises(DatasetError, match=r"^/data/poses.csv: row 4: not a number$") as err:
         parallel.map_each(square_or_fail, [1, -4], "squares")
     assert err.value.message == "row 4: not a number"
+
+
+def test_calls_inside_a_shared_pool_use_the_same_workers_and_it_ends_with_them(two_workers):
+    import os
+
+    with parallel.shared_pool():
+        first = set(parallel.map_each(worker_pid, range(6), "pids"))
+        second = set(parallel.map_each(worker_pid, range(6), "pids"))
+        assert len(first | second) <= 2 and os.getpid() not in first
+        with pytest.raises(DatasetError):  # an error leaves the pool usable
+            parallel.map_each(square_or_fail, [1, -2, 3], "squares")
+        assert set(parallel.map_each(worker_pid, range(4), "pids")) <= first | second
+    assert "pool" not in parallel._state
+    assert not set(parallel.map_each(worker_pid, range(4), "pids")) & (first | second)
 
 
 def test_the_workers_variable(monkeypatch):
