@@ -17,10 +17,12 @@ memory (``/usr/bin/time``). The datasets are written to a temporary folder:
   against ``python -c "import numpy, scipy.optimize"`` timed in the same run (goal 1.5x).
 
 The log-log slope of the auto fit's time against N is fitted from 1000 poses on (goal at
-most 1.2). Usage: ``python bench_scaling.py [section ...]`` (default all). Writes
-reports/bench/scaling.json.
+most 1.2). Usage: ``python bench_scaling.py [section ...]`` (default all): the sections
+run replace theirs in reports/bench/scaling.json, the others are kept.
 """
 
+import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -82,11 +84,21 @@ def write_dataset(folder: Path, n: int, seed: int = 0) -> Path:
     return folder
 
 
+# the children as on a user's machine: Python writes and reuses the bytecode of the
+# workbook's modules (an environment that forbids it recompiles them at every start, about
+# 0.1 s; the reference's numpy and scipy were compiled when installed)
+CHILD_ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def timed(args: list[str]) -> tuple[float, float]:
     """(wall time s, peak resident memory MB) of a child process; it must succeed."""
     start = time.perf_counter()
     child = subprocess.run(
-        ["/usr/bin/time", "-f", "%M", *args], capture_output=True, text=True, check=False
+        ["/usr/bin/time", "-f", "%M", *args],
+        capture_output=True,
+        text=True,
+        check=False,
+        env=CHILD_ENV,
     )
     seconds = time.perf_counter() - start
     if child.returncode:
@@ -214,7 +226,8 @@ def main() -> None:
         "recordings": recordings_section,
         "default": lambda root: run(inputs.default_dataset(), root, "default", "report"),
     }
-    result = {}
+    saved = config.REPORTS_DIR / "bench" / "scaling.json"
+    result = json.loads(saved.read_text()) if saved.is_file() else {}  # the other sections'
     with tempfile.TemporaryDirectory() as tmp:
         for name in sections:
             folder = Path(tmp) / name
