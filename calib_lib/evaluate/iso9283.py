@@ -124,23 +124,31 @@ class Iso9283Result:
         for _, row in self.table.iterrows():
             values = " | ".join(f"{row[c]:.4f}" for c in ("AP_p", "AP_x", "AP_y", "AP_z", "RP_l"))
             lines.append(f"| {row['pose']} | {row['stage']} | {row['n_cycles']} | {values} |")
-        notes = []
+        return "\n".join(lines + ["", *self.notes(), *self.warnings()]) + "\n"
+
+    def notes(self) -> list[str]:
+        """What limits the test's standing: fewer cycles per pose than the standard's."""
         cycles = sorted(set(self.table["n_cycles"]))
-        if cycles != [STANDARD_CYCLES]:
-            notes.append(
-                f"ISO 9283 asks for {STANDARD_CYCLES} cycles per pose; this test has "
-                f"{', '.join(map(str, cycles))}."
-            )
-        stages = set(self.table["stage"])
-        if "after" in stages:
-            before, after = self.stage("before")["AP_p"], self.stage("after")["AP_p"]
-            if (after > before).all():
-                notes.append(
-                    "AP after calibration exceeds AP before at every pose: was the tracker "
-                    "moved after the calibration? The model predicts in the tracker frame of "
-                    "its own calibration data."
-                )
-        return "\n".join(lines + [""] + notes) + "\n"
+        if cycles == [STANDARD_CYCLES]:
+            return []
+        return [
+            f"ISO 9283 asks for {STANDARD_CYCLES} cycles per pose; this test has "
+            f"{', '.join(map(str, cycles))}."
+        ]
+
+    def warnings(self) -> list[str]:
+        """What says the after-calibration figures are not the robot's: AP after above AP
+        before at every pose (the model's tracker frame is not the test's)."""
+        if "after" not in set(self.table["stage"]):
+            return []
+        before, after = self.stage("before")["AP_p"], self.stage("after")["AP_p"]
+        if not (after > before).all():
+            return []
+        return [
+            "AP after calibration exceeds AP before at every pose: was the tracker moved "
+            "after the calibration? The model predicts in the tracker frame of its own "
+            "calibration data (calib register fits it to a new set-up)."
+        ]
 
 
 def _pose_rows(test: IsoTest, commanded: np.ndarray, stage: str) -> list[dict]:

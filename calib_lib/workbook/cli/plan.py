@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 from calib_lib.values import SEED, Number
 from calib_lib.workbook.cli.options import the_out
 
@@ -62,6 +64,10 @@ def _iso9283_evaluate(args) -> None:
             f"{stage}: AP_p {part['AP_p'].min():.4f}-{part['AP_p'].max():.4f} mm, "
             f"RP_l {part['RP_l'].min():.4f}-{part['RP_l'].max():.4f} mm over {len(part)} poses"
         )
+    for note in step.result.notes():
+        print(f"note: {note}")
+    for warning in step.result.warnings():
+        print(f"warning: {warning}", file=sys.stderr)
     print(f"-> {args.out}/iso9283.csv, iso9283.md, iso9283.png")
 
 

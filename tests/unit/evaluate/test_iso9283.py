@@ -69,6 +69,7 @@ def test_ap_and_rp_equal_an_independent_computation(rng):
                 assert table.loc[name, key] == pytest.approx(value, abs=1e-9), (stage, name, key)
     # RP is the same before and after; AP moved by the shift of the commanded position
     assert np.allclose(result.stage("after")["RP_l"], result.stage("before")["RP_l"])
+    assert result.notes() == ["ISO 9283 asks for 30 cycles per pose; this test has 7, 12, 30."]
 
 
 def test_a_pose_with_one_cycle_or_mixed_commands_is_a_dataset_error(rng):
@@ -244,6 +245,28 @@ def test_ap_after_calibration_is_lower_than_before(simulated, tmp_path):
     assert after["AP_p"].mean() < 0.25 * before["AP_p"].mean()
     assert (out / "iso9283.png").stat().st_size > 10_000
     assert "| P1 | before | 30 |" in (out / "iso9283.md").read_text()
+
+
+def test_a_model_of_another_tracker_frame_is_flagged_on_stderr_and_in_the_report(
+    simulated, tmp_path, capsys
+):
+    """A model whose tracker frame is 0.5 m off the test's: AP after exceeds AP before at
+    every pose; the evaluation still succeeds (exit 0), warns on stderr, and iso9283.md says
+    so; the test's 30 cycles bring no note; the model of the right frame no warning."""
+    dataset = io.load_dataset(simulated / "sim-iso9283-seed0")
+    fitted = models.load(simulated / "geometric.json")
+    moved = models.NominalModel(fitted.robot, np.eye(3), np.array([0.5, 0.0, 0.0]))
+    path = models.save(moved, tmp_path / "moved.json")
+    out = tmp_path / "eval"
+    args = ["iso9283", "evaluate", str(dataset.folder), "--model", str(path), "--out", str(out)]
+    assert cli.main(args) == 0
+    console = capsys.readouterr()
+    assert console.err.startswith("warning: AP after calibration exceeds AP before at every")
+    assert "was the tracker moved" in (out / "iso9283.md").read_text()
+    assert "note:" not in console.out and "cycles per pose" not in console.out
+    args[4] = str(simulated / "geometric.json")
+    assert cli.main(args[:-1] + [str(tmp_path / "right")]) == 0
+    assert capsys.readouterr().err == ""
 
 
 def test_evaluate_rejects_a_dataset_without_pose_cycle(simulated, tmp_path, capsys):
