@@ -29,17 +29,22 @@ WORKERS_VARIABLE = "CALIB_WORKERS"
 _state: dict = {}  # "pool": the pool of an open ``shared_pool``
 
 
+def cores() -> int:
+    """The number of cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
 def workers() -> int:
-    """The processes to use: ``CALIB_WORKERS``, else the cores this process may use."""
+    """The processes to use: ``CALIB_WORKERS``, else ``cores()``."""
     given = os.environ.get(WORKERS_VARIABLE, "").strip()
     if given:
         if not given.isdigit() or int(given) < 1:
             raise ValueError(f"{WORKERS_VARIABLE}={given!r}: expected a whole number >= 1")
         return int(given)
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
+    return cores()
 
 
 def _single_threaded() -> None:

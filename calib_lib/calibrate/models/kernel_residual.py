@@ -59,6 +59,10 @@ class KernelSearch:
     extended: str
     approximation: str = ""
 
+    def note(self) -> str:
+        """What the search extended past its grid and its landmarks, or "" (neither)."""
+        return "; ".join(n for n in (self.extended, self.approximation) if n)
+
 
 _searches: OrderedDict[str, KernelSearch] = OrderedDict()  # content key -> search
 

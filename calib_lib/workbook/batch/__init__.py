@@ -43,9 +43,9 @@ from pathlib import Path
 
 from calib_lib.errors import DatasetError, UsageError
 from calib_lib.files import check_apart, check_folder_output
+from calib_lib.parallel import cores as default_workers
 from calib_lib.workbook import metrics_file, provenance
 from calib_lib.workbook.batch import engines, jobs, summary
-from calib_lib.workbook.batch.engines import default_workers
 from calib_lib.workbook.batch.jobs import Job, code_fingerprint, up_to_date
 from calib_lib.workbook.folder import RunFolder
 from calib_lib.workbook.settings import DEFAULTS, RunSettings

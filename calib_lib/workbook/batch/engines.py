@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import ipaddress
 import multiprocessing
-import os
 import re
 import shutil
 import socket
@@ -52,14 +51,6 @@ SCHEDULER_TIMEOUT_S = 30.0  # connecting to a Dask scheduler and its first answe
 MAX_HANDSHAKE_BYTES = 1 << 16  # a scheduler's handshake is about 60 bytes
 _ADDRESS = re.compile(r"(tcp|tls)://(\[[^\]]*\]|[^:/\[\]]*):([0-9]+)")
 _LABEL = re.compile(r"[A-Za-z0-9_](?:[A-Za-z0-9_-]{0,61}[A-Za-z0-9_])?")  # _: Docker names
-
-
-def default_workers() -> int:
-    """The number of cores this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
 
 
 def _pool(workers: int, scratch: str) -> ProcessPoolExecutor:

@@ -141,12 +141,6 @@ class Beyond:
         return "\n".join(lines)
 
 
-def _kernel_note(search) -> str:
-    """The hybrid's search past its grid and its kernel's landmarks, or "" (neither)."""
-    notes = [n for n in (search.extended, search.approximation) if n]
-    return f"hybrid: {'; '.join(notes)}" if notes else ""
-
-
 def implausible(fitted: dict) -> dict:
     """{label: {parameter: flag}} of the fitted geometric models' flagged parameters."""
     out = {}
@@ -388,7 +382,7 @@ def _beyond(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> Beyon
         geometric,
         fitted["auto"],
         ablation,
-        _kernel_note(fitted["hybrid"].search),
+        f"hybrid: {fitted['hybrid'].search.note()}" if fitted["hybrid"].search.note() else "",
         fitted["geometric+compliance"].named_compliances(),
         len(fitted["geometric+robust"].outliers),
         export_files,
