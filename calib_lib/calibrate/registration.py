@@ -59,7 +59,7 @@ import numpy as np
 from calib_lib.calibrate.models.base import predict_samples
 from calib_lib.errors import DatasetError
 from calib_lib.io import StaticSamples
-from calib_lib.robot.geometry import kabsch
+from calib_lib.robot.geometry import kabsch, matrix_rotation_vector
 
 MIN_POSES = 4
 MIN_CROSS_SPREAD_M = 0.02  # m, RMS spread across the main direction of the poses
@@ -101,8 +101,7 @@ class Registration:
     @property
     def rotation_deg(self) -> float:
         """The angle of R in degrees."""
-        cos = np.clip((np.trace(self.rotation) - 1.0) / 2.0, -1.0, 1.0)
-        return float(np.degrees(np.arccos(cos)))
+        return float(np.degrees(np.linalg.norm(matrix_rotation_vector(self.rotation))))
 
     @property
     def translation_mm(self) -> float:
