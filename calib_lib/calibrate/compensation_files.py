@@ -29,7 +29,14 @@ from calib_lib.calibrate.compensation import (
 )
 from calib_lib.errors import DatasetError
 from calib_lib.files import write_text
-from calib_lib.io.csv_streams import XYZ, columns_array, frame_text, locators, read_joint_angles
+from calib_lib.io.csv_streams import (
+    INSIDE_COLUMN,
+    XYZ,
+    columns_array,
+    frame_text,
+    locators,
+    read_joint_angles,
+)
 from calib_lib.io.table import check_units, read_table, require_columns
 from calib_lib.io.validate import check_lengths
 from calib_lib.robot.workspace import HOME_Q
@@ -127,8 +134,10 @@ def compensate_file(
     return positions, result
 
 
-def write_targets(out, result: CompensationResult, targets_base: np.ndarray) -> Path:
-    """Write the output CSV (``target_columns``): mm and rad, empty cells where NaN."""
+def write_targets(out, result: CompensationResult, targets_base: np.ndarray, measured=None) -> Path:
+    """Write the output CSV (``target_columns``): mm and rad, empty cells where NaN; with the
+    model's Domain ``measured``, a last column ``inside_measured_range`` (1 or 0: the joint
+    target lies within the measured joint ranges; empty where there is none)."""
     values = np.column_stack(
         [
             result.q,
@@ -140,7 +149,12 @@ def write_targets(out, result: CompensationResult, targets_base: np.ndarray) -> 
         ]
     )
     columns = dict(zip(target_columns(result.q.shape[1])[:-1], values.T, strict=True))
-    return write_text(out, frame_text(columns | {"status": result.status}))
+    columns["status"] = result.status
+    if measured is not None:
+        solved = np.isfinite(result.q).all(axis=1)
+        inside = ~measured.outside(np.where(solved[:, None], result.q, 0.0))
+        columns[INSIDE_COLUMN] = np.where(solved, inside.astype(int).astype(str), "")
+    return write_text(out, frame_text(columns))
 
 
 def _check_tcps(path, found: urscript.ProgramTargets, tool) -> None:

@@ -222,13 +222,17 @@ class MeasurementModel:
             return q
         return q + gravity.deflection(self.robot, q, comp)
 
-    def joints(self, q, x) -> np.ndarray:
-        """The arm's joint angles (N, n) in rad: readings + deflection + joint-periodic errors."""
+    def joints(self, q, x, measured=None) -> np.ndarray:
+        """The arm's joint angles (N, n) in rad: readings + deflection + joint-periodic errors.
+
+        measured: the fitted model's Domain, which holds the joint-periodic terms it does not
+        admit outside its ranges (``terms.harmonic_angles``); None while fitting.
+        """
         q = np.atleast_2d(np.asarray(q, dtype=float))
         arm = self.deflected(q, self.split(x).compliances)
         if self.terms.harmonics:
             arm = arm + terms.harmonic_angles(
-                q, self.terms.harmonics, np.asarray(x)[self.blocks()["harmonics"]]
+                q, self.terms.harmonics, np.asarray(x)[self.blocks()["harmonics"]], measured
             )
         return arm
 
@@ -262,17 +266,19 @@ class MeasurementModel:
         rate = np.asarray(x)[self.blocks()["drift"]][:3]
         return rotation_vector_matrices(rate * d_time[:, None])
 
-    def base_positions(self, q, x, temperature=None) -> np.ndarray:
-        """Tool positions (N, 3) in the robot base frame (m), at T_ref without a temperature."""
-        p = kinematics.fk_params(self.joints(q, x), self.split(x).chain)
+    def base_positions(self, q, x, temperature=None, measured=None) -> np.ndarray:
+        """Tool positions (N, 3) in the robot base frame (m), at T_ref without a temperature;
+        measured: the fitted model's Domain (``joints``)."""
+        p = kinematics.fk_params(self.joints(q, x, measured), self.split(x).chain)
         p = kinematics.base_points(self.robot, p)
         d_temp, _ = self.conditions(len(p), temperature)
         return p * self.growth(x, d_temp)[:, None]
 
-    def predict(self, q, x, temperature=None, time=None) -> np.ndarray:
-        """Tool positions (N, 3) in the tracker frame (m) at the samples' temperature and time."""
+    def predict(self, q, x, temperature=None, time=None, measured=None) -> np.ndarray:
+        """Tool positions (N, 3) in the tracker frame (m) at the samples' temperature and time;
+        measured: the fitted model's Domain (``joints``)."""
         parts = self.split(x)
-        base = self.base_positions(q, x, temperature)
+        base = self.base_positions(q, x, temperature, measured)
         _, d_time = self.conditions(len(base), temperature, time)
         p = np.einsum("nij,nj->ni", self.drift_rotations(x, d_time), base @ parts.rotation.T)
         if self.terms.drift:

@@ -106,10 +106,11 @@ def _drift(model: MeasurementModel, q, x, time) -> np.ndarray:
     return model.drift_rotations(x, d_time)
 
 
-def predict(model: MeasurementModel, q, x, time=None) -> np.ndarray:
-    """Probe rotations R_pred (N, 3, 3) in the tracker frame; time (N,) s or None."""
+def predict(model: MeasurementModel, q, x, time=None, measured=None) -> np.ndarray:
+    """Probe rotations R_pred (N, 3, 3) in the tracker frame; time (N,) s or None; measured:
+    the fitted model's Domain (``MeasurementModel.joints``)."""
     parts = model.split(x)
-    flange = kinematics.flange_rotation_params(model.joints(q, x), parts.chain)
+    flange = kinematics.flange_rotation_params(model.joints(q, x, measured), parts.chain)
     flange = kinematics.base_turned(model.robot, flange)
     return _drift(model, q, x, time) @ parts.rotation @ flange @ probe_rotation(model, x)
 

@@ -11,7 +11,10 @@ candidates tried (``_Evidence``), in three stages on the training samples only:
    drift over time (when they carry time stamps); forward selection, each
    candidate scored by full nonlinear geometric fits on every inner fold;
 2. joint-periodic errors (cyclic transmission and encoder errors): pairs
-   (joint, order) for orders 1 to ``MAX_ORDER``, forward selection scored on
+   (joint, order) for orders 1 to ``MAX_ORDER`` (a pair whose period the
+   samples' range of its joint covers fewer than ``domain.COVERED_PERIODS``
+   times must bring ``UNCOVERED_GAIN``: ``gains_needed``, ``uncovered_orders``;
+   the step takes the largest gain beyond its need), forward selection scored on
    the linearised problem: for each inner fold the stage-1 model's residuals
    are regressed on its free parameters' Jacobian columns plus the
    candidates' columns (d p / d q_j) sin(k q_j), (d p / d q_j) cos(k q_j)
@@ -45,6 +48,7 @@ import numpy as np
 from scipy.special import ndtri  # the standard normal quantile, as scipy.stats.norm.ppf
 
 from calib_lib import progress
+from calib_lib.calibrate.domain import COVERED_PERIODS, Domain
 from calib_lib.calibrate.models.base import predict_samples
 from calib_lib.calibrate.models.geometric import GeometricModel
 from calib_lib.calibrate.terms import SWITCHES, Terms, harmonic_columns
@@ -52,6 +56,7 @@ from calib_lib.folds import random_group_folds
 from calib_lib.io import StaticSamples
 
 MIN_GAIN = 0.01  # relative drop of the inner-CV error a term must bring
+UNCOVERED_GAIN = 0.05  # ... a joint-periodic term its range does not cover (domain.admits)
 ALPHA = 0.05  # false-acceptance rate of one stage's step, over all its candidates
 MAX_ORDER = 40  # highest order of a joint-periodic error tried (per revolution)
 MAX_HARMONICS = 20  # pairs (joint, order) at most: 40 parameters
@@ -146,15 +151,19 @@ class _Evidence:
         self.min_gain = min_gain
         self.steps: list[dict] = []
 
-    def judge(self, stage: str, candidate, before, after, tried: int) -> bool:
-        """Record and decide one candidate; before, after: per-sample held-out errors (m)."""
+    def judge(
+        self, stage: str, candidate, before, after, tried: int, min_gain: float | None = None
+    ) -> bool:
+        """Record and decide one candidate; before, after: per-sample held-out errors (m);
+        min_gain: this candidate's own (default the evidence's)."""
         count = np.bincount(self.groups)
         d = np.bincount(self.groups, before - after) / count
         gain = float(np.mean(before - after) / np.mean(before))
         sd = float(np.std(d, ddof=1)) if len(d) > 1 else 0.0
         z = float(np.mean(d) / (sd / np.sqrt(len(d)))) if sd > 0 else 0.0
         needed = float(ndtri(1 - ALPHA / max(tried, 1)))
-        accepted = gain >= self.min_gain and z >= needed
+        min_gain = self.min_gain if min_gain is None else min_gain
+        accepted = gain >= min_gain and z >= needed
         self.steps.append(
             {
                 "stage": stage,
@@ -164,6 +173,7 @@ class _Evidence:
                 "gain": gain,
                 "z": z,
                 "z_needed": needed,
+                "gain_needed": min_gain,
                 "accepted": bool(accepted),
             }
         )
@@ -217,6 +227,31 @@ def _recheck_switches(fits: _InnerFits, terms: Terms, candidates, evidence) -> T
 def harmonic_candidates(n_joints: int, max_order: int = MAX_ORDER) -> list[tuple[int, int]]:
     """Every (joint from 1, order) pair tried by stage 2."""
     return [(j, k) for j in range(1, n_joints + 1) for k in range(1, max_order + 1)]
+
+
+def gains_needed(pairs, measured: Domain, min_gain: float = MIN_GAIN) -> np.ndarray:
+    """(len(pairs),) the relative gain each pair must bring: min_gain where the measured range
+    of its joint covers its period several times (``Domain.admits``), UNCOVERED_GAIN where
+    not (such a term is held outside the range: ``terms.harmonic_angles``)."""
+    return np.array([min_gain if measured.admits(j, k) else UNCOVERED_GAIN for j, k in pairs])
+
+
+def uncovered_orders(measured: Domain, max_order: int = MAX_ORDER) -> list[str]:
+    """Per joint whose measured range does not cover some orders' periods several times, one
+    line saying which, and what stage 2 and the model do with them."""
+    lines = []
+    for j, span in enumerate(measured.span, start=1):
+        if span <= 0:
+            lines.append(f"joint {j}: did not move: no joint-periodic term of it can be chosen")
+        elif (lowest := measured.lowest_order(j)) > 1:
+            orders = f"orders 1-{min(lowest - 1, max_order)}" if lowest > 2 else "order 1"
+            lines.append(
+                f"joint {j}: its measured range of {span:.3f} rad covers fewer than "
+                f"{COVERED_PERIODS:g} periods of {orders}: such a term must lower the error "
+                f"by {UNCOVERED_GAIN:.0%} (not {MIN_GAIN:.0%}), and outside the range it is "
+                "held at its value at the nearest measured reading"
+            )
+    return lines
 
 
 @dataclass(frozen=True)
@@ -301,6 +336,7 @@ def _linear_folds(fits: _InnerFits, terms: Terms, pairs) -> list[_LinearFold]:
 def _select_harmonics(fits: _InnerFits, terms, evidence: _Evidence) -> Terms:
     """Stage 2: forward selection of (joint, order) pairs on the linearised problem."""
     pairs = harmonic_candidates(fits.robot.n_joints)
+    needed = gains_needed(pairs, Domain.of(fits.samples.q), evidence.min_gain)
     linear = _linear_folds(fits, terms, pairs)
 
     def errors(chosen):
@@ -320,27 +356,39 @@ def _select_harmonics(fits: _InnerFits, terms, evidence: _Evidence) -> Terms:
     while len(chosen) < MAX_HARMONICS:
         untried = [c for c in range(len(pairs)) if c not in chosen]
         scored = candidate_errors(chosen, untried)  # (N, candidates)
-        column = int(np.argmin(scored.mean(axis=0)))  # the first of the best, in pair order
+        # the largest gain beyond its own need (the first of the best, in pair order)
+        excess = 1.0 - scored.mean(axis=0) / current.mean() - needed[untried]
+        column = int(np.argmax(excess))
         best = untried[column]
         name = f"joint {pairs[best][0]} order {pairs[best][1]}"
-        if not evidence.judge("joint-periodic", name, current, scored[:, column], len(untried)):
+        accepted = evidence.judge(
+            "joint-periodic", name, current, scored[:, column], len(untried), needed[best]
+        )
+        if not accepted:
             break
         chosen.append(best)
         current = scored[:, column]
-    chosen = _exchange(chosen, pairs, errors)
+    chosen = _exchange(chosen, pairs, errors, needed)
     return replace(terms, harmonics=tuple(pairs[c] for c in chosen))
 
 
-def _exchange(chosen: list[int], pairs, errors) -> list[int]:
+def _exchange(chosen: list[int], pairs, errors, needed) -> list[int]:
     """One exchange pass: each chosen pair replaced by the other order of its joint that
     lowers the inner-CV error most (a forward search can take a neighbouring order
-    while the others are missing)."""
+    while the others are missing); a pair that needs a larger gain (``needed``) must lower
+    the error by the difference too."""
     chosen = list(chosen)
     for i, c in enumerate(chosen):
+        current = errors(chosen).mean()
         others = [k for k, pair in enumerate(pairs) if pair[0] == pairs[c][0] and k not in chosen]
-        trial = {k: errors(chosen[:i] + [k] + chosen[i + 1 :]).mean() for k in others}
-        best = min(trial, key=trial.get, default=c)
-        if trial.get(best, np.inf) < errors(chosen).mean():
+        excess = {
+            k: errors(chosen[:i] + [k] + chosen[i + 1 :]).mean() / current
+            - 1.0
+            + max(needed[k] - needed[c], 0.0)
+            for k in others
+        }
+        best = min(excess, key=excess.get, default=c)
+        if excess.get(best, np.inf) < 0.0:
             chosen[i] = best
     return chosen
 

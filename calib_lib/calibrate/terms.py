@@ -46,6 +46,8 @@ from calib_lib.robot.robots import Robot
 if TYPE_CHECKING:
     import pandas as pd
 
+    from calib_lib.calibrate.domain import Domain
+
 MAX_ORDER = 200  # harmonic orders beyond this are far above the joints' encoder/gear periods
 THERMAL_NAMES = ("kappa",)
 DRIFT_NAMES = ("drift_rx", "drift_ry", "drift_rz", "drift_x", "drift_y", "drift_z")
@@ -180,11 +182,26 @@ def harmonic_columns(per_joint, q, pairs) -> np.ndarray:
     return per_joint[:, :, joints] * harmonic_basis(q, pairs)[:, None, :]
 
 
-def harmonic_angles(q, pairs, coefficients) -> np.ndarray:
-    """Joint angle errors (N, n) in rad of the pairs' amplitudes (2H,) (``harmonic_names``)."""
+def harmonic_angles(q, pairs, coefficients, measured: Domain | None = None) -> np.ndarray:
+    """Joint angle errors (N, n) in rad of the pairs' amplitudes (2H,) (``harmonic_names``).
+
+    measured: the model's domain; a pair whose period its joint's range does not cover
+    several times (``Domain.admits``) is held at its value at the nearest measured reading
+    (``Domain.nearest``) outside that range.
+    """
     q = np.atleast_2d(np.asarray(q, dtype=float))
     out = np.zeros_like(q)
-    terms = harmonic_basis(q, pairs) * np.asarray(coefficients, dtype=float)
+    terms = harmonic_basis(q, pairs)
+    if measured is not None:
+        held = [
+            column
+            for h, (j, k) in enumerate(pairs)
+            if not measured.admits(j, k)
+            for column in (2 * h, 2 * h + 1)
+        ]
+        if held:
+            terms[:, held] = harmonic_basis(measured.nearest(q), pairs)[:, held]
+    terms = terms * np.asarray(coefficients, dtype=float)
     for h, (joint, _) in enumerate(pairs):
         out[:, joint - 1] += terms[:, 2 * h] + terms[:, 2 * h + 1]
     return out

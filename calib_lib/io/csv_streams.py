@@ -29,6 +29,7 @@ from calib_lib.io.validate import (
 )
 
 XYZ = ["x", "y", "z"]
+INSIDE_COLUMN = "inside_measured_range"  # 1/0 beside a prediction: within the model's domain
 
 
 def columns_array(table: Table, names: list[str]) -> np.ndarray:
@@ -142,13 +143,19 @@ def read_joint_conditions(path) -> dict:
     return {"temperature": read_channels(table).temperature, "time": time}
 
 
-def write_positions(path, xyz, length_unit: str = "mm", decimals: int = 6) -> Path:
+def write_positions(path, xyz, length_unit: str = "mm", decimals: int = 6, inside=None) -> Path:
     """Write positions xyz (N, 3) in m as ``x,y,z`` in length_unit, fixed decimals.
 
+    inside: (N,) bool or None; when given, a column ``inside_measured_range`` (1 or 0: the
+    row lies within the model's measured ranges, ``calibrate.domain``).
     A result that is not finite is an error (DatasetError naming path), never a table.
     """
     _, xyz = writer_arrays(Path(path), np.zeros(len(xyz)), xyz, 3, "xyz")
     xyz = xyz / unit_factor(Path(path), length_unit, "length")
     cell = f"%.{decimals}f"  # as pandas' to_csv(float_format=...) writes it
-    rows = (",".join(cell % value for value in row) for row in xyz.tolist())
-    return write_text(path, "".join(f"{line}\n" for line in [",".join(XYZ), *rows]))
+    rows = [",".join(cell % value for value in row) for row in xyz.tolist()]
+    header = ",".join(XYZ)
+    if inside is not None:
+        header += f",{INSIDE_COLUMN}"
+        rows = [f"{row},{int(flag)}" for row, flag in zip(rows, inside, strict=True)]
+    return write_text(path, "".join(f"{line}\n" for line in [header, *rows]))

@@ -15,15 +15,20 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from calib_lib import io
 from calib_lib.calibrate import models
 from calib_lib.errors import UsageError
 from calib_lib.files import check_apart, check_file_output
+from calib_lib.io.csv_streams import INSIDE_COLUMN
+
+INSIDE = INSIDE_COLUMN.encode()
 
 
 def _is_positions(path: Path) -> bool:
     with open(path, "rb") as lines:
-        return lines.readline(64).rstrip(b"\r\n") == b"x,y,z"
+        return lines.readline(64).rstrip(b"\r\n") in (b"x,y,z", b"x,y,z," + INSIDE)
 
 
 def _is_compensated_targets(path: Path) -> bool:
@@ -40,10 +45,11 @@ def _is_compensated_program(path: Path) -> bool:
 
 @dataclass(frozen=True)
 class Written:
-    """An output file and its one-line summary."""
+    """An output file, its one-line summary and the warnings for stderr."""
 
     path: Path
     summary: str
+    warnings: tuple[str, ...] = ()
 
     def summary_line(self) -> str:
         return f"{self.summary} -> {self.path}"
@@ -57,8 +63,21 @@ def predict_file(model_file, joints, angle_unit: str, out) -> Written:
     model = models.load(model_file)
     q = io.read_joint_angles(joints, angle_unit, model.robot.n_joints)
     conditions = io.read_joint_conditions(joints)
-    path = io.write_positions(out, models.predict_at(model, q, **conditions), "mm")
-    return Written(path, f"{len(q)} positions (mm, {model.method} model frame)")
+    xyz = models.predict_at(model, q, **conditions)
+    measured = model.domain
+    inside = None if measured is None else ~measured.outside(q, **conditions)
+    path = io.write_positions(out, xyz, "mm", inside=inside)
+    return Written(
+        path,
+        f"{len(q)} positions (mm, {model.method} model frame)",
+        _outside(measured, q, conditions),
+    )
+
+
+def _outside(measured, q, conditions=None, what: str = "rows") -> tuple[str, ...]:
+    """The domain's one warning line for these rows (none inside, or without a domain)."""
+    line = "" if measured is None else measured.summary(q, **(conditions or {}), what=what)
+    return (f"warning: {line}",) if line else ()
 
 
 def compensate_targets(model_file, targets, frame: str, seed_joints, out) -> Written:
@@ -70,9 +89,12 @@ def compensate_targets(model_file, targets, frame: str, seed_joints, out) -> Wri
     check_file_output(out, "a CSV of calib compensate", _is_compensated_targets)
     model = models.load(model_file)
     points, result = compensation_files.compensate_file(model, targets, frame, seed_joints)
-    path = compensation_files.write_targets(out, result, points)
+    path = compensation_files.write_targets(out, result, points, model.domain)
     counts = ", ".join(f"{n} {status}" for status, n in Counter(result.status).items())
-    return Written(path, f"{len(points)} targets: {counts}")
+    solved = result.q[np.isfinite(result.q).all(axis=1)]
+    return Written(
+        path, f"{len(points)} targets: {counts}", _outside(model.domain, solved, what="targets")
+    )
 
 
 def compensate_program(model_file, program, frame: str, seed_joints, out) -> Written:

@@ -192,3 +192,53 @@ def write_iso9283_plan(
     if chain_ik.is_ur_type(robot):
         files = ("program.script",) + files
     return WrittenTest(out, plan, cycles, files)
+
+
+@dataclass(frozen=True)
+class WrittenReferencePlan:
+    """Reference poses for ``calib register``, written by ``write_register_plan``."""
+
+    out: Path
+    q: np.ndarray
+    files: tuple[str, ...]
+
+    def summary_line(self) -> str:
+        return (
+            f"{len(self.q)} reference poses for calib register, inside the model's measured "
+            f"joint ranges; check each for collisions before running -> "
+            f"{self.out}/{', '.join(self.files)}"
+        )
+
+
+def write_register_plan(out, *, model_file, n: int, seed: int) -> WrittenReferencePlan:
+    """``n`` well-spread reference poses for re-registering the model of ``model_file``
+    (``registration_plan.reference_poses``), written as the folder ``out``: program.csv
+    (rad), plan.json and, for a UR-type arm, program.script (movej moves, a dwell at each)."""
+    from calib_lib.calibrate import models, registration_plan
+
+    out = Path(out)
+    check_apart(out, [model_file])
+    model = models.load(model_file)
+    q = registration_plan.reference_poses(model, n, seed)
+    robot = model.robot
+    files = ("program.csv", "plan.json")
+    with staged_folder(out, PLAN_KIND, replace=True) as tmp:
+        write_text(tmp / "program.csv", planning.joint_csv(q))
+        if chain_ik.is_ur_type(robot):
+            script = planning.urscript(robot, q, style="movej", name="calib_register")
+            write_text(tmp / "program.script", script)
+            files = ("program.csv", "program.script", "plan.json")
+        summary = {
+            "purpose": "reference poses for calib register",
+            "model": str(model_file),
+            "robot": robot.name,
+            "tool_m": list(robot.tool),
+            "poses": n,
+            "seed": seed,
+            "interior_share": registration_plan.INTERIOR,
+            "candidates": registration_plan.CANDIDATES,
+            "note": "inside the model's measured joint ranges, combined: check each pose "
+            "for collisions before running",
+        }
+        write_text(tmp / "plan.json", json.dumps(summary, indent=1) + "\n")
+    return WrittenReferencePlan(out, q, files)

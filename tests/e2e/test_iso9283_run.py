@@ -32,3 +32,23 @@ def test_calib_run_on_an_iso_test_reports_it_before_and_after(simulated, tmp_pat
             assert rows[(row["pose"], row["stage"])][column] == pytest.approx(row[column], 1e-12)
     html = (run / "report.html").read_text()
     assert "ISO 9283 pose accuracy and repeatability" in html and "after calibration" in html
+
+
+def test_calib_run_takes_a_registered_model_by_a_relative_path(
+    simulated, tmp_path, capsys, monkeypatch
+):
+    """Issue 29: a model re-registered by calib register (here to the ISO test's own poses)
+    is what calib run --model reads, given relative to the caller's directory."""
+    folder = simulated / "sim-iso9283-seed0"
+    monkeypatch.chdir(tmp_path)
+    register = ["register", str(simulated / "geometric.json"), str(folder), "--out", "reg.json"]
+    assert cli.main(register) == 0
+    assert cli.main(["run", str(folder), "--model", "reg.json", "--out", "run"]) == 0
+    capsys.readouterr()
+    metrics = json.loads((tmp_path / "run" / "sim-iso9283-seed0" / "metrics.json").read_text())
+    rows = {(r["pose"], r["stage"]): r for r in metrics["iso9283"]}
+    direct = evaluate_iso9283(io.load_dataset(folder), models.load(tmp_path / "reg.json"))
+    after = direct.stage("after")
+    assert len(after) == 5
+    for pose, row in after.iterrows():
+        assert rows[(pose, "after")]["AP_p"] == pytest.approx(row["AP_p"], 1e-12)

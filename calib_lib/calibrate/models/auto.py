@@ -18,6 +18,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from calib_lib.calibrate import selection
+from calib_lib.calibrate.domain import Domain
 from calib_lib.calibrate.models import fields
 from calib_lib.calibrate.models.base import require_samples
 from calib_lib.calibrate.models.geometric import GeometricModel
@@ -48,6 +49,11 @@ class AutoModel:
     @property
     def geometric(self) -> GeometricModel:
         return getattr(self.model, "geometric", self.model)
+
+    @property
+    def domain(self) -> Domain | None:
+        """The measured ranges of the fitted samples (``calibrate.domain``)."""
+        return self.model.domain
 
     @property
     def terms(self) -> Terms:

@@ -11,10 +11,12 @@ import reprlib
 
 import numpy as np
 
+from calib_lib.calibrate.domain import CONDITIONS, Domain
 from calib_lib.calibrate.terms import Terms
 from calib_lib.robot.robots import Robot, robot_from_dict
 
 MAX_POSITION_M = 100.0  # a translation or length of a model (m): the tracker's reach
+MAX_ANGLE_RAD = 100.0  # a joint reading of a model file (rad): some 16 turns
 ROTATION_TOLERANCE = 1e-9  # |R'R - I| and |det R - 1| of a proper rotation
 KERNEL_SCALE = 1e3  # the kernel residual is fitted in mm (its files: residual_unit "mm"):
 # the search's MSE in mm^2, alpha and b in mm; the fit is linear in the residuals, so the
@@ -129,3 +131,24 @@ def terms(spec, key: str, n_joints: int) -> Terms:
         raise
     except ValueError as err:
         raise ModelFileError(str(err)) from None
+
+
+def domain(spec, key: str, n_joints: int) -> Domain | None:
+    """The ``Domain.to_dict`` at spec[key] (None when the file has none: written before it)."""
+    if spec.get(key) is None:
+        return None
+    raw = value(spec, key)
+    known = {"joint_low_rad", "joint_high_rad", *(f"{c}_range" for c in CONDITIONS)}
+    if not isinstance(raw, dict) or not set(raw) <= known:
+        raise ModelFileError(f"{key}: expected an object with keys {', '.join(sorted(known))}")
+    try:
+        low = array(raw, "joint_low_rad", (n_joints,), MAX_ANGLE_RAD)
+        high = array(raw, "joint_high_rad", (n_joints,), MAX_ANGLE_RAD)
+        ranges = {
+            c: array(raw, f"{c}_range", (2,), 1e12) for c in CONDITIONS if f"{c}_range" in raw
+        }
+    except ModelFileError as err:
+        raise ModelFileError(f"{key}: {err}") from None
+    if np.any(low > high) or any(r[0] > r[1] for r in ranges.values()):
+        raise ModelFileError(f"{key}: a range's low end lies above its high end")
+    return Domain(low, high, {c: (float(r[0]), float(r[1])) for c, r in ranges.items()})

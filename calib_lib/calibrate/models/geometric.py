@@ -60,6 +60,7 @@ import numpy as np
 
 from calib_lib.calibrate import identifiability, plausibility, residuals, terms
 from calib_lib.calibrate import orientation as orient
+from calib_lib.calibrate.domain import Domain
 from calib_lib.calibrate.measurement import MeasurementModel, priority, unit
 from calib_lib.calibrate.models import geometric_file
 from calib_lib.calibrate.models.base import require_samples
@@ -92,6 +93,8 @@ class GeometricModel:
         n_fitted: samples of the final fit; outliers: indices (into the
             fitting samples) flagged as outliers (robust option).
         robust: the loss used ("" for plain least squares).
+        domain: the joint ranges (and conditions) of the fitted samples
+            (``calibrate.domain``); None for a file written before it.
     """
 
     measurement: MeasurementModel
@@ -104,6 +107,7 @@ class GeometricModel:
     n_fitted: int
     outliers: np.ndarray
     robust: str
+    domain: Domain | None = None
     method = "geometric"
 
     @property
@@ -219,6 +223,12 @@ class GeometricModel:
             n_fitted=len(keep),
             outliers=np.setdiff1d(np.arange(len(samples)), keep),
             robust=loss,
+            domain=Domain.of(
+                samples.q[keep],
+                _kept(samples.channels.temperature, keep),
+                _kept(samples.time, keep),
+                used=("temperature",) * chosen.temperature + ("time",) * chosen.drift,
+            ),
         )
 
     def predict(self, q, temperature=None, time=None) -> np.ndarray:
@@ -227,11 +237,11 @@ class GeometricModel:
         temperature (N,) deg C and time (N,) s: the samples' conditions, used
         by the temperature and drift terms (default: the reference ones).
         """
-        return self.measurement.predict(q, self.values, temperature, time)
+        return self.measurement.predict(q, self.values, temperature, time, self.domain)
 
     def base_positions(self, q, temperature=None) -> np.ndarray:
         """Tool positions (N, 3) in m in the robot base frame (at T_ref by default)."""
-        return self.measurement.base_positions(q, self.values, temperature)
+        return self.measurement.base_positions(q, self.values, temperature, self.domain)
 
     def predict_orientation(self, q, time=None) -> np.ndarray:
         """Probe orientations (N, 4), unit quaternions (w, x, y, z; w >= 0) in the tracker frame.
@@ -244,7 +254,8 @@ class GeometricModel:
         if self.measurement.probe_rotation0 is None:
             raise ValueError("predict_orientation: the model was fitted without orientation")
         q = np.atleast_2d(np.asarray(q, dtype=float))
-        return matrix_quaternions(orient.predict(self.measurement, q, self.values, time))
+        rotations = orient.predict(self.measurement, q, self.values, time, self.domain)
+        return matrix_quaternions(rotations)
 
     def probe_rotation(self) -> np.ndarray:
         """R_probe (3, 3): the fitted probe-to-flange rotation (ValueError without orientation)."""
@@ -355,3 +366,8 @@ def _references(samples: StaticSamples, chosen: Terms) -> dict:
             )
         time_ref = float(np.mean(samples.time))
     return {"reference_temperature": t_ref, "reference_time": time_ref}
+
+
+def _kept(values, keep):
+    """values[keep], or None for a channel the samples lack."""
+    return None if values is None else np.asarray(values)[keep]

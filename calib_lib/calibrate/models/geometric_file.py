@@ -9,7 +9,9 @@ does::
                    "probe_rotation0" (null: positions only)},
      "fit": {"names", "values", "free", "std_errors" (null: a fixed parameter),
              "reasons", "sigma_m" (m), "sigma_rad" (rad; null: positions only),
-             "n_fitted", "outliers", "robust"}}
+             "n_fitted", "outliers", "robust"},
+     "domain": the joint ranges and conditions of the fitted samples
+               (``Domain.to_dict``; absent from files written before it)}
 
 Version 1 (no "version" key: the files written before it) has the same
 values side by side at the top, the terms as the keys compliance,
@@ -79,6 +81,7 @@ def to_dict(model) -> dict:
             "outliers": model.outliers.tolist(),
             "robust": model.robust,
         },
+        **({} if model.domain is None else {"domain": model.domain.to_dict()}),
     }
 
 
@@ -99,7 +102,11 @@ def read(spec) -> dict:
     if fields.choice({"version": 1} | spec, "version", (1, VERSION)) == 1:
         spec = upgraded(spec)
     structure = _structure(fields.value(spec, "structure"))
-    return {"measurement": structure, **_fit(fields.value(spec, "fit"), structure.names)}
+    return {
+        "measurement": structure,
+        **_fit(fields.value(spec, "fit"), structure.names),
+        "domain": fields.domain(spec, "domain", structure.robot.n_joints),
+    }
 
 
 def _structure(spec) -> MeasurementModel:

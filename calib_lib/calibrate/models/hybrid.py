@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from calib_lib.calibrate.domain import Domain
 from calib_lib.calibrate.models import fields
 from calib_lib.calibrate.models.base import StaticSamples, predict_samples, require_samples
 from calib_lib.calibrate.models.fields import KERNEL_SCALE as SCALE
@@ -36,7 +37,10 @@ if TYPE_CHECKING:  # the fits import these; a model read from a file predicts wi
 
 @dataclass(frozen=True, eq=False)
 class HybridModel:
-    """p = geometric(q) + Q MLS-SVR(q) / 1000 (m, tracker frame; Q = I as fitted).
+    """p = geometric(q) + w(q) Q MLS-SVR(q) / 1000 (m, tracker frame; Q = I as fitted).
+
+    w(q) = 1 inside the measured joint ranges, fading to 0 outside them
+    (``Domain.kernel_weight``; 1 everywhere for a file without a domain).
 
     Attributes:
         geometric: the fitted geometric model.
@@ -68,6 +72,11 @@ class HybridModel:
     def conditions(self) -> tuple[str, ...]:
         """The sample conditions ``predict`` uses (those of the geometric part)."""
         return self.geometric.conditions
+
+    @property
+    def domain(self) -> Domain | None:
+        """The measured ranges (those of the geometric part's samples, ``calibrate.domain``)."""
+        return self.geometric.domain
 
     @classmethod
     def fit(
@@ -122,6 +131,8 @@ class HybridModel:
         """
         q = np.atleast_2d(np.asarray(q, dtype=float))
         residual = self.svr.predict(q) / SCALE
+        if self.domain is not None:  # the correction fades outside the measured range
+            residual *= self.domain.kernel_weight(q)[:, None]
         if self.residual_rotation is not None:
             residual = residual @ self.residual_rotation.T
         return self.geometric.predict(q, temperature, time) + residual
@@ -155,7 +166,7 @@ class HybridModel:
         s = fields.value(spec, "svr")
         fields.choice(s, "kernel", ("rbf",))
         fields.choice(s, "residual_unit", ("mm",))
-        x_fit = fields.array(s, "X_fit", (None, geometric.robot.n_joints), 100.0)
+        x_fit = fields.array(s, "X_fit", (None, geometric.robot.n_joints), fields.MAX_ANGLE_RAD)
         svr = DualMLSSVR(
             x_fit,
             fields.array(s, "alpha", (len(x_fit), 3)),

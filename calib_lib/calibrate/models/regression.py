@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from calib_lib.calibrate.domain import Domain
 from calib_lib.calibrate.models import fields
 from calib_lib.calibrate.models.base import require_samples
 from calib_lib.errors import DatasetError, UsageError
@@ -65,6 +66,7 @@ class RegressionModel:
     lam: float
     search: str
     search_table: pd.DataFrame | None = None
+    domain: Domain | None = None  # the fitted samples' joint ranges (None: an older file)
     method = "mlssvr"
 
     @classmethod
@@ -98,6 +100,7 @@ class RegressionModel:
             lam=float(lam),
             search=search,
             search_table=table,
+            domain=Domain.of(samples.q),
         )
 
     def predict(self, q) -> np.ndarray:
@@ -121,6 +124,7 @@ class RegressionModel:
             "gamma": self.gamma,
             "lam": self.lam,
             "search": self.search,
+            **({} if self.domain is None else {"domain": self.domain.to_dict()}),
         }
 
     @classmethod
@@ -137,4 +141,5 @@ class RegressionModel:
             gamma=fields.number(spec, "gamma", 0.0, np.inf),
             lam=fields.number(spec, "lam", 0.0, np.inf),
             search=fields.choice(spec, "search", SEARCHES),
+            domain=fields.domain(spec, "domain", robot.n_joints),
         )

@@ -96,7 +96,14 @@ def add_register(sub) -> None:
 def _predict(args) -> None:
     from calib_lib.workbook.model_files import predict_file
 
-    print(predict_file(args.model, args.joints, args.angle_unit, args.out).summary_line())
+    _report(predict_file(args.model, args.joints, args.angle_unit, args.out))
+
+
+def _report(written) -> None:
+    """A written file's summary line on stdout, its warnings on stderr."""
+    print(written.summary_line())
+    for line in written.warnings:
+        print(line, file=sys.stderr)
 
 
 def add_predict(sub) -> None:
@@ -124,7 +131,7 @@ def _compensate(args) -> None:
         written = model_files.compensate_targets(
             args.model, args.targets, args.frame, args.seed_joints, args.out
         )
-    print(written.summary_line())
+    _report(written)
 
 
 def _compensate_outputs(args) -> list:

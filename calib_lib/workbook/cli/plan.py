@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 
+from calib_lib.errors import UsageError
 from calib_lib.values import SEED, Number
 from calib_lib.workbook.cli.options import the_out
 
@@ -19,8 +20,18 @@ def _sight(args):
 
 
 def _plan(args) -> None:
-    from calib_lib.workbook.plans import write_plan
+    from calib_lib.workbook.plans import write_plan, write_register_plan
 
+    if args.register is not None:
+        if args.model is None:
+            raise UsageError("--register: name the model to re-register with --model")
+        written = write_register_plan(
+            args.out, model_file=args.model, n=args.register, seed=args.seed
+        )
+        print(written.summary_line())
+        return
+    if args.model is not None:
+        raise UsageError("--model: only with --register N (reference poses of a model)")
     written = write_plan(
         args.out,
         robot=args.robot,
@@ -127,6 +138,14 @@ def add_plan(sub) -> None:
         help="general: tilt from down",
     )
     p.add_argument("--compliance", action="store_true", help="also plan for c2, c3")
+    p.add_argument(
+        "--register",
+        type=Number(low=4, high=1000, whole=True),
+        metavar="N",
+        help="instead: N well-spread reference poses for calib register, inside the measured "
+        "joint ranges of --model (robot and tool from the model)",
+    )
+    p.add_argument("--model", help="with --register: the model JSON of calib fit")
     p.add_argument("--style", choices=("movel", "movej"), default="movel", help="URScript moves")
     p.add_argument("--seed", type=SEED, default=0)
     p.add_argument("--out", required=True, help="folder for program.csv, program.script, plan.json")

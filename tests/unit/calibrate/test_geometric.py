@@ -236,9 +236,13 @@ def test_calib_fit_and_predict_on_held_back_joints(real, tmp_path, capsys):
     joints.write_text(planning.joint_csv(samples.q[test]))
     out = tmp_path / "pred.csv"
     assert main(["predict", str(model_file), "--joints", str(joints), "--out", str(out)]) == 0
-    predicted = np.loadtxt(out, delimiter=",", skiprows=1) / 1e3
+    table = np.loadtxt(out, delimiter=",", skiprows=1)
+    predicted = table[:, :3] / 1e3
     error = np.linalg.norm(predicted - samples.xyz[test], axis=1).mean()
     assert error < 0.12e-3
+    # every held-back row is inside the 900 poses' ranges but those beyond them
+    measured = models.load(model_file).domain
+    np.testing.assert_array_equal(table[:, 3], ~measured.outside(samples.q[test]))
     text = capsys.readouterr().out
     assert "parameters identified; fixed: theta1, d1" in text and "outliers flagged" in text
     assert (tmp_path / "exports" / "calibration.conf").is_file()

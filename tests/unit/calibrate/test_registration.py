@@ -22,11 +22,13 @@ from session_data import (
 from calib_lib.calibrate import compensation, models, selection
 from calib_lib.calibrate.models.auto import AutoModel
 from calib_lib.calibrate.registration import WARN_RATIO, apply, register
+from calib_lib.calibrate.registration_plan import INTERIOR, farthest_points, reference_poses
 from calib_lib.errors import DatasetError
 from calib_lib.io import StaticSamples
 from calib_lib.io.records import Channels
 from calib_lib.robot import kinematics
 from calib_lib.robot.geometry import matrix_quaternions, quaternion_matrices, rotation_vector_matrix
+from calib_lib.workbook.cli import main
 
 POOLS = 5  # independent registrations, each from its own pool of POOL poses of session B
 POOL = 20
@@ -227,3 +229,69 @@ def test_a_tampered_residual_rotation_names_the_file(fitted, tmp_path):
     path.write_text(json.dumps(spec))
     with pytest.raises(DatasetError, match=r"registered\.json: .*residual_rotation: not a proper"):
         models.load(path)
+
+
+@pytest.mark.parametrize("method", ["geometric", "hybrid"])
+def test_six_planned_reference_poses_register_within_1_2_times_the_old_error(
+    sessions, fitted, method
+):
+    """The issue's Done-when with the poses ``calib plan --register 6`` suggests: in the middle
+    of the measured ranges, spread apart. Measured (mean of POOLS plans and measurements):
+    1.05 (geometric) and 1.13 (hybrid); over truth seeds 5-7, 1.02-1.06 and 1.12-1.15."""
+    model, true_model = fitted[method], sessions["true_model"]
+    before = _error(model, sessions["A_test"])
+    ratios = []
+    for seed in range(POOLS):
+        q = reference_poses(model, 6, seed)
+        rng = np.random.default_rng(100 + seed)
+        xyz = true_model.predict(q) + NOISE * rng.standard_normal((6, 3))
+        registered, _ = register(model, StaticSamples(q, xyz @ MOVED_R.T + MOVED_T, np.arange(6)))
+        ratios.append(_error(registered, sessions["B_test"]) / before)
+    assert np.mean(ratios) <= 1.2
+
+
+def test_planned_reference_poses_lie_in_the_middle_of_the_ranges_and_spread(fitted):
+    model = fitted["geometric"]
+    q = reference_poses(model, 8, seed=3)
+    measured = model.domain
+    centre, half = (measured.low + measured.high) / 2, measured.span / 2
+    assert np.all(np.abs(q - centre) <= INTERIOR * half + 1e-12)
+    points = model.predict(q)
+    gaps = np.linalg.norm(points[:, None] - points[None], axis=2)[np.triu_indices(8, 1)]
+    # farther apart than 8 of the same candidates drawn at random (the first 8)
+    rng = np.random.default_rng(3)
+    random_q = centre + INTERIOR * half * rng.uniform(-1.0, 1.0, (8, 6))
+    random_points = model.predict(random_q)
+    random_gaps = np.linalg.norm(random_points[:, None] - random_points[None], axis=2)
+    assert gaps.min() > 2 * random_gaps[np.triu_indices(8, 1)].min()
+
+
+def test_farthest_points_takes_the_extremes_first():
+    points = np.array([[0.0, 0, 0], [1, 0, 0], [0.1, 0, 0], [-3, 0, 0], [0, 2, 0]])
+    np.testing.assert_array_equal(farthest_points(points, 3), [3, 1, 4])
+
+
+def test_calib_plan_register_writes_the_poses_and_refuses_what_it_cannot(fitted, tmp_path, capsys):
+    model_file = models.save(fitted["geometric"], tmp_path / "model.json")
+    out = tmp_path / "reference"
+    args = ["plan", "--register", "6", "--model", str(model_file), "--out", str(out)]
+    assert main(args) == 0
+    assert "6 reference poses for calib register" in capsys.readouterr().out
+    q = np.loadtxt(out / "program.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(q, reference_poses(fitted["geometric"], 6, 0), atol=1e-9)
+    assert (out / "program.script").read_text().count("movej(") == 6
+    assert json.loads((out / "plan.json").read_text())["poses"] == 6
+    spec = json.loads(model_file.read_text())
+    del spec["domain"]
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps(spec))
+    with pytest.raises(SystemExit, match="2"):  # argparse's own one-line error
+        main(["plan", "--register", "3", "--model", str(model_file), "--out", str(out)])
+    assert "expected a whole number from 4 to 1000, got 3" in capsys.readouterr().err
+    for argv, message in (
+        (["--register", "6"], "--register: name the model to re-register with --model"),
+        (["--model", str(model_file)], "--model: only with --register N"),
+        (["--register", "6", "--model", str(old)], "stores no measured joint ranges"),
+    ):
+        assert main(["plan", *argv, "--out", str(tmp_path / "x")]) == 2
+        assert message in capsys.readouterr().err

@@ -485,7 +485,7 @@ def test_a_hybrid_of_many_samples_fits_its_kernel_through_landmarks(monkeypatch)
     hp = model.hyperparameters
     Phi, _ = nystrom.features(samples.q, landmarks, hp["p"])
     W, b = nystrom.fit_primal(Phi, residual_mm, hp["gamma"], hp["lam"])
-    q = samples.q[:20] + 0.05
+    q = model.domain.nearest(samples.q[:20] + 0.05)  # inside: the kernel is not faded
     direct = model.geometric.predict(q) + (nystrom.features(q, landmarks, hp["p"])[0] @ W + b) / 1e3
     np.testing.assert_allclose(model.predict(q), direct, rtol=0, atol=1e-12)
     predicted = kernel_residual.kernel_heldout(samples.q, residual_mm / 1e3, samples.group, hp)

@@ -192,6 +192,11 @@ def test_model_with_every_term_round_trips(full_model, tmp_path):
     model, samples = full_model
     again = models.load(models.save(model, tmp_path / "model.json"))
     assert again.terms == Terms(compliance=True, temperature=True, drift=True, harmonics=HARMONICS)
+    temperature, time = samples.channels.temperature, samples.time
+    assert again.domain.conditions == {
+        "temperature": (temperature.min(), temperature.max()),
+        "time": (time.min(), time.max()),
+    }
     for name in ("reference_temperature", "reference_time"):
         assert getattr(again.measurement, name) == getattr(model.measurement, name)
     np.testing.assert_array_equal(
@@ -232,7 +237,9 @@ def test_calib_predict_reads_temperature_and_time(full_model, tmp_path, capsys):
         main(["predict", str(path), "--joints", str(tmp_path / "joints.csv"), "--out", str(out)])
         == 0
     )
-    written = pd.read_csv(out).to_numpy() * 1e-3
+    table = pd.read_csv(out)
+    written = table[["x", "y", "z"]].to_numpy() * 1e-3
+    assert (table["inside_measured_range"] == 1).all()  # the fitted samples' own conditions
     expected = model.predict(samples.q, samples.channels.temperature, samples.time)
     np.testing.assert_allclose(written, expected, atol=1e-9)
     assert np.abs(written - model.predict(samples.q)).max() > 20e-6  # the conditions matter
