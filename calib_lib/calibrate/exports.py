@@ -2,7 +2,8 @@
 
 - ``parameters_json``: every parameter with its value, unit, standard error
   (identified ones) or the reason it was fixed, plus the tool point, the
-  robot-base to tracker transform and the compliances as separate fields.
+  robot-base to tracker transform and the compliances as separate fields, and
+  ``plausibility``: the implausible values (``plausibility_findings``; empty: none).
 - ``ur_deltas`` / ``calibration_conf``: Universal Robots style deltas
   (true = nominal + delta of delta_theta, delta_a, delta_d, delta_alpha) of a
   standard DH chain with the same joint axes, by the common-normal
@@ -31,6 +32,7 @@ import math
 import numpy as np
 import yaml
 
+from calib_lib.calibrate import plausibility_findings
 from calib_lib.calibrate.measurement import unit
 from calib_lib.calibrate.terms import SWITCHES
 from calib_lib.robot import chain_ik, gravity, kinematics
@@ -98,6 +100,7 @@ def parameters_json(model) -> dict:
         if geo.measurement.probe_rotation0 is None
         else geo.probe_rotation().tolist(),
         "residual_sigma_m": geo.sigma_m,
+        "plausibility": [f.to_dict() for f in plausibility_findings.findings(model)],
         "note": _note(model, geo),
     }
 

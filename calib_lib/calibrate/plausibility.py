@@ -18,7 +18,8 @@ Ranges (each a named constant with its reasoning):
 - base drift rates: over ``MAX_DRIFT_RAD_PER_H`` or ``MAX_DRIFT_M_PER_H``.
 
 The base transform (robot base to tracker) is wherever the tracker stands:
-it has no physical range.
+its only range is the tracker's, ``MAX_BASE_DISTANCE_M``
+(``plausibility_findings`` checks it).
 """
 
 from __future__ import annotations
@@ -48,6 +49,9 @@ MAX_HARMONIC_RAD = 1e-3
 #: per hour is a loose base or stand, not a drift to calibrate
 MAX_DRIFT_M_PER_H = 1e-3
 MAX_DRIFT_RAD_PER_H = 1e-3
+#: laser trackers measure to 40-80 m (Leica AT960-LR: 80 m radius); a robot base
+#: 100 m from the tracker is a units mix-up of the positions
+MAX_BASE_DISTANCE_M = 100.0
 
 
 def flags(names, values, nominal, std_errors) -> list[str]:

@@ -83,7 +83,12 @@ def describe(protocol: str, folds: int | None = None) -> str:
             f"the groups (a waypoint's dwell, or one pose) drawn at random into {count}"
             "folds; each fold predicted by a model fitted to the other folds"
         )
-    return "the dataset's test rows predicted by a model fitted to its train rows"
+    if protocol == "split":
+        return (
+            "a train/test split by the dataset's split column: the rows marked test predicted "
+            "by a model fitted to the rows marked train (one fold, so no spread across folds)"
+        )
+    raise ValueError(f"protocol: expected one of {', '.join(PROTOCOLS)}, got {protocol!r}")
 
 
 def heldout_predictions(method: str, samples: StaticSamples, robot, folds, **options):

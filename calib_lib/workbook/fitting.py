@@ -6,6 +6,10 @@ replaces only an earlier model file (``files.check_file_output``); the exports
 of a geometric or hybrid model are one folder, staged and published (kind
 ``exports``: it replaces only earlier exports). Neither is, contains or lies
 inside the dataset's files, nor each other (``check_apart``).
+``Fitted.warnings`` are the implausible fitted values
+(``calibrate.plausibility_findings``: a wrong tool offset with the value to put in
+dataset.yaml, a wrong robot model, a units mix-up, over 10 % outliers), which
+``calib fit`` prints on stderr.
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from calib_lib import io
-from calib_lib.calibrate import exports, models
+from calib_lib.calibrate import exports, models, plausibility_findings
 from calib_lib.calibrate.models import specs
 from calib_lib.errors import DatasetError
 from calib_lib.files import check_apart, check_file_output, staged_folder
@@ -68,6 +72,14 @@ class Fitted:
         if self.exports:
             lines.append("exports: " + ", ".join(str(f) for f in self.exports))
         return lines
+
+    def warnings(self) -> list[str]:
+        """``warning:`` lines of the implausible fitted values (``plausibility_findings``;
+        none for a nominal or MLS-SVR model, which fit no geometry)."""
+        if self.method not in ("geometric", "hybrid", "auto"):
+            return []
+        found = plausibility_findings.findings(self.model, self.method)
+        return [f"warning: {finding.message()}" for finding in found]
 
 
 def _write_exports(model, folder: Path) -> tuple[Path, ...]:

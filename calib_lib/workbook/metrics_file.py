@@ -14,6 +14,8 @@ Top-level keys (``SECTIONS``):
 - ``hyperparameters``: the paper-protocol MLS-SVR's gamma, lam, search;
 - ``beyond``: step 04's extra results (compliance, identifiability,
   compensation, noise floor);
+- ``plausibility``: step 04's implausible fitted values, a list of
+  ``calibrate.plausibility_findings.Finding.to_dict`` (empty: none);
 - ``iso9283`` (ISO 9283 tests): one record per pose and stage (mm), the
   columns of iso9283.csv;
 - ``provenance``: ``calib_lib.workbook.provenance.record``.
@@ -40,6 +42,7 @@ SECTIONS = (
     "holdout_folds",
     "hyperparameters",
     "beyond",
+    "plausibility",
     "iso9283",
     "provenance",
 )

@@ -9,9 +9,13 @@ predictions ``heldout/<model>.csv`` with their folds, the saved models
   (``evaluate.heldout_spread``);
 - the recommended model (``evaluate.recommendation``: the lowest held-out
   mean 3D error as reported, a tie to the simpler model);
-- warnings: the MLS-SVR's regressor rank below its regressors (or its skip),
-  held-out error above ``HELDOUT_RATIO`` times training, poses the run predicts
-  for (compensation targets) outside the measured joint ranges.
+- warnings: first the implausible fitted values (metrics.json's
+  ``plausibility``: a wrong tool offset, robot model, units), then a model
+  whose held-out mean 3D error after calibration exceeds the nominal model's
+  before (``after_above_before``, also ISO 9283's AP), the MLS-SVR's regressor
+  rank below its regressors (or its skip), held-out error above
+  ``HELDOUT_RATIO`` times training, poses the run predicts for (compensation
+  targets) outside the measured joint ranges.
 
 ``html`` lays it out (every user-supplied string escaped, every path relative
 to the report's folder) with the interactive 3D view of the error vectors.
@@ -123,8 +127,9 @@ def summarise(folder: RunFolder, samples: StaticSamples, robot, fitting_rows) ->
 
 
 def warnings(folder: RunFolder, content: dict, rows: list[ModelRow], train, robot) -> list[str]:
-    """The summary's warnings, as plain text."""
-    found = []
+    """The summary's warnings, as plain text: the plausibility findings first."""
+    found = [str(finding["message"]) for finding in content.get("plausibility") or []]
+    found += after_above_before(content)
     skipped = (content.get("hyperparameters") or {}).get("skipped")
     if skipped:
         found.append(str(skipped))
@@ -155,6 +160,33 @@ def warnings(folder: RunFolder, content: dict, rows: list[ModelRow], train, robo
                 f"({folder.relative(targets)}) have a joint angle outside the measured range: "
                 "the models extrapolate there."
             )
+    return found
+
+
+def after_above_before(content: dict) -> list[str]:
+    """The models of a metrics.json whose held-out mean 3D error (um) exceeds the nominal
+    model's, and an ISO 9283 test whose mean AP_p over the poses (mm) after calibration
+    exceeds the one before."""
+    found = []
+    errors = metrics_file.compared(content)
+    if "nominal" in errors:
+        before = errors["nominal"]["mean3d_um"]
+        for label, stats in errors.items():
+            if label != "nominal" and stats["mean3d_um"] > before:
+                found.append(
+                    f"{label}: held-out mean 3D error after calibration "
+                    f"{stats['mean3d_um']:.1f} um, above the nominal model's {before:.1f} um "
+                    "before: the calibration makes the predictions worse (a wrong tool offset or "
+                    "robot model, too few or badly spread poses, or another tracker set-up)."
+                )
+    rows = pd.DataFrame(content.get("iso9283") or [], columns=["stage", "pose", "AP_p"])
+    ap = rows.groupby("stage")["AP_p"]
+    if {"before", "after"} <= set(rows["stage"]) and ap.mean()["after"] > ap.mean()["before"]:
+        found.append(
+            f"ISO 9283: mean AP_p after calibration {ap.mean()['after']:.4f} mm, above "
+            f"{ap.mean()['before']:.4f} mm before: was the tracker moved after the calibration "
+            "(calib register fits the model to a new set-up)?"
+        )
     return found
 
 

@@ -11,6 +11,7 @@ from threadpoolctl import threadpool_limits
 
 from calib_lib import io, parallel, progress
 from calib_lib.calibrate import compensation, exports, identifiability, models, planning
+from calib_lib.calibrate import plausibility_findings as plausible
 from calib_lib.calibrate.models import specs
 from calib_lib.evaluate import ablation as term_ablation
 from calib_lib.evaluate import compensation as simulated_compensation
@@ -81,7 +82,7 @@ class Beyond:
     pose_counts: pd.DataFrame | None
     figures: dict
     skipped: str  # why MLS-SVR is not in the comparison, or ""
-    flags: dict = field(default_factory=dict)  # model -> {parameter: why it is implausible}
+    flags: list = field(default_factory=list)  # plausibility_findings.Finding, merged
 
     def best_model(self) -> str:
         """The recommended model of the comparison (``evaluate.recommendation``)."""
@@ -105,21 +106,19 @@ class Beyond:
             f"residual sigma {geometric.sigma_m * 1e6:.1f} um per axis",
             f"compliance option: {compliance or 'no joint under gravity'} rad/(N m)",
             f"  gravity model: {gravity.model_description(geometric.robot)}",
-            *(
-                f"implausible in {label}: {name}: {why}"
-                for label, flagged in self.flags.items()
-                for name, why in flagged.items()
-            ),
+            *(f"warning: {finding.message()}" for finding in self.flags),
             f"robust option (soft-L1): {self.robust_outliers} samples flagged as outliers",
             "exports: " + ", ".join(relative(p) for p in self.exports.values()),
         ]
         return "\n".join(lines)
 
     def comparison_summary(self) -> str:
-        """The noise-floor ratio, what was skipped or extended, and the recommended model."""
+        """The protocol, the noise-floor ratio, what was skipped or extended, the recommended
+        model."""
         ratio = self.floor_ratio()
         best = self.best_model()
         lines = [
+            f"held-out protocol {self.protocol}: {validation.describe(self.protocol)}",
             f"geometric held-out MAE / noise floor MAE = {ratio:.3f}" if ratio is not None else "",
             self.skipped,
             self.kernel_note,
@@ -141,13 +140,9 @@ class Beyond:
         return "\n".join(lines)
 
 
-def implausible(fitted: dict) -> dict:
-    """{label: {parameter: flag}} of the fitted geometric models' flagged parameters."""
-    out = {}
-    for label in ("geometric", "geometric+compliance"):
-        table = fitted[label].parameters()
-        out[label] = dict(table.flag[table.flag != ""])
-    return out
+def implausible(fitted: dict) -> list:
+    """The fitted models' plausibility findings, merged (``plausibility_findings.merge``)."""
+    return plausible.merge({label: plausible.findings(fitted[label], label) for label in fitted})
 
 
 def fit_geometric_models(train, robot, seed: int) -> dict:
@@ -368,10 +363,12 @@ def _beyond(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> Beyon
     }
     if true_model is not None:
         extra["noise_floor_holdout"] = comparison["noise_floor"]["holdout"]
+    flags = implausible({k: v for k, v in fitted.items() if k != "nominal"})
     metrics_file.update(
         folder.metrics,
         holdout={label: comparison[label]["holdout"] for label in ("geometric", "hybrid", "auto")},
         beyond=extra,
+        plausibility=[finding.to_dict() for finding in flags],
     )
     return Beyond(
         data,
@@ -395,5 +392,5 @@ def _beyond(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> Beyon
         counts,
         figures,
         skipped,
-        implausible(fitted),
+        flags,
     )
