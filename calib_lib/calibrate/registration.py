@@ -120,12 +120,9 @@ class Registration:
 
     def warnings(self) -> list[str]:
         """One line when the session's residuals exceed WARN_RATIO x the model's own."""
-        if not self.ratio > WARN_RATIO:
-            return []
         return [
-            f"warning: {self.dataset}: the registered poses' residual ({1e6 * self.sigma_m:.1f} "
-            f"um per coordinate) is {self.ratio:.1f} x the model's own fit residual "
-            f"({1e6 * self.reference_m:.1f} um): {RECALIBRATE}"
+            f"warning: {line}"
+            for line in residual_warning(self.dataset, self.sigma_m, self.reference_m)
         ]
 
     def summary_lines(self) -> list[str]:
@@ -162,6 +159,29 @@ class Registration:
             "sigma_um": 1e6 * self.sigma_m,
             "reference_sigma_um": None if np.isnan(self.reference_m) else 1e6 * self.reference_m,
         }
+
+
+def residual_warning(dataset: str, sigma_m: float, reference_m: float) -> list[str]:
+    """One line when a session's registration residual per coordinate (m) exceeds WARN_RATIO
+    x the model's own fit residual per axis (m; NaN: not stored, no line)."""
+    ratio = sigma_m / reference_m if reference_m > 0 else float("nan")
+    if not ratio > WARN_RATIO:
+        return []
+    return [
+        f"{dataset}: the registered poses' residual ({1e6 * sigma_m:.1f} um per coordinate) "
+        f"is {ratio:.1f} x the model's own fit residual ({1e6 * reference_m:.1f} um): "
+        f"{RECALIBRATE}"
+    ]
+
+
+def stored_warning(entry: dict | None) -> list[str]:
+    """``residual_warning`` of a model file's ``registration`` entry (``to_dict``; None for a
+    model that was not registered: no line)."""
+    if not entry or entry.get("reference_sigma_um") is None:
+        return []
+    return residual_warning(
+        entry["dataset"], 1e-6 * entry["sigma_um"], 1e-6 * entry["reference_sigma_um"]
+    )
 
 
 def register(model, samples: StaticSamples, rows=None):

@@ -85,8 +85,8 @@ def test_default_run_equals_the_committed_expected_results(tmp_path, capfd, monk
     scenario's realism, the auto method and the hybrid's extended search since issue
     15; the sync's drift factor since issue 18: drift -0.0132 ppm for -0.0137, every
     other figure within 3e-6 relative, table3.csv unchanged; since issue 28 the
-    held-out figures of 10 group folds, not one fold per waypoint of its 38), to 1e-9
-    relative. The folds run on 2 worker processes (``calib_lib.parallel``); the
+    held-out figures of 10 group folds, not one fold per waypoint of its 38; since issue
+    30 an empty ``plausibility``: no implausible fitted value), to 1e-9 relative. The folds run on 2 worker processes (``calib_lib.parallel``); the
     expected copy was made in one."""
     from calib_lib.workbook.cli import main
 
@@ -132,6 +132,7 @@ def test_thirty_poses_run_with_the_geometric_models_and_a_reported_mlssvr_skip(t
     assert set(metrics["holdout"]) == {"nominal", "geometric", "hybrid", "auto"}
     assert metrics["holdout"]["geometric"]["n"] == 30
     assert "calibrated" not in metrics["table3"]
+    assert metrics["plausibility"] == []  # the declared tool and robot are the true ones
     models_table = (tmp_path / "out" / "thirty" / "beyond" / "tables" / "models.csv").read_text()
     assert "mlssvr" not in models_table and "geometric" in models_table
     html = (tmp_path / "out" / "thirty" / "report.html").read_text()

@@ -73,6 +73,8 @@ def test_the_summary_lists_the_plausibility_findings_first(tmp_path):
     finding = {"kind": "tool_offset", "message": "geometric: tool offset fitted at (0, 0, 46.8) mm"}
     got = _warnings(tmp_path, _content([finding]))
     assert got == [finding["message"], "MLS-SVR skipped"]
+    got = _warnings(tmp_path, _content([finding], geometric_um=900.0))
+    assert got[0] == finding["message"] and got[1].startswith("geometric: held-out")
     assert _warnings(tmp_path, _content([])) == ["MLS-SVR skipped"]
 
 

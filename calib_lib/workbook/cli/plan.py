@@ -66,7 +66,7 @@ def _iso9283_evaluate(args) -> None:
         )
     for note in step.result.notes():
         print(f"note: {note}")
-    for warning in step.result.warnings():
+    for warning in step.warnings():
         print(f"warning: {warning}", file=sys.stderr)
     print(f"-> {args.out}/iso9283.csv, iso9283.md, iso9283.png")
 

@@ -5,14 +5,19 @@ calibration and, with a calibrated model, after.
 ``evaluate_into`` is ``calib iso9283 evaluate``: the step into its own folder,
 staged and published as a whole (kind ``EVALUATION_KIND``: it replaces only an
 earlier evaluation) and apart from the dataset and the model (``check_apart``).
+``IsoStep.warnings``: AP after calibration above AP before at every pose, and a
+registered model's (calib register's) residual far above its own fit residual
+(``registration.stored_warning``), which calib iso9283 evaluate prints on stderr.
 """
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
+from pathlib import Path
 
 from calib_lib import io
-from calib_lib.calibrate import models
+from calib_lib.calibrate import models, registration
 from calib_lib.errors import DatasetError
 from calib_lib.evaluate.iso9283 import Iso9283Result, evaluate_iso9283, iso_test
 from calib_lib.files import check_apart, staged_folder, write_text
@@ -32,6 +37,11 @@ class IsoStep:
     result: Iso9283Result
     figure: object
     model: str  # the calibrated model's file name, or "" (before calibration only)
+    registration: tuple[str, ...] = ()  # a registered model's residual warning
+
+    def warnings(self) -> list[str]:
+        """The result's (AP after above before), then the registered model's residual one."""
+        return [*self.result.warnings(), *self.registration]
 
 
 def load_model(path, dataset: io.Dataset):
@@ -64,7 +74,9 @@ def iso9283(data: io.Dataset, folder: RunFolder, model: str = "") -> IsoStep:
         **identity(data, folder),
         iso9283=result.table.to_dict(orient="records"),
     )
-    return IsoStep(data, result, figure, model and str(model).rsplit("/", 1)[-1])
+    registered = json.loads(Path(model).read_text()).get("registration") if model else None
+    name = model and str(model).rsplit("/", 1)[-1]
+    return IsoStep(data, result, figure, name, tuple(registration.stored_warning(registered)))
 
 
 def evaluate_into(dataset_folder, out, model=None) -> IsoStep:

@@ -19,7 +19,7 @@ from session_data import (
     truth,
 )
 
-from calib_lib.calibrate import compensation, models, selection
+from calib_lib.calibrate import compensation, models, registration, selection
 from calib_lib.calibrate.models.auto import AutoModel
 from calib_lib.calibrate.registration import WARN_RATIO, apply, register
 from calib_lib.errors import DatasetError
@@ -185,6 +185,9 @@ def test_a_changed_tool_is_warned_about(sessions, fitted):
     assert report.ratio > WARN_RATIO
     (line,) = report.warnings()
     assert "the robot, the tool or the mounting changed: recalibrate" in line
+    # the model file's registration entry says the same (calib iso9283 evaluate reads it)
+    assert registration.stored_warning(report.to_dict()) == [line.removeprefix("warning: ")]
+    assert registration.stored_warning(None) == []
 
 
 def test_the_residual_per_coordinate_is_that_of_the_noise_on_average():

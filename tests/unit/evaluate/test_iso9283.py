@@ -1,5 +1,6 @@
 """ISO 9283 pose accuracy and repeatability: statistics, test plan, program, simulation."""
 
+import json
 import math
 import re
 
@@ -267,6 +268,26 @@ def test_a_model_of_another_tracker_frame_is_flagged_on_stderr_and_in_the_report
     args[4] = str(simulated / "geometric.json")
     assert cli.main(args[:-1] + [str(tmp_path / "right")]) == 0
     assert capsys.readouterr().err == ""
+
+
+def test_a_registered_model_with_a_residual_far_above_its_own_is_warned_about(
+    simulated, tmp_path, capsys
+):
+    """The registration entry of a model file (calib register's) with a session residual of
+    15 x the model's own: calib iso9283 evaluate repeats its warning on stderr (issue 29)."""
+    spec = json.loads((simulated / "geometric.json").read_text())
+    spec["registration"] = {"dataset": "B/poses.csv", "sigma_um": 300.0}
+    spec["registration"]["reference_sigma_um"] = 20.0
+    path = tmp_path / "registered.json"
+    path.write_text(json.dumps(spec))
+    args = ["iso9283", "evaluate", str(simulated / "sim-iso9283-seed0"), "--model", str(path)]
+    assert cli.main([*args, "--out", str(tmp_path / "eval")]) == 0
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line == (
+        "warning: B/poses.csv: the registered poses' residual (300.0 um per coordinate) is "
+        "15.0 x the model's own fit residual (20.0 um): the robot, the tool or the mounting "
+        "changed: recalibrate"
+    )
 
 
 def test_evaluate_rejects_a_dataset_without_pose_cycle(simulated, tmp_path, capsys):
