@@ -127,9 +127,8 @@ def summarise(folder: RunFolder, samples: StaticSamples, robot, fitting_rows) ->
 
 
 def warnings(folder: RunFolder, content: dict, rows: list[ModelRow], train, robot) -> list[str]:
-    """The summary's warnings, as plain text: the plausibility findings first."""
-    found = [str(finding["message"]) for finding in content.get("plausibility") or []]
-    found += after_above_before(content)
+    """The summary's warnings, as plain text: ``first_warnings``, then the rest."""
+    found = first_warnings(content)
     skipped = (content.get("hyperparameters") or {}).get("skipped")
     if skipped:
         found.append(str(skipped))
@@ -161,6 +160,13 @@ def warnings(folder: RunFolder, content: dict, rows: list[ModelRow], train, robo
                 "the models extrapolate there."
             )
     return found
+
+
+def first_warnings(content: dict) -> list[str]:
+    """The warnings that matter most, of a metrics.json: its plausibility findings' messages,
+    then ``after_above_before`` (``calib run`` prints them on stderr)."""
+    found = [str(finding["message"]) for finding in content.get("plausibility") or []]
+    return found + after_above_before(content)
 
 
 def after_above_before(content: dict) -> list[str]:

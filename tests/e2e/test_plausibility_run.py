@@ -1,5 +1,6 @@
 """A run on a dataset whose declared tool offset is 15 mm off (issue 30): metrics.json
-carries the finding and the report's summary names the tool and the fitted value first."""
+carries the finding, the report's summary names the tool and the fitted value first, and
+calib run prints it on stderr."""
 
 import re
 
@@ -23,7 +24,7 @@ def test_a_tool_offset_15_mm_off_is_the_first_warning_of_the_report(tmp_path, ca
     spec |= {"poses": {"file": "poses.csv", "angle_unit": "rad", "length_unit": "mm"}}
     io.write_dataset_yaml(folder, spec)
     assert main(["run", str(folder), *QUICK, "--out", str(tmp_path / "out")]) == 0
-    capsys.readouterr()
+    console = capsys.readouterr().err.splitlines()
     run = tmp_path / "out" / "tool-off"
     (finding,) = metrics_file.read(run / "metrics.json")["plausibility"]
     assert finding["kind"] == "tool_offset"
@@ -33,3 +34,4 @@ def test_a_tool_offset_15_mm_off_is_the_first_warning_of_the_report(tmp_path, ca
     first = re.search(r'<ul class="warnings"><li>(.*?)</li>', html).group(1)
     assert "tool offset fitted at (" in first and f"{1e3 * finding['fitted'][2]:.2f}" in first
     assert f"tool_offset_m: [{finding['fitted'][0]:.6f}," in first
+    assert console[0] == f"warning: {finding['message']}"  # calib run prints it too

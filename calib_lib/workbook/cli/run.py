@@ -12,10 +12,14 @@ from calib_lib.workbook.cli.options import add_settings, settings_of, the_out
 def _run_pipeline(dataset, args) -> None:
     from calib_lib.workbook import metrics_file, pipeline
     from calib_lib.workbook.folder import RunFolder
+    from calib_lib.workbook.summary_page import first_warnings
 
     folder = RunFolder(pipeline.run(dataset, args.out, settings_of(args), progress=True))
     print(f"report written to {folder.report}")
-    print(_headline(metrics_file.read(folder.metrics)))
+    metrics = metrics_file.read(folder.metrics)
+    print(_headline(metrics))
+    for line in first_warnings(metrics):
+        print(f"warning: {line}", file=sys.stderr)
 
 
 def _headline(metrics: dict) -> str:
