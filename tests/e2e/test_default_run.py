@@ -86,8 +86,9 @@ def test_default_run_equals_the_committed_expected_results(tmp_path, capfd, monk
     15; the sync's drift factor since issue 18: drift -0.0132 ppm for -0.0137, every
     other figure within 3e-6 relative, table3.csv unchanged; since issue 28 the
     held-out figures of 10 group folds, not one fold per waypoint of its 38; since issue
-    30 an empty ``plausibility``: no implausible fitted value), to 1e-9 relative. The folds run on 2 worker processes (``calib_lib.parallel``); the
-    expected copy was made in one."""
+    30 an empty ``plausibility``: no implausible fitted value), to 1e-9 relative. The
+    folds run on 2 worker processes (``calib_lib.parallel``); the expected copy was made
+    in one."""
     from calib_lib.workbook.cli import main
 
     monkeypatch.setenv("CALIB_WORKERS", "2")
