@@ -27,7 +27,7 @@ of the geometric and the hybrid model is one line naming both).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -94,7 +94,7 @@ def findings(model, label: str | None = None) -> list[Finding]:
     found = []
     tool = [n for n in TOOL_NAMES if n in flagged]
     if tool:
-        found.append(_tool(label, geo, nominal))
+        found.append(_tool(label, geo))
     _, translation = geo.base_transform()
     if np.linalg.norm(translation) > plausibility.MAX_BASE_DISTANCE_M:
         found.append(_base(label, translation))
@@ -118,8 +118,7 @@ def merge(by_model: dict[str, list[Finding]]) -> list[Finding]:
         for f in found:
             key = (f.kind, f.parameters)
             if key in merged:
-                first = merged[key]
-                merged[key] = Finding(**(vars(first) | {"models": first.models + f.models}))
+                merged[key] = replace(merged[key], models=merged[key].models + f.models)
             else:
                 merged[key] = f
     return sorted(merged.values(), key=lambda f: KINDS.index(f.kind))
@@ -129,11 +128,8 @@ def _mm(values) -> str:
     return "(" + ", ".join(f"{1e3 * v:.2f}" for v in values) + ") mm"
 
 
-def _tool(label: str, geo, nominal) -> Finding:
-    fitted, declared = (
-        geo.chain[-3:],
-        nominal[geo.measurement.n_chain - 3 : geo.measurement.n_chain],
-    )
+def _tool(label: str, geo) -> Finding:
+    fitted, declared = geo.chain[-3:], np.asarray(geo.robot.tool, dtype=float)
     copy = ", ".join(f"{v:.6f}" for v in fitted)
     return Finding(
         "tool_offset",
@@ -144,8 +140,8 @@ def _tool(label: str, geo, nominal) -> Finding:
         "m",
         f"tool offset fitted at {_mm(fitted)}, declared {_mm(declared)} (change "
         f"{_mm(fitted - declared)}, over {plausibility.MAX_LENGTH_CHANGE_M * 1e3:g} mm)",
-        "the tool offset in dataset.yaml (tool_offset_m) is likely wrong, and the nominal "
-        "and every error of the uncalibrated robot carry it",
+        "the tool offset in dataset.yaml (tool_offset_m) is likely wrong (the nominal "
+        "model's errors include it)",
         f"put tool_offset_m: [{copy}] (the fitted tool point, m, flange frame) in "
         "dataset.yaml, or measure the tool again, and run again",
     )
