@@ -29,10 +29,10 @@ errors), the joint axes times d q_arm / d parameter
 Jacobian). Lengths, the tool
 point, the thermal growth and the base translation do not turn the probe.
 
-Weights: a position residual counts in units of its sample's sigma_pos (m),
-an orientation residual in units of sigma_rot (rad): the samples' channels
-where measured (or filled from dataset.yaml), else ``DEFAULT_SIGMA_POS`` and
-``DEFAULT_SIGMA_ROT``.
+Weights: a position residual counts in units of its sample's sigma_pos (m;
+per axis x, y, z when the samples carry sigma_xyz), an orientation residual
+in units of sigma_rot (rad): the samples' channels where measured (or filled
+from dataset.yaml), else ``DEFAULT_SIGMA_POS`` and ``DEFAULT_SIGMA_ROT``.
 """
 
 from __future__ import annotations
@@ -67,9 +67,12 @@ def measured_rotations(samples: StaticSamples) -> np.ndarray | None:
 
 
 def sigmas(samples: StaticSamples) -> tuple[np.ndarray, np.ndarray]:
-    """(sigma_pos (N,) m, sigma_rot (N,) rad) of the samples, the defaults where absent."""
+    """(sigma_pos (N,) or per axis (N, 3) m, sigma_rot (N,) rad) of the samples, the
+    defaults where absent (the per-axis sigma_xyz before sigma_pos)."""
     n = len(samples)
     pos, rot = samples.channels.sigma_pos, samples.channels.sigma_rot
+    if samples.channels.sigma_xyz is not None:
+        pos = samples.channels.sigma_xyz
     return (
         np.full(n, DEFAULT_SIGMA_POS) if pos is None else np.asarray(pos, dtype=float),
         np.full(n, DEFAULT_SIGMA_ROT) if rot is None else np.asarray(rot, dtype=float),

@@ -1,10 +1,13 @@
 """The residual vector and Jacobian that a geometric fit minimises.
 
 Positions only (no measured orientation): the x, y, z residuals
-predicted - measured (m) of every sample, unweighted, as (3N,).
+predicted - measured (m) of every sample, unweighted, as (3N,); when the
+samples carry per-axis uncertainties (``sigma_x_mm, sigma_y_mm, sigma_z_mm``,
+``Channels.sigma_xyz``) each divided by its axis's sigma (weighted least
+squares, weights 1 / sigma), dimensionless.
 
 Full pose (a 6-DoF probe): per sample, the position residuals divided by
-its sigma_pos, then the orientation residuals of
+its sigma_pos (per axis when the samples carry sigma_xyz), then the orientation residuals of
 ``calib_lib.calibrate.orientation`` divided by its sigma_rot, as (6N,)
 dimensionless numbers; with the right sigmas their variance is 1, and the
 residual sigma of the fit is the factor by which the stated uncertainties
@@ -40,7 +43,9 @@ class Residuals:
     Attributes:
         measured: probe rotations (N, 3, 3) in the tracker frame, or None
             (positions only, unweighted).
-        sigma_pos, sigma_rot: (N,) 1-sigma per axis (m, rad) of a full-pose fit.
+        sigma_pos: (N,) 1-sigma per axis of a full-pose fit, or (N, 3) along x, y, z
+            (m; the positions are divided by it), or None (positions unweighted).
+        sigma_rot: (N,) 1-sigma per axis (rad) of a full-pose fit.
         temperature (N,) deg C, time (N,) s: the samples' conditions, or None
             (the model's reference conditions).
     """
@@ -67,10 +72,12 @@ class Residuals:
                 samples.path,
                 "orientation=True: the samples carry no probe orientation (columns qw, qx, qy, qz)",
             )
+        axes = samples.channels.sigma_xyz
         problem = cls(
             model=model,
             q=samples.q,
             xyz=samples.xyz,
+            sigma_pos=None if axes is None else np.asarray(axes, dtype=float),
             temperature=samples.channels.temperature,
             time=samples.time,
         )
@@ -100,10 +107,14 @@ class Residuals:
             picked[name] = None if values is None else values[index]
         return replace(self, **picked)
 
+    def _position_sigmas(self) -> np.ndarray:
+        """sigma_pos as (N, 1) or (N, 3) m, to divide position residuals (N, 3) by."""
+        return self.sigma_pos[:, None] if self.sigma_pos.ndim == 1 else self.sigma_pos
+
     def positions(self, x) -> np.ndarray:
-        """Position residuals (N, 3): m, or in units of sigma_pos for a full pose."""
+        """Position residuals (N, 3): m, or in units of sigma_pos when it is set."""
         residual = self.model.predict(self.q, x, self.temperature, self.time) - self.xyz
-        return residual / self.sigma_pos[:, None] if self.full_pose else residual
+        return residual if self.sigma_pos is None else residual / self._position_sigmas()
 
     def per_sample(self, x) -> np.ndarray:
         """Residuals (N, 3) or (N, 6): a sample's position, then its orientation."""
@@ -116,12 +127,12 @@ class Residuals:
     def sample_jacobian(self, x) -> np.ndarray:
         """d per_sample / d x, (N, 3 or 6, P)."""
         jac = self.model.jacobian(self.q, x, self.temperature, self.time)
+        if self.sigma_pos is not None:
+            jac = jac / self._position_sigmas()[:, :, None]
         if not self.full_pose:
             return jac
         turns = orientation.residual_jacobian(self.model, self.q, x, self.measured, self.time)
-        return np.concatenate(
-            [jac / self.sigma_pos[:, None, None], turns / self.sigma_rot[:, None, None]], axis=1
-        )
+        return np.concatenate([jac, turns / self.sigma_rot[:, None, None]], axis=1)
 
     def vector(self, x) -> np.ndarray:
         """The residual vector (3N,) or (6N,), sample after sample."""

@@ -5,10 +5,15 @@
 - ``qw, qx, qy, qz``: the measured orientation of a 6-DoF probe (Leica T-Mac,
   T-Frame) as a unit quaternion in the tracker frame, scalar first;
 - ``sigma_pos_mm``, ``sigma_rot_deg``: the 1-sigma uncertainty of the
-  sample's position (per axis, mm) and orientation (per axis, degrees).
+  sample's position (per axis, mm) and orientation (per axis, degrees);
+- ``sigma_x_mm, sigma_y_mm, sigma_z_mm``: the 1-sigma uncertainty of the
+  position along each tracker axis (mm, any positive finite value; a tracker
+  export's std_x, std_y, std_z), which weighs every fit's x, y, z residuals.
 
 Every channel is optional and comes whole (all four quaternion columns or
-none). ``read_channels`` returns them in SI units (degrees Celsius, rad, m);
+none, all three per-axis sigmas or none). The orientation may also be
+written as euler angles or a rotation vector (``calib_lib.io.orientation_forms``,
+declared in dataset.yaml); it is read as quaternions. ``read_channels`` returns them in SI units (degrees Celsius, rad, m);
 ``channel_columns`` turns them back into file columns; ``with_default_sigmas``
 fills absent uncertainties with dataset.yaml's defaults.
 """
@@ -20,42 +25,94 @@ from dataclasses import replace
 import numpy as np
 
 from calib_lib.errors import DatasetError
+from calib_lib.io.orientation_forms import QUATERNION_FORM, OrientationForm, quaternions
 from calib_lib.io.records import Channels, frozen_array
 from calib_lib.io.table import Table
 
 QUATERNION = ("qw", "qx", "qy", "qz")
+SIGMA_XYZ = ("sigma_x_mm", "sigma_y_mm", "sigma_z_mm")
 TEMPERATURE_RANGE_C = (-50.0, 150.0)
 QUATERNION_NORM_TOL = 1e-3  # |norm - 1| allowed in a file (rounded exports), then normalised
 MAX_SIGMA_POS_MM = 10.0
 MAX_SIGMA_ROT_DEG = 10.0
 
 
-def read_channels(table: Table) -> Channels:
-    """The optional channels of a table; DatasetError naming the file, line and column."""
-    has = set(table.columns).__contains__
-    present = [name for name in QUATERNION if has(name)]
-    if present and len(present) != 4:
-        missing = [name for name in QUATERNION if not has(name)]
-        raise DatasetError(
-            table.path,
-            f"orientation columns {', '.join(present)} need {', '.join(missing)} too "
-            "(a unit quaternion qw, qx, qy, qz)",
-        )
+def read_channels(table: Table, form: OrientationForm = QUATERNION_FORM) -> Channels:
+    """The optional channels of a table, the orientation written in ``form``;
+    DatasetError naming the file, line and column."""
+    orientation = _orientation(table, form)
     temperature = _bounded(table, "temperature_c", *TEMPERATURE_RANGE_C, "deg C")
     sigma_pos = _bounded(table, "sigma_pos_mm", 0.0, MAX_SIGMA_POS_MM, "mm", positive=True)
     sigma_rot = _bounded(table, "sigma_rot_deg", 0.0, MAX_SIGMA_ROT_DEG, "deg", positive=True)
+    sigma_xyz = _sigma_xyz(table)
     return Channels(
         temperature,
-        _quaternions(table) if present else None,
+        orientation,
         None if sigma_pos is None else frozen_array(sigma_pos * 1e-3),
         None if sigma_rot is None else frozen_array(np.radians(sigma_rot)),
+        None if sigma_xyz is None else frozen_array(sigma_xyz * 1e-3),
     )
 
 
+def _complete(table: Table, names, what: str) -> bool:
+    """Whether the table has all of ``names`` (False: none); DatasetError for some."""
+    present = [name for name in names if name in table.columns]
+    if present and len(present) != len(names):
+        missing = [name for name in names if name not in table.columns]
+        raise DatasetError(
+            table.path,
+            f"{what} columns {', '.join(present)} need {', '.join(missing)} too "
+            f"({', '.join(names)} come together)",
+        )
+    return bool(present)
+
+
+def _orientation(table: Table, form: OrientationForm) -> np.ndarray | None:
+    """Unit quaternions (N, 4) of the table's orientation columns in ``form``, or None."""
+    if form.form == "quaternion":
+        return _quaternions(table) if _complete(table, QUATERNION, "orientation") else None
+    if any(name in table.columns for name in QUATERNION):
+        raise DatasetError(
+            table.path,
+            f"columns qw, qx, qy, qz, but dataset.yaml declares orientation form {form.form} "
+            f"(columns {', '.join(form.columns)}); keep one",
+        )
+    if not _complete(table, form.columns, f"orientation ({form.form})"):
+        raise DatasetError(
+            table.path,
+            f"dataset.yaml declares orientation form {form.form}: missing columns "
+            f"{', '.join(form.columns)}",
+        )
+    angles = np.stack([table.numeric(name) for name in form.columns], axis=1)
+    return frozen_array(quaternions(form, angles))
+
+
+def _sigma_xyz(table: Table) -> np.ndarray | None:
+    """Per-axis sigmas (N, 3) in mm of columns sigma_x_mm, sigma_y_mm, sigma_z_mm, or None."""
+    if not _complete(table, SIGMA_XYZ, "uncertainty"):
+        return None
+    values = np.stack([table.numeric(name) for name in SIGMA_XYZ], axis=1)
+    bad = np.argwhere(values <= 0)
+    if bad.size:
+        row, axis = bad[0]
+        raise DatasetError(
+            table.path,
+            f"{table.where(row, SIGMA_XYZ[axis])}: {values[row, axis]:g} mm is not a 1-sigma "
+            "uncertainty (a number above 0)",
+        )
+    return values
+
+
 def channel_columns(path, channels: Channels, n: int) -> dict[str, np.ndarray]:
-    """File columns of the channels present (temperature_c, qw..qz, sigma_pos_mm, sigma_rot_deg)."""
+    """File columns of the channels present (temperature_c, qw..qz, the sigmas)."""
     out = {}
-    widths = {"temperature": (n,), "orientation": (n, 4), "sigma_pos": (n,), "sigma_rot": (n,)}
+    widths = {
+        "temperature": (n,),
+        "orientation": (n, 4),
+        "sigma_pos": (n,),
+        "sigma_rot": (n,),
+        "sigma_xyz": (n, 3),
+    }
     for name, values in channels.as_dict().items():
         if values is None:
             continue
@@ -70,6 +127,8 @@ def channel_columns(path, channels: Channels, n: int) -> dict[str, np.ndarray]:
             out["temperature_c"] = values
         elif name == "sigma_pos":
             out["sigma_pos_mm"] = values * 1e3
+        elif name == "sigma_xyz":
+            out |= dict(zip(SIGMA_XYZ, values.T * 1e3, strict=True))
         else:
             out["sigma_rot_deg"] = np.degrees(values)
     return out

@@ -24,6 +24,7 @@ from calib_lib.errors import DatasetError
 from calib_lib.files import name_problem, write_text
 from calib_lib.io.channels import MAX_SIGMA_POS_MM, MAX_SIGMA_ROT_DEG, with_default_sigmas
 from calib_lib.io.jacobi import read_jacobi
+from calib_lib.io.orientation_forms import form_of
 from calib_lib.io.poses import read_poses
 from calib_lib.io.records import Dataset
 from calib_lib.io.streams import JOINT_FORMATS, TRACKER_FORMATS, read_joints, read_tracker
@@ -50,7 +51,7 @@ SIGMA_KEYS = {"sigma_pos_mm": MAX_SIGMA_POS_MM, "sigma_rot_deg": MAX_SIGMA_ROT_D
 FILE_KEYS = {
     "joints": ("file", "format", "angle_unit", "topic"),
     "tracker": ("file", "format", "length_unit", *SIGMA_KEYS),
-    "poses": ("file", "format", "angle_unit", "length_unit", *SIGMA_KEYS),
+    "poses": ("file", "format", "angle_unit", "length_unit", *SIGMA_KEYS, "orientation"),
 }
 POSE_READERS = {"csv": read_poses, "jacobi": read_jacobi}
 FORMATS = {"joints": JOINT_FORMATS, "tracker": TRACKER_FORMATS, "poses": tuple(POSE_READERS)}
@@ -94,9 +95,14 @@ def load_dataset(folder) -> Dataset:
         )
     else:
         entry = spec["poses"]
+        form = {"orientation": form_of(yaml_path, entry.get("orientation"))}
         poses = data["poses"] = _with_sigmas(
             POSE_READERS[entry.get("format", "csv")](
-                files["poses"], entry["angle_unit"], entry["length_unit"], robot.n_joints
+                files["poses"],
+                entry["angle_unit"],
+                entry["length_unit"],
+                robot.n_joints,
+                **(form if "orientation" in entry else {}),
             ),
             entry,
         )
@@ -201,6 +207,10 @@ def _check_file_entry(path: Path, key: str, entry) -> None:
         raise DatasetError(path, f"{key}: missing key 'file'")
     fmt = entry.get("format", "csv")
     _one_of(path, f"{key}.format", fmt, FORMATS[key])
+    if "orientation" in entry:
+        if fmt != "csv":
+            raise DatasetError(path, f"{key}.orientation applies to the csv format, not {fmt}")
+        form_of(path, entry["orientation"], f"{key}.orientation")
     if "topic" in entry and not fmt.startswith("rosbag"):
         raise DatasetError(path, f"{key}.topic applies to rosbag formats, not {fmt}")
     if "angle_unit" in FILE_KEYS[key]:

@@ -1,6 +1,7 @@
 """Static poses: CSV with ``q1..q6,x,y,z`` and optional ``group``, ``split``, ``time``,
 ``pose`` and ``cycle``, and the optional channels of ``calib_lib.io.channels``
-(``temperature_c``, a 6-DoF probe's ``qw,qx,qy,qz``, ``sigma_pos_mm``, ``sigma_rot_deg``).
+(``temperature_c``, a 6-DoF probe's ``qw,qx,qy,qz`` or the orientation form of
+dataset.yaml, ``sigma_pos_mm``, ``sigma_rot_deg``, ``sigma_x_mm,sigma_y_mm,sigma_z_mm``).
 
 Angles in the declared angle_unit, positions in the declared length_unit,
 ``group`` an integer (e.g. the waypoint), ``split`` ``train`` or ``test``,
@@ -23,6 +24,7 @@ from calib_lib.errors import DatasetError
 from calib_lib.files import write_text
 from calib_lib.io.channels import channel_columns, read_channels
 from calib_lib.io.csv_streams import XYZ, columns_array, frame_text, locators
+from calib_lib.io.orientation_forms import QUATERNION_FORM, OrientationForm
 from calib_lib.io.records import NO_CHANNELS, Channels, StaticSamples, frozen_array
 from calib_lib.io.table import (
     Table,
@@ -38,9 +40,14 @@ POSE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,39}")
 
 
 def read_poses(
-    path, angle_unit: str = "rad", length_unit: str = "mm", n_joints: int = 6
+    path,
+    angle_unit: str = "rad",
+    length_unit: str = "mm",
+    n_joints: int = 6,
+    orientation: OrientationForm = QUATERNION_FORM,
 ) -> StaticSamples:
-    """Static samples q (N, n) rad, xyz (N, 3) m, group, optional split, time.
+    """Static samples q (N, n) rad, xyz (N, 3) m, group, optional split, time; a probe's
+    orientation in the columns of ``orientation`` (``calib_lib.io.orientation_forms``).
 
     Without a group column the ``pose`` column is the group (poses numbered
     in the order they first appear), without either each row is its own
@@ -71,7 +78,7 @@ def read_poses(
         _splits(table) if has("split") else None,
         frozen_array(table.numeric("time")) if has("time") else None,
         table.path,
-        read_channels(table),
+        read_channels(table, orientation),
     )
 
 

@@ -23,13 +23,15 @@ class Channels:
 
     temperature (N,) degrees Celsius; orientation (N, 4) unit quaternions
     (w, x, y, z) of a 6-DoF probe in the tracker frame; sigma_pos (N,) m and
-    sigma_rot (N,) rad: 1-sigma per axis of position and orientation.
+    sigma_rot (N,) rad: 1-sigma per axis of position and orientation; sigma_xyz
+    (N, 3) m: 1-sigma of the position along the tracker's x, y and z axes.
     """
 
     temperature: np.ndarray | None = None
     orientation: np.ndarray | None = None
     sigma_pos: np.ndarray | None = None
     sigma_rot: np.ndarray | None = None
+    sigma_xyz: np.ndarray | None = None
 
     def as_dict(self) -> dict:
         return {
@@ -37,6 +39,7 @@ class Channels:
             "orientation": self.orientation,
             "sigma_pos": self.sigma_pos,
             "sigma_rot": self.sigma_rot,
+            "sigma_xyz": self.sigma_xyz,
         }
 
     def subset(self, index) -> Channels:

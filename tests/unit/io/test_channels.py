@@ -23,6 +23,7 @@ def test_poses_round_trip_every_channel(tmp_path, rng):
         orientation=_unit_quaternions(rng, n),
         sigma_pos=np.full(n, 15e-6),
         sigma_rot=np.full(n, np.radians(0.01)),
+        sigma_xyz=rng.uniform(5e-6, 50e-6, (n, 3)),
     )
     q, xyz = rng.uniform(-3, 3, (n, 6)), rng.uniform(-1, 1, (n, 3))
     path = io.write_poses(tmp_path / "poses.csv", q, xyz, channels=channels)
@@ -35,6 +36,9 @@ def test_poses_round_trip_every_channel(tmp_path, rng):
         "qz",
         "sigma_pos_mm",
         "sigma_rot_deg",
+        "sigma_x_mm",
+        "sigma_y_mm",
+        "sigma_z_mm",
     ]
     back = io.read_poses(path, "rad", "mm").channels
     for name, values in channels.as_dict().items():
@@ -67,6 +71,14 @@ def _poses_file(tmp_path, extra_header, extra_cells):
         ("temperature_c", lambda i: "nan", "line 2"),
         ("sigma_pos_mm", lambda i: "0", "line 2.*above 0"),
         ("sigma_rot_deg", lambda i: "-1", "line 2.*above 0"),
+        ("sigma_x_mm,sigma_y_mm", lambda i: "0.01,0.01", "need sigma_z_mm too"),
+        (
+            "sigma_x_mm,sigma_y_mm,sigma_z_mm",
+            lambda i: "0.01,0.01,0" if i == 1 else "0.01,0.01,0.02",
+            r"line 3, column 'sigma_z_mm': 0 mm is not a 1-sigma uncertainty",
+        ),
+        ("sigma_x_mm,sigma_y_mm,sigma_z_mm", lambda i: "-0.01,1,1", "line 2, column 'sigma_x_mm'"),
+        ("sigma_x_mm,sigma_y_mm,sigma_z_mm", lambda i: "1,inf,1", "line 2, column 'sigma_y_mm'"),
     ],
 )
 def test_bad_channels_name_the_file_and_line(tmp_path, header, cells, message):
