@@ -27,7 +27,7 @@ import numpy as np
 from calib_lib.errors import DatasetError
 from calib_lib.io.orientation_forms import QUATERNION_FORM, OrientationForm, quaternions
 from calib_lib.io.records import Channels, frozen_array
-from calib_lib.io.table import Table
+from calib_lib.io.table import Table, check_units
 
 QUATERNION = ("qw", "qx", "qy", "qz")
 SIGMA_XYZ = ("sigma_x_mm", "sigma_y_mm", "sigma_z_mm")
@@ -83,6 +83,7 @@ def _orientation(table: Table, form: OrientationForm) -> np.ndarray | None:
             f"dataset.yaml declares orientation form {form.form}: missing columns "
             f"{', '.join(form.columns)}",
         )
+    check_units(table, form.columns, form.unit, "orientation.unit")
     angles = np.stack([table.numeric(name) for name in form.columns], axis=1)
     return frozen_array(quaternions(form, angles))
 

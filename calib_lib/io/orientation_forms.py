@@ -16,7 +16,8 @@ The probe's rotation R (probe frame to tracker frame) comes in one of three form
   columns ``rx, ry, rz``.
 
 ``columns`` (three names) renames the euler or rotvec columns, e.g. a tracker
-export's ``[Rx, Ry, Rz]``. In dataset.yaml::
+export's ``[Rx, Ry, Rz]`` (header names match case-insensitively, and a header
+may write the unit after the name, ``angle1 [deg]``). In dataset.yaml::
 
     orientation: {form: euler, sequence: xyz, axes: extrinsic, unit: deg}
 
@@ -32,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from calib_lib.errors import DatasetError
+from calib_lib.io.table import normalize_name
 from calib_lib.robot.geometry import matrix_quaternions, rotate, rotation_vector_matrices
 
 FORMS = ("quaternion", "euler", "rotvec")
@@ -76,8 +78,9 @@ def form_of(path, entry, where: str = "poses.orientation") -> OrientationForm:
     unknown = sorted(set(entry) - set(KEYS[form]), key=str)
     if unknown:
         raise DatasetError(
-            path, f"{where}: unknown key {unknown[0]!r} for form {form}; allowed: "
-            f"{', '.join(KEYS[form])}"
+            path,
+            f"{where}: unknown key {unknown[0]!r} for form {form}; allowed: "
+            f"{', '.join(KEYS[form])}",
         )
     if form == "quaternion":
         return QUATERNION_FORM
@@ -95,8 +98,11 @@ def form_of(path, entry, where: str = "poses.orientation") -> OrientationForm:
         or len(set(columns)) != 3
     ):
         raise DatasetError(path, f"{where}.columns: expected 3 different names, got {columns!r}")
+    columns = tuple(normalize_name(c) for c in columns)  # as the table's header names
+    if len(set(columns)) != 3:
+        raise DatasetError(path, f"{where}.columns: expected 3 different names, got {columns!r}")
     if form == "rotvec":
-        return OrientationForm(form, unit=unit, columns=tuple(columns))
+        return OrientationForm(form, unit=unit, columns=columns)
     sequence, axes = entry["sequence"], entry["axes"]
     if axes not in AXES:
         raise DatasetError(path, f"{where}.axes {axes!r} is not one of {', '.join(AXES)}")
@@ -109,7 +115,7 @@ def form_of(path, entry, where: str = "poses.orientation") -> OrientationForm:
             f"{where}.sequence {sequence!r}: expected three axes of x, y, z, neighbours "
             "different (e.g. xyz, zyx, zxz)",
         )
-    return OrientationForm(form, text, axes, unit, tuple(columns))
+    return OrientationForm(form, text, axes, unit, columns)
 
 
 def quaternions(form: OrientationForm, values) -> np.ndarray:
