@@ -13,7 +13,8 @@
 Every channel is optional and comes whole (all four quaternion columns or
 none, all three per-axis sigmas or none). The orientation may also be
 written as euler angles or a rotation vector (``calib_lib.io.orientation_forms``,
-declared in dataset.yaml); it is read as quaternions. ``read_channels`` returns them in SI units (degrees Celsius, rad, m);
+declared in dataset.yaml); it is read as quaternions. ``read_channels``
+returns them in SI units (degrees Celsius, rad, m);
 ``channel_columns`` turns them back into file columns; ``with_default_sigmas``
 fills absent uncertainties with dataset.yaml's defaults.
 """

@@ -125,7 +125,8 @@ def quaternions(form: OrientationForm, values) -> np.ndarray:
         return matrix_quaternions(rotation_vector_matrices(values))
     rotations = []
     for angles in values:
-        turns = [rotate(axis, angle)[:3, :3] for axis, angle in zip(form.sequence, angles)]
+        pairs = zip(form.sequence, angles, strict=True)
+        turns = [rotate(axis, angle)[:3, :3] for axis, angle in pairs]
         if form.axes == "extrinsic":  # fixed axes: each later turn applies on the left
             turns = turns[::-1]
         rotations.append(turns[0] @ turns[1] @ turns[2])
