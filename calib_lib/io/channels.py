@@ -8,7 +8,8 @@
   sample's position (per axis, mm) and orientation (per axis, degrees);
 - ``sigma_x_mm, sigma_y_mm, sigma_z_mm``: the 1-sigma uncertainty of the
   position along each tracker axis (mm, any positive finite value; a tracker
-  export's std_x, std_y, std_z), which weighs every fit's x, y, z residuals.
+  export's std_x, std_y, std_z), which weigh the x, y, z residuals of every
+  geometric fit (geometric, auto, the geometric stage of hybrid).
 
 Every channel is optional and comes whole (all four quaternion columns or
 none, all three per-axis sigmas or none). The orientation may also be
