@@ -33,14 +33,11 @@ from nbconvert import HTMLExporter
 
 from calib_lib import config, io
 from calib_lib.errors import DatasetError
-from calib_lib.evaluate import validation
 from calib_lib.evaluate.iso9283 import iso_test
 from calib_lib.files import check_apart, staged_folder, write_text
-from calib_lib.io.validate import check_spread
 from calib_lib.progress import PREFIX as PROGRESS_PREFIX
-from calib_lib.robot import kinematics
 from calib_lib.robot.robots import BUILTIN, load_robot
-from calib_lib.workbook import html_safety, mathml, metrics_file, provenance, summary_page
+from calib_lib.workbook import checking, html_safety, mathml, metrics_file, provenance, summary_page
 from calib_lib.workbook.folder import RunFolder
 from calib_lib.workbook.settings import DEFAULTS, RunSettings
 from calib_lib.workbook.steps import inputs
@@ -223,31 +220,13 @@ def preflight(dataset, folder: RunFolder, settings: RunSettings) -> int:
     spread in space, and that the held-out protocol's folds can be formed.
     Raises DatasetError naming the file at fault.
     """
-    needed = inputs.MIN_STATIC
     if dataset.kind == "timeseries":
-        source = dataset.tracker.path
         found = inputs.synchronised(dataset, folder, settings).counts["static"]
-        if found < needed:
-            raise DatasetError(
-                source,
-                f"found {found} static points (speed below {settings.threshold_mm_s} mm/s), "
-                f"{needed} are needed",
-            )
     else:
-        source = dataset.poses.path
-        if len(dataset.poses.q) < needed:
-            raise DatasetError(
-                source,
-                f"{len(dataset.poses.q)} static poses, fewer than the {needed} a calibration "
-                "needs; measure more poses",
-            )
+        found = len(dataset.poses.q)
+    checking.require_count(dataset, found, settings)
     samples = inputs.static_samples(dataset, folder, settings)[1]
-    check_spread(kinematics.fk(dataset.robot, samples.q), source)
-    protocol = inputs.protocol_of(dataset, samples, settings)
-    try:
-        validation.folds_for(samples, protocol, k=settings.cv, seed=settings.seed)
-    except ValueError as err:
-        raise DatasetError(source, f"held-out protocol {protocol!r}: {err}") from None
+    checking.require_calibratable(dataset, samples, settings)
     return len(samples)
 
 

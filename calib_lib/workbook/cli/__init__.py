@@ -1,7 +1,7 @@
 """The ``calib`` command: one subcommand per stage of the workbook.
 
 One module per command group (``run``: run, report, batch; ``fit``: fit,
-register, predict, compensate; ``sync``: sync, simulate, simulate-fleet; ``plan``: plan,
+register, predict, compensate; ``sync``: check, sync, simulate, simulate-fleet; ``plan``: plan,
 iso9283); a handler reads its arguments, makes one library call and prints
 that result's summary line. The run settings' options are generated from
 ``RunSettings`` (``options``).
@@ -96,6 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
         fit.add_register,
         fit.add_predict,
         fit.add_compensate,
+        sync.add_check,
         sync.add_sync,
         sync.add_simulate,
         plan.add_plan,

@@ -15,6 +15,7 @@ from dataclasses import Field, fields
 from calib_lib.workbook.settings import RunSettings
 
 GROUP = "run settings (RunSettings; notebook parameters of the same names)"
+CHECKED = ("protocol", "cv", "seed")  # calib check forms the held-out protocol's folds
 
 
 def flags(field: Field) -> list[str]:
@@ -26,11 +27,14 @@ def flags(field: Field) -> list[str]:
 
 def takes(command: str, field: Field) -> bool:
     """Whether ``command`` has the field's option: run, report and batch all of them, fit
-    those marked ``fit``, sync the synchronisation settings."""
+    those marked ``fit``, sync the synchronisation settings, check those and the held-out
+    protocol's (protocol, cv, seed)."""
     if command == "fit":
         return bool(field.metadata.get("fit"))
     if command == "sync":
         return "sync" in field.metadata
+    if command == "check":
+        return "sync" in field.metadata or field.name in CHECKED
     return True
 
 

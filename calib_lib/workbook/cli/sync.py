@@ -1,4 +1,5 @@
-"""calib sync, simulate and simulate-fleet: recordings, synchronised or simulated."""
+"""calib check, sync, simulate and simulate-fleet: datasets checked, recordings synchronised
+or simulated."""
 
 from __future__ import annotations
 
@@ -27,6 +28,21 @@ def add_sync(sub) -> None:
     p.add_argument("--out", required=True, help="output folder; writes OUT/<name>/")
     add_settings(p, "sync")
     p.set_defaults(func=_sync, outputs=the_out)
+
+
+def _check(args) -> None:
+    from calib_lib.workbook.checking import check_dataset
+
+    print(*check_dataset(args.dataset, settings_of(args)), sep="\n")
+
+
+def add_check(sub) -> None:
+    p = sub.add_parser(
+        "check", help="validate a dataset (recording or static) and say what it holds"
+    )
+    p.add_argument("dataset", help="dataset folder (or its dataset.yaml)")
+    add_settings(p, "check")
+    p.set_defaults(func=_check)
 
 
 def _simulate(args) -> None:
