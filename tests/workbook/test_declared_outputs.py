@@ -111,6 +111,7 @@ DECLARED = {
             inputs=("cell.script",),
         ),
     ],
+    "check": [],  # writes nothing: test_check_command holds its inputs' trees unchanged
     "sync": [Case(("sync", "{w}/DATA/raw/x", "--out", "OUT"), ("OUT/x/",), (), ("DATA/raw/x",))],
     "simulate": [
         Case(
