@@ -383,6 +383,24 @@ def build(root: Path) -> None:
         _cell(poses, 3, -1, "2.5"),
     )
     own_poses("nan-in-positions", r"poses\.csv: line 6, column 'x'.*NaN", _cell(poses, 5, 6, "nan"))
+    sigmas = [poses[0] + ",sigma_x_mm,sigma_y_mm,sigma_z_mm"]
+    sigmas += [f"{row},0.01,{0 if k == 3 else 0.02},0.05" for k, row in enumerate(poses[1:])]
+    own_poses(
+        "per-axis-sigma-not-positive",
+        r"poses\.csv: line 5, column 'sigma_y_mm': 0 mm is not a 1-sigma uncertainty",
+        sigmas,
+    )
+    euler = [poses[0] + ",angle1,angle2,angle3"] + [f"{row},10,20,30" for row in poses[1:]]
+    poses_entry = {"file": "poses.csv", "angle_unit": "rad", "length_unit": "mm"}
+    convention = {"form": "euler", "sequence": "xyz", "unit": "deg"}  # no axes
+    name = "orientation-convention-incomplete"
+    spec = _static_spec(name, poses=poses_entry | {"orientation": convention})
+    case(
+        name,
+        r"dataset\.yaml: poses\.orientation: form euler needs key 'axes'",
+        spec,
+        {"poses.csv": euler},
+    )
     _hostile_cases(
         case, own_joints, own_tracker, own_poses, own_yaml, own_robot, joints, tracker, poses
     )

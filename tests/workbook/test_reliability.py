@@ -23,7 +23,7 @@ from calib_lib.workbook.settings import RunSettings
 
 BAD = Path(__file__).parents[1] / "data" / "bad"
 CASES = sorted(p.name for p in BAD.iterdir() if p.is_dir() and not p.name.startswith("_"))
-CORPUS_SIZE = 52  # docs/reliability.md
+CORPUS_SIZE = 54  # docs/reliability.md
 # a case expected to succeed is a whole calib run: an end-to-end test (make test-fast skips it)
 RUNS = [c for c in CASES if (BAD / c / "expected_error.txt").read_text().strip() == "ok"]
 
