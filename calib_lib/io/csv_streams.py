@@ -17,6 +17,7 @@ import numpy as np
 
 from calib_lib.files import write_text
 from calib_lib.io.channels import channel_columns, read_channels
+from calib_lib.io.orientation_forms import QUATERNION_FORM, OrientationForm
 from calib_lib.io.records import NO_CHANNELS, Channels, JointStream, TrackerStream
 from calib_lib.io.table import Table, check_units, numbered_columns, read_table, require_columns
 from calib_lib.io.validate import (
@@ -54,11 +55,13 @@ def read_joints_csv(path: Path, angle_unit: str, n_joints: int) -> JointStream:
     )
 
 
-def read_tracker_csv(path: Path, length_unit: str) -> TrackerStream:
+def read_tracker_csv(
+    path: Path, length_unit: str, orientation: OrientationForm = QUATERNION_FORM
+) -> TrackerStream:
     """Tracker positions from a ``time,x,y,z`` CSV, in length_unit, -> s and m.
 
-    The optional channels of ``calib_lib.io.channels`` (temperature_c, qw..qz,
-    sigma_pos_mm, sigma_rot_deg) are read with them.
+    The optional channels of ``calib_lib.io.channels`` (temperature_c, the
+    probe orientation in the form ``orientation``, the sigmas) are read with them.
     """
     table = read_table(path, delimiter=",")
     require_columns(table, ["time", *XYZ])
@@ -71,7 +74,7 @@ def read_tracker_csv(path: Path, length_unit: str) -> TrackerStream:
         columns_array(table, XYZ),
         length_unit,
         row,
-        channels=read_channels(table),
+        channels=read_channels(table, orientation),
     )
 
 

@@ -50,7 +50,7 @@ TOP_KEYS = (
 SIGMA_KEYS = {"sigma_pos_mm": MAX_SIGMA_POS_MM, "sigma_rot_deg": MAX_SIGMA_ROT_DEG}
 FILE_KEYS = {
     "joints": ("file", "format", "angle_unit", "topic"),
-    "tracker": ("file", "format", "length_unit", *SIGMA_KEYS),
+    "tracker": ("file", "format", "length_unit", *SIGMA_KEYS, "orientation"),
     "poses": ("file", "format", "angle_unit", "length_unit", *SIGMA_KEYS, "orientation"),
 }
 POSE_READERS = {"csv": read_poses, "jacobi": read_jacobi}
@@ -88,21 +88,26 @@ def load_dataset(folder) -> Dataset:
         )
         entry = spec["tracker"]
         tracker = data["tracker"] = _with_sigmas(
-            read_tracker(files["tracker"], entry.get("format", "csv"), entry["length_unit"]), entry
+            read_tracker(
+                files["tracker"],
+                entry.get("format", "csv"),
+                entry["length_unit"],
+                **_orientation(yaml_path, entry, "tracker"),
+            ),
+            entry,
         )
         check_units(
             files["tracker"], robot, joints.q, tracker.xyz, entry["length_unit"], paired=False
         )
     else:
         entry = spec["poses"]
-        form = {"orientation": form_of(yaml_path, entry.get("orientation"))}
         poses = data["poses"] = _with_sigmas(
             POSE_READERS[entry.get("format", "csv")](
                 files["poses"],
                 entry["angle_unit"],
                 entry["length_unit"],
                 robot.n_joints,
-                **(form if "orientation" in entry else {}),
+                **_orientation(yaml_path, entry, "poses"),
             ),
             entry,
         )
@@ -243,6 +248,14 @@ def _with_sigmas(record, entry: dict):
         record.channels, len(record.xyz), entry.get("sigma_pos_mm"), entry.get("sigma_rot_deg")
     )
     return replace(record, channels=channels)
+
+
+def _orientation(yaml_path: Path, entry: dict, key: str) -> dict:
+    """The reader's ``orientation`` keyword for a file entry that declares one, else none
+    (a jacobi or sa reader takes none; the spec check refused the key for them)."""
+    if "orientation" not in entry:
+        return {}
+    return {"orientation": form_of(yaml_path, entry["orientation"], f"{key}.orientation")}
 
 
 def _robot(yaml_path: Path, spec: dict) -> tuple[Robot, Path | None]:

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from calib_lib.errors import DatasetError
 from calib_lib.io import csv_streams, rosbag, rtde, spatial_analyzer
+from calib_lib.io.orientation_forms import QUATERNION_FORM, OrientationForm
 from calib_lib.io.records import NO_CHANNELS, Channels, JointStream, TrackerStream
 from calib_lib.robot.robots import UR_JOINT_NAMES
 
@@ -50,12 +51,15 @@ def read_joints(
     return rosbag.read_bag(path, names, topic, BAG_VERSIONS[fmt])
 
 
-def read_tracker(path, fmt: str = "csv", length_unit: str = "mm") -> TrackerStream:
-    """Tracker stream t (N,) s (tracker clock), xyz (N, 3) m from a csv or SA file."""
+def read_tracker(
+    path, fmt: str = "csv", length_unit: str = "mm", orientation: OrientationForm = QUATERNION_FORM
+) -> TrackerStream:
+    """Tracker stream t (N,) s (tracker clock), xyz (N, 3) m from a csv or SA file; a csv's
+    probe orientation in the columns of ``orientation`` (``calib_lib.io.orientation_forms``)."""
     path = Path(path)
     check_format(path, fmt, TRACKER_FORMATS, "tracker")
     if fmt == "csv":
-        return csv_streams.read_tracker_csv(path, length_unit)
+        return csv_streams.read_tracker_csv(path, length_unit, orientation)
     return spatial_analyzer.read_sa(path, length_unit)
 
 

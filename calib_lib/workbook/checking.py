@@ -162,7 +162,8 @@ def describe(dataset: io.Dataset, samples: StaticSamples, protocol: str) -> list
 
 def _orientation_form(dataset: io.Dataset) -> str:
     """The orientation convention of dataset.yaml, in words."""
-    entry = dataset.spec.get("poses", {}).get("orientation")
+    key = "tracker" if dataset.kind == "timeseries" else "poses"
+    entry = dataset.spec[key].get("orientation")
     if not entry or entry.get("form") == "quaternion":
         return "quaternion (qw, qx, qy, qz)"
     if entry["form"] == "rotvec":

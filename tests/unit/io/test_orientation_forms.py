@@ -10,6 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from calib_lib import io
 from calib_lib.errors import DatasetError
+from calib_lib.simulate import simulate, write_recording
 
 BASE = Path(__file__).parents[2] / "data" / "bad" / "_base_static" / "poses.csv"
 SEQUENCES = ["xyz", "zyx", "zxz", "yxy", "xzy"]
@@ -133,3 +134,38 @@ def test_missing_declared_columns_name_the_file(tmp_path, header, message):
     cells = np.zeros((_rows(), len(header.split(","))))
     with pytest.raises(DatasetError, match=message):
         io.load_dataset(_dataset(tmp_path, header, cells, EULER))
+
+
+def test_a_recordings_tracker_csv_may_declare_euler_angles(tmp_path):
+    """A simulated probe recording, its quaternions rewritten as intrinsic ZYX angles (rad)."""
+    rec = simulate("quick", seed=2, probe="6dof")
+    folder = write_recording(rec, tmp_path)
+    before = io.load_dataset(folder).tracker.channels.orientation
+    lines = (folder / "tracker.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    keep = [k for k, name in enumerate(header) if name not in ("qw", "qx", "qy", "qz")]
+    angles = Rotation.from_quat(before[:, [1, 2, 3, 0]]).as_euler("ZYX")
+    rows = [",".join([header[k] for k in keep] + ["yaw", "pitch", "roll"])]
+    for line, row in zip(lines[1:], angles, strict=True):
+        cells = line.split(",")
+        rows.append(",".join([cells[k] for k in keep] + [repr(float(v)) for v in row]))
+    (folder / "tracker.csv").write_text("\n".join(rows) + "\n")
+    spec = yaml.safe_load((folder / "dataset.yaml").read_text())
+    spec["tracker"]["orientation"] = {
+        "form": "euler",
+        "sequence": "zyx",
+        "axes": "intrinsic",
+        "unit": "rad",
+        "columns": ["yaw", "pitch", "roll"],
+    }
+    (folder / "dataset.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
+    after = io.load_dataset(folder).tracker.channels.orientation
+    np.testing.assert_allclose(
+        after * np.sign(np.sum(after * before, axis=1))[:, None], before, atol=1e-12
+    )
+    spec["tracker"]["format"] = "sa"
+    (folder / "dataset.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
+    with pytest.raises(
+        DatasetError, match=r"dataset\.yaml: tracker\.orientation applies to the csv"
+    ):
+        io.load_dataset(folder)
