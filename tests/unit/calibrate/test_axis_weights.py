@@ -89,3 +89,39 @@ def test_equal_sigmas_give_the_unweighted_fit(tmp_path):
     np.testing.assert_allclose(read.channels.sigma_xyz, sigma, rtol=1e-15)
     weighted = models.fit("geometric", read, robot)
     np.testing.assert_allclose(weighted.predict(samples.q), plain.predict(samples.q), atol=1e-10)
+
+
+def test_weighted_residuals_and_jacobian_divide_each_axis_by_its_sigma():
+    """Positions only and full pose: the position residuals are (predicted - measured) / sigma
+    per axis, their Jacobian the model's divided the same way, and the whole Jacobian the
+    derivative of the residual vector (central differences)."""
+    from calib_lib.calibrate.measurement import MeasurementModel
+    from calib_lib.calibrate.residuals import Residuals
+    from calib_lib.robot import kinematics
+    from calib_lib.robot.geometry import matrix_quaternions
+
+    robot, samples = _samples(4, n=12)
+    sigma = samples.channels.sigma_xyz
+    model = MeasurementModel.registered(robot, samples.q, samples.xyz)
+    chain = kinematics.param_vector(robot)
+    flange = kinematics.base_turned(robot, kinematics.flange_rotation_params(samples.q, chain))
+    probe = Channels(sigma_xyz=sigma, orientation=matrix_quaternions(flange))
+    for channels in (samples.channels, probe):
+        problem = Residuals.of_samples(model, replace(samples, channels=channels), None)
+        assert problem.full_pose == (channels is probe)
+        x = problem.model.initial(samples.q, samples.xyz) + 1e-4
+        raw = problem.model.predict(samples.q, x) - samples.xyz
+        np.testing.assert_allclose(problem.positions(x), raw / sigma, rtol=1e-12)
+        rows = problem.sample_jacobian(x)[:, :3]
+        expected = problem.model.jacobian(samples.q, x) / sigma[:, :, None]
+        np.testing.assert_allclose(rows, expected, rtol=1e-12, atol=1e-300)
+        analytic = problem.jacobian(x)
+        steps = 1e-6 * np.maximum(np.abs(x), 1e-3)
+        numeric = np.stack(
+            [
+                (problem.vector(x + h * e) - problem.vector(x - h * e)) / (2 * h)
+                for h, e in zip(steps, np.eye(len(x)), strict=True)
+            ],
+            axis=1,
+        )
+        assert np.abs(analytic - numeric).max() <= 1e-6 * np.abs(analytic).max()
