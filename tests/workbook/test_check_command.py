@@ -129,3 +129,20 @@ def test_check_states_the_orientation_form_and_the_per_axis_sigmas(tmp_path, cap
         f"error: {tmp_path / 'dataset.yaml'}: poses.orientation.axes 'moving' is not one of "
         "extrinsic, intrinsic"
     ]
+
+
+@pytest.mark.parametrize("robot", ["panda", "kr6-r900", "ur10"])
+def test_check_passes_on_simulated_arms_and_a_fleet(robot, tmp_path, capsys):
+    from calib_lib.robot.robots import load_robot
+    from calib_lib.simulate.fleet import simulate_fleet
+
+    folders = [write_recording(simulate("quick", seed=0, robot=robot), tmp_path)]
+    if robot == "ur10":
+        folders += simulate_fleet(2, seed=0, out=tmp_path / "fleet")
+    n = load_robot(robot).n_joints
+    for folder in folders:
+        code, out, err = _check(folder, capsys)
+        assert code == 0 and not err, err
+        text = "\n".join(out)
+        assert f"({n} joints)" in text or folder.parent.name == "fleet"
+        assert re.search(rf"joint ranges \(deg\): q1 .*, q{n} -?\d", text)
