@@ -58,7 +58,8 @@ WORKBOOK_LAYERS = (
         "summary_page",
     },
     {"steps"},
-    {"pipeline", "fitting", "registering", "model_files", "plans"},  # one command's work each
+    # one command's work each
+    {"pipeline", "fitting", "registering", "model_files", "plans", "checking"},
     {"batch"},
     {"cli"},
 )
