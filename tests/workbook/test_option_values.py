@@ -27,6 +27,7 @@ MINIMAL = {
     "report": ["report"],
     "fit": ["fit", "x", "--method", "nominal", "--out", "m.json"],
     "register": ["register", "m.json", "x", "--out", "o.json"],
+    "check": ["check", "x"],
     "sync": ["sync", "x", "--out", "o"],
     "simulate": ["simulate", "--out", "o"],
     "plan": ["plan", "--out", "o"],
