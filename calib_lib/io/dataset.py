@@ -24,6 +24,7 @@ from calib_lib.errors import DatasetError
 from calib_lib.files import name_problem, write_text
 from calib_lib.io.channels import MAX_SIGMA_POS_MM, MAX_SIGMA_ROT_DEG, with_default_sigmas
 from calib_lib.io.jacobi import read_jacobi
+from calib_lib.io.orientation_forms import form_of
 from calib_lib.io.poses import read_poses
 from calib_lib.io.records import Dataset
 from calib_lib.io.streams import JOINT_FORMATS, TRACKER_FORMATS, read_joints, read_tracker
@@ -49,8 +50,8 @@ TOP_KEYS = (
 SIGMA_KEYS = {"sigma_pos_mm": MAX_SIGMA_POS_MM, "sigma_rot_deg": MAX_SIGMA_ROT_DEG}
 FILE_KEYS = {
     "joints": ("file", "format", "angle_unit", "topic"),
-    "tracker": ("file", "format", "length_unit", *SIGMA_KEYS),
-    "poses": ("file", "format", "angle_unit", "length_unit", *SIGMA_KEYS),
+    "tracker": ("file", "format", "length_unit", *SIGMA_KEYS, "orientation"),
+    "poses": ("file", "format", "angle_unit", "length_unit", *SIGMA_KEYS, "orientation"),
 }
 POSE_READERS = {"csv": read_poses, "jacobi": read_jacobi}
 FORMATS = {"joints": JOINT_FORMATS, "tracker": TRACKER_FORMATS, "poses": tuple(POSE_READERS)}
@@ -87,7 +88,13 @@ def load_dataset(folder) -> Dataset:
         )
         entry = spec["tracker"]
         tracker = data["tracker"] = _with_sigmas(
-            read_tracker(files["tracker"], entry.get("format", "csv"), entry["length_unit"]), entry
+            read_tracker(
+                files["tracker"],
+                entry.get("format", "csv"),
+                entry["length_unit"],
+                **_orientation(yaml_path, entry, "tracker"),
+            ),
+            entry,
         )
         check_units(
             files["tracker"], robot, joints.q, tracker.xyz, entry["length_unit"], paired=False
@@ -96,7 +103,11 @@ def load_dataset(folder) -> Dataset:
         entry = spec["poses"]
         poses = data["poses"] = _with_sigmas(
             POSE_READERS[entry.get("format", "csv")](
-                files["poses"], entry["angle_unit"], entry["length_unit"], robot.n_joints
+                files["poses"],
+                entry["angle_unit"],
+                entry["length_unit"],
+                robot.n_joints,
+                **_orientation(yaml_path, entry, "poses"),
             ),
             entry,
         )
@@ -201,6 +212,10 @@ def _check_file_entry(path: Path, key: str, entry) -> None:
         raise DatasetError(path, f"{key}: missing key 'file'")
     fmt = entry.get("format", "csv")
     _one_of(path, f"{key}.format", fmt, FORMATS[key])
+    if "orientation" in entry:
+        if fmt != "csv":
+            raise DatasetError(path, f"{key}.orientation applies to the csv format, not {fmt}")
+        form_of(path, entry["orientation"], f"{key}.orientation")
     if "topic" in entry and not fmt.startswith("rosbag"):
         raise DatasetError(path, f"{key}.topic applies to rosbag formats, not {fmt}")
     if "angle_unit" in FILE_KEYS[key]:
@@ -233,6 +248,14 @@ def _with_sigmas(record, entry: dict):
         record.channels, len(record.xyz), entry.get("sigma_pos_mm"), entry.get("sigma_rot_deg")
     )
     return replace(record, channels=channels)
+
+
+def _orientation(yaml_path: Path, entry: dict, key: str) -> dict:
+    """The reader's ``orientation`` keyword for a file entry that declares one, else none
+    (a jacobi or sa reader takes none; the spec check refused the key for them)."""
+    if "orientation" not in entry:
+        return {}
+    return {"orientation": form_of(yaml_path, entry["orientation"], f"{key}.orientation")}
 
 
 def _robot(yaml_path: Path, spec: dict) -> tuple[Robot, Path | None]:
