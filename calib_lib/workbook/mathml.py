@@ -4,11 +4,15 @@ Browsers render MathML themselves (no MathJax, no network). ``protect``
 replaces every equation of a notebook, in its Markdown cells (``$...$``,
 ``$$...$$``, outside code spans) and its ``text/latex`` outputs (notebook 00's
 displays), by a placeholder that Markdown leaves alone; ``restore`` puts the
-MathML (latex2mathml) in their place in the exported HTML.
+MathML (latex2mathml) in their place in the exported HTML's text, and the
+equation's plain text (its symbols, no spaces) inside a tag: a heading's anchor
+id and its link are made from the heading's text, and markup there would break
+the tag.
 """
 
 from __future__ import annotations
 
+import html as html_text
 import re
 import secrets
 
@@ -17,6 +21,7 @@ from latex2mathml.converter import convert
 CODE_SPAN = re.compile(r"(`+)(?:.+?)\1", re.S)
 DISPLAY = re.compile(r"(?<!\\)\$\$(.+?)(?<!\\)\$\$", re.S)
 INLINE = re.compile(r"(?<![\\$])\$(?!\$)(.+?)(?<![\\$])\$", re.S)
+TAG = re.compile(r"<[^<>]*>")  # an HTML tag with its attributes
 
 
 class Equations:
@@ -67,4 +72,17 @@ class Equations:
         if not self.mathml:
             return html
         pattern = re.compile(f"MATHML{self.nonce}N\\d+X")
+
+        def in_tag(tag: re.Match) -> str:
+            return pattern.sub(lambda m: self.plain(m.group(0)), tag.group(0))
+
+        html = TAG.sub(in_tag, html)
         return pattern.sub(lambda m: self.mathml.get(m.group(0), m.group(0)), html)
+
+    def plain(self, key: str) -> str:
+        """The placeholder's equation as plain text for an attribute: its symbols, without
+        markup or spaces, quotes escaped (``\\Pi`` -> ``Π``, ``x^2`` -> ``x2``)."""
+        if key not in self.mathml:
+            return key
+        text = html_text.unescape(TAG.sub("", self.mathml[key]))
+        return html_text.escape("".join(text.split()), quote=True)

@@ -83,3 +83,42 @@ def test_spread_of_one_fold_is_none():
     result = heldout_spread.spread(predicted, measured, [np.arange(5, 20)])
     assert result["fold_sd_um"] is None and result["folds"] == 1 and result["n"] == 15
     assert result["mean3d_um"] == pytest.approx(np.sqrt(3))
+
+
+def _headings_with_math() -> list[str]:
+    """Every Markdown heading of the notebooks that holds an equation."""
+    import nbformat
+
+    from calib_lib import config
+
+    found = []
+    for path in sorted(config.NOTEBOOKS_DIR.glob("*.ipynb")):
+        for cell in nbformat.read(path, as_version=4).cells:
+            if cell.cell_type == "markdown":
+                found += [line for line in cell.source.splitlines() if line[:1] == "#"]
+    return [line for line in found if "$" in line]
+
+
+def test_heading_ids_are_plain_text_of_headings_with_math(tmp_path):
+    """An anchor id and its link are the heading's visible text, no MathML (issue 30: a
+    heading rendered as 'Π">Fitted coefficients Π')."""
+    import nbformat
+
+    from calib_lib.workbook import pipeline
+
+    headings = _headings_with_math()
+    assert "## Fitted coefficients $\\Pi$" in headings  # notebook 02's
+    headings += ["### Gains $\\gamma = 2^{-5}$ and $x < y$", "## Display $$\\alpha_i$$"]
+    notebook = nbformat.v4.new_notebook()
+    notebook.cells = [nbformat.v4.new_markdown_cell(h) for h in headings]
+    nbformat.write(notebook, tmp_path / "h.ipynb")
+    page = page_of(pipeline.export_html([tmp_path / "h.ipynb"], tmp_path / "h.html", "t"))
+    shown = page.find_all(["h1", "h2", "h3", "h4"])
+    assert len(shown) == len(headings)
+    for heading in shown:
+        assert heading.find("math") is not None
+        visible = heading.get_text().removesuffix("\u00b6")
+        assert heading["id"] == "-".join(visible.split())
+        assert heading.find("a", class_="anchor-link")["href"] == f"#{heading['id']}"
+        assert len(heading.attrs) == 1  # no attribute split off a broken tag
+    assert "Fitted-coefficients-\u03a0" in [h["id"] for h in shown]
