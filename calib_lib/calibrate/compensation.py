@@ -46,7 +46,15 @@ CHUNK = 10_000  # targets solved at once: about 100 MB of intermediate arrays
 SINGULAR = 0.02
 JOINT_LIMIT = 2 * math.pi  # rad, the +-2 pi range of every UR joint
 MAX_COORDINATE_M = 100.0  # a target coordinate beyond it is a unit mistake, not a pose
+#: of a target not reached whose closest approach is a singular pose: the share of the
+#: residual along the one direction the arm cannot move there above which the target lies
+#: beyond the arm's reach (a straight elbow short of it), not a failure of the solver
+BOUNDARY = 0.9
+NULL_SHARE = 0.25  # a joint's share of the null direction for it to be named (unit vector)
 OK, UNREACHABLE, SINGULARITY, LIMIT = "ok", "unreachable", "near a singularity", "joint limit"
+#: the model kinds that compensate (a base frame and a tool orientation); mlssvr has neither
+METHODS = ("geometric", "hybrid", "auto", "nominal")
+STUCK = "singular"  # not reached from a start at a singularity: no joints, seed it nearer
 
 
 def nominal_joints(robot: Robot, rotation, translation, targets, q_seed=None) -> np.ndarray:
@@ -77,8 +85,8 @@ def base_frame(model) -> tuple[np.ndarray, np.ndarray]:
     if model.method in ("geometric", "hybrid", "auto"):
         return getattr(model, "geometric", model).base_transform()
     raise UsageError(
-        f"compensation needs a geometric, hybrid, auto or nominal model; a {model.method} model "
-        "has no base frame and no tool orientation"
+        f"compensation needs a {', '.join(METHODS[:-1])} or {METHODS[-1]} model; a "
+        f"{model.method} model has no base frame and no tool orientation"
     )
 
 
@@ -208,8 +216,14 @@ class CompensationResult:
             iterate where Newton's method from the nominal IK failed; NaN
             where unreachable without a nominal IK).
         orientation_residual_rad: (N,) the same for the orientation.
-        sigma_min: (N,) smallest singular value of the pose Jacobian at q.
-        status: (N,) ``ok``, ``unreachable``, ``near a singularity`` or ``joint limit``.
+        sigma_min: (N,) smallest singular value of the pose Jacobian at q (m/rad on
+            rad/rad); of a ``singular`` target, at the singular pose it started from or
+            stopped at; NaN otherwise.
+        singular_joints: (N,) the joints that move without moving the tool (to first order)
+            where sigma_min is below SINGULAR, e.g. "q4 q6" at a UR wrist
+            singularity; "" elsewhere.
+        status: (N,) ``ok``, ``unreachable``, ``singular``, ``near a singularity`` or
+            ``joint limit`` (docs/compensation.md).
     """
 
     q: np.ndarray
@@ -219,6 +233,7 @@ class CompensationResult:
     residual_m: np.ndarray
     orientation_residual_rad: np.ndarray
     sigma_min: np.ndarray
+    singular_joints: np.ndarray
     status: np.ndarray
 
 
@@ -278,7 +293,7 @@ def compensate_targets(
     """Compensated joints and commanded poses of tool targets in the model's base frame.
 
     Args:
-        model: a geometric, hybrid or nominal model (``base_frame``).
+        model: a geometric, hybrid, auto or nominal model (``METHODS``, ``base_frame``).
         targets: (N, 3) tool positions in m, in the base frame as the model
             defines it (``base_frame``).
         rotation_vectors: (N, 3) commanded tool orientations, UR rotation
@@ -342,7 +357,7 @@ def _compensate_chunk(model, targets, rotation_vectors, seed, joint_limit) -> Co
     poses = np.zeros((n, 4, 4))
     poses[:, :3, :3], poses[:, :3, 3], poses[:, 3, 3] = rotations, targets, 1.0
     reachable, own, q_nominal = chain_ik.nominal_ik(model.robot, poses, seed)
-    q = q_nominal.copy()
+    q, q_start = q_nominal.copy(), q_nominal.copy()
     residual, turn = np.full(n, np.nan), np.full(n, np.nan)
     q[reachable], residual[reachable], turn[reachable] = _newton(
         model, frame, q_nominal[reachable], targets[reachable], rotations[reachable]
@@ -376,6 +391,17 @@ def _compensate_chunk(model, targets, rotation_vectors, seed, joint_limit) -> Co
     beyond = np.any(np.abs(q) > joint_limit, axis=1) | ~model.robot.within_limits(q)
     status[beyond & reached] = LIMIT
     status[~reached] = UNREACHABLE
+    joints = np.full(n, "", dtype=object)
+    stuck = np.flatnonzero(~reached)
+    if stuck.size:
+        found, low, named = _stuck_at_singularity(
+            model, frame, q_start[stuck], q[stuck], targets[stuck], rotations[stuck]
+        )
+        status[stuck[found]], sigma[stuck[found]] = STUCK, low[found]
+        joints[stuck[found]] = named[found]
+    near = np.flatnonzero(status == SINGULARITY)
+    if near.size:
+        joints[near] = _null_joints(_pose_jacobian(model, frame, q[near]))[1]
     q[~reached] = np.nan
     positions = np.full((n, 3), np.nan)
     vectors = np.full((n, 3), np.nan)
@@ -394,5 +420,61 @@ def _compensate_chunk(model, targets, rotation_vectors, seed, joint_limit) -> Co
         residual_m=residual,
         orientation_residual_rad=turn,
         sigma_min=sigma,
+        singular_joints=joints,
         status=status,
+    )
+
+
+def _null_joints(jac) -> tuple[np.ndarray, np.ndarray]:
+    """(smallest singular value (N,), the joints of its right singular vector (N,) str) of
+    pose Jacobians (N, 6, n): the joints that move without moving the tool."""
+    _, sigma, vt = np.linalg.svd(jac)
+    share = np.abs(vt[:, -1])
+    names = [" ".join(f"q{i + 1}" for i in np.flatnonzero(v >= NULL_SHARE)) for v in share]
+    return sigma[:, -1], np.array(names, dtype=object)
+
+
+def _stuck_at_singularity(model, frame, start, end, targets, rotations):
+    """Of targets that Newton's method did not reach from ``start`` (N, n) rad, stopping at
+    ``end``: (which are ``singular`` (N,) bool, their smallest singular value, the joints of
+    its null direction).
+
+    Singular: the start or the end is within SINGULAR of a singularity, unless the end
+    is a singular pose whose residual lies along the one direction the arm cannot move
+    there (share above BOUNDARY): that is the arm's closest approach to a target beyond its
+    reach (a straight elbow), ``unreachable``.
+    """
+    n = len(targets)
+    found, low, names = np.zeros(n, bool), np.full(n, np.inf), np.full(n, "", dtype=object)
+    boundary = np.zeros(n, bool)
+    for q, is_end in ((start, False), (end, True)):
+        rows = np.flatnonzero(np.isfinite(q).all(axis=1))
+        if not rows.size:
+            continue
+        jac = _pose_jacobian(model, frame, q[rows])
+        sigma, joints = _null_joints(jac)
+        if is_end:
+            u = np.linalg.svd(jac)[0][:, :, -1]
+            p, r = _model_pose(model, frame, q[rows])
+            e = np.concatenate(
+                [targets[rows] - p, _asym(rotations[rows] @ np.swapaxes(r, -1, -2))], axis=1
+            )
+            along = np.abs(np.einsum("ni,ni->n", u, e)) / np.linalg.norm(e, axis=1)
+            boundary[rows] = (sigma < SINGULAR) & (along > BOUNDARY)
+        lower = sigma < np.minimum(low[rows], SINGULAR)
+        k = rows[lower]
+        found[k], low[k], names[k] = True, sigma[lower], joints[lower]
+    return found & ~boundary, low, names
+
+
+def explained(result: CompensationResult, k: int) -> str:
+    """Target k's status, with the singularity's smallest singular value and joints where
+    it is near one: 'singular (smallest singular value 0.00021 m/rad; q4 q6 move without
+    moving the tool)'."""
+    status = str(result.status[k])
+    if not result.singular_joints[k]:
+        return status
+    return (
+        f"{status} (smallest singular value {result.sigma_min[k]:.2g} m/rad; "
+        f"{result.singular_joints[k]} move without moving the tool)"
     )

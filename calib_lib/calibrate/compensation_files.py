@@ -24,6 +24,7 @@ from calib_lib.calibrate.compensation import (
     TOOL_DOWN,
     CompensationResult,
     compensate_targets,
+    explained,
     target_problems,
     to_base_frame,
 )
@@ -48,6 +49,8 @@ RESULT_COLUMNS = [
     "orientation_residual_mrad",
     "correction_mm",
     "status",
+    "sigma_min",
+    "singular_joints",
 ]
 CHANGE_COLUMNS = [
     "line",
@@ -139,8 +142,18 @@ def write_targets(out, result: CompensationResult, targets_base: np.ndarray) -> 
             np.linalg.norm(result.positions - targets_base, axis=1) * 1e3,
         ]
     )
-    columns = dict(zip(target_columns(result.q.shape[1])[:-1], values.T, strict=True))
-    return write_text(out, frame_text(columns | {"status": result.status}))
+    columns = dict(zip(target_columns(result.q.shape[1])[:-3], values.T, strict=True))
+    return write_text(
+        out,
+        frame_text(
+            columns
+            | {
+                "status": result.status,
+                "sigma_min": result.sigma_min,
+                "singular_joints": result.singular_joints,
+            }
+        ),
+    )
 
 
 def _check_tcps(path, found: urscript.ProgramTargets, tool) -> None:
@@ -219,9 +232,9 @@ def _changes(table: dict, literals, rows: list[int], values, result) -> list:
     new, status, reason = table["new"], table["status"], table["reason"]
     for k, text in zip(done, texts, strict=True):
         new[k], status[k] = text, "compensated"
-    for k, why in zip(rows, statuses, strict=True):
+    for i, (k, why) in enumerate(zip(rows, statuses, strict=True)):
         if why != OK:
-            reason[k] = why
+            reason[k] = explained(result, i)
     return list(zip(rewritten, texts, strict=True))
 
 

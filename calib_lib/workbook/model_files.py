@@ -64,7 +64,7 @@ def predict_file(model_file, joints, angle_unit: str, out) -> Written:
 def compensate_targets(model_file, targets, frame: str, seed_joints, out) -> Written:
     """Joint targets that bring the model's tool to the CSV ``targets`` (x, y, z mm; rx, ry,
     rz rad) given in ``frame`` (base or tracker), IK branches seeded by ``seed_joints``."""
-    from calib_lib.calibrate import compensation_files
+    from calib_lib.calibrate import compensation, compensation_files
 
     check_apart(out, [model_file, targets, *filter(None, [seed_joints])])
     check_file_output(out, "a CSV of calib compensate", _is_compensated_targets)
@@ -72,6 +72,13 @@ def compensate_targets(model_file, targets, frame: str, seed_joints, out) -> Wri
     points, result = compensation_files.compensate_file(model, targets, frame, seed_joints)
     path = compensation_files.write_targets(out, result, points)
     counts = ", ".join(f"{n} {status}" for status, n in Counter(result.status).items())
+    stuck = [k for k, status in enumerate(result.status) if status == compensation.STUCK]
+    if stuck:  # the first one's singularity, and what to do
+        counts += (
+            f"; target {stuck[0] + 1} is {compensation.explained(result, stuck[0])}: "
+            "give --seed-joints "
+            "near the joints you mean, or move the target off the singularity"
+        )
     return Written(path, f"{len(points)} targets: {counts}")
 
 

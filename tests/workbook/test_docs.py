@@ -383,3 +383,43 @@ def test_results_tables_are_the_committed_result_files(site):
     (ratios,) = rendered_tables(folder / "benchmarks.html", "model")
     paper = bench["simulated-paper"]["geometric"]["floor_ratio_mae"]
     assert shown(ratios, "geometric")[0] == pytest.approx(paper, abs=5e-4 + 1e-12)
+
+
+def _rows(part: str) -> dict[str, str]:
+    """Each calib row of the command table: its command (``calib fit``) -> the whole row."""
+    rows = {}
+    for line in part.splitlines():
+        found = table_entries(line)
+        if found and line.startswith("| `calib "):
+            rows[found.pop()] = line
+    return rows
+
+
+def _subparser(parser, words: list[str]):
+    for action in parser._actions:
+        if action.__class__.__name__ == "_SubParsersAction" and words:
+            return _subparser(action.choices[words[0]], words[1:])
+    return parser
+
+
+def test_command_rows_are_the_commands_with_their_own_options():
+    """Two ways (issue 30): a row for every calib subcommand and none for another, each
+    naming only options its command has; the compensate row and help name every model kind
+    that compensates (``compensation.METHODS``) and every status."""
+    from calib_lib.calibrate import compensation
+
+    rows = _rows(readme_part("commands"))
+    parser = build_parser()
+    assert set(rows) == command_names(parser)
+    for command, row in rows.items():
+        sub = _subparser(parser, command.split()[1:])
+        known = {s for action in sub._actions for s in action.option_strings}
+        used = set(re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", row))
+        assert used <= known, (command, used - known)
+    row = rows["calib compensate"]
+    model_help = _subparser(parser, ["compensate"])._actions[1].help
+    for kind in compensation.METHODS:
+        assert f"{kind}," in row or f"{kind} or" in row or f"or {kind}" in row, kind
+        assert kind in model_help, kind
+    for status in ("ok", "unreachable", "singular", "near a singularity", "joint limit"):
+        assert f"`{status}`" in row, status

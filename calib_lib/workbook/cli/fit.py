@@ -136,7 +136,7 @@ def _compensate_outputs(args) -> list:
 
 def add_compensate(sub) -> None:
     p = sub.add_parser("compensate", help="correct targets or a URScript program with a model")
-    p.add_argument("model", help="model JSON of calib fit (geometric, hybrid or nominal)")
+    p.add_argument("model", help="model JSON of calib fit (geometric, hybrid, auto or nominal)")
     what = p.add_mutually_exclusive_group(required=True)
     what.add_argument("--targets", help="CSV x,y,z (mm) and optional rx,ry,rz (rad)")
     what.add_argument("--program", help="URScript program whose pose literals to compensate")

@@ -325,3 +325,27 @@ def test_a_chain_that_is_not_ur_type_is_compensated_by_the_numeric_ik():
     assert np.abs(result.q - seed).max() < 0.5
     with pytest.raises(ValueError, match=r"q_seed: expected shape \(7,\)"):
         compensation.compensate_targets(model, poses[0, :3, 3], vectors[0], np.zeros(6))
+
+
+def test_a_target_at_a_singularity_is_singular_not_unreachable(held_out):
+    """Issue 30: the UR home pose (wrist singular, elbow straight) from the default seed
+    was 'unreachable'; it is 'singular', with the smallest singular value of the nominal
+    IK it started from and the joints of its null direction. A wrist singularity that is
+    reached names q4 and q6."""
+    model, *_ = held_out
+    home = np.array([[-np.pi, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0]])
+    q = np.vstack([home, [-1.5, -1.5, -1.5, -1.5, 1e-3, 0.1]])
+    pose = kinematics.pose(model.robot, q)
+    vectors = np.array([matrix_rotation_vector(r) for r in pose[:, :3, :3]])
+    result = compensation.compensate_targets(model, pose[:, :3, 3], vectors)
+    assert list(result.status) == ["singular", "near a singularity"]
+    assert np.isnan(result.q[0]).all() and np.isnan(result.positions[0]).all()
+    default_seed = compensation.chain_ik.as_seeds(model.robot, None, 1)
+    start = compensation.chain_ik.nominal_ik(model.robot, pose[:1], default_seed)[2]
+    frame = compensation.base_frame(model)
+    sigma = np.linalg.svd(compensation._pose_jacobian(model, frame, start), compute_uv=False)
+    assert result.sigma_min[0] == pytest.approx(sigma[0, -1], rel=1e-6)
+    assert result.sigma_min[0] < compensation.SINGULAR
+    assert result.singular_joints[1] == "q4 q6"  # q4 and q6 on one axis: the wrist
+    assert "q4" in result.singular_joints[0]
+    assert "smallest singular value" in compensation.explained(result, 0)
