@@ -42,6 +42,10 @@ MIN_CYCLES = 2  # S_l needs n - 1 > 0
 STANDARD_CYCLES = 30
 MAX_COMMANDED_SPREAD_M = 1e-3  # rows of one pose commanded further apart: not one pose
 COLUMNS = ("n_cycles", "AP_p", "AP_x", "AP_y", "AP_z", "RP_l", "l_mean", "S_l")
+#: the table's headers as a report shows them, each with its unit
+HEADERS = {"pose": "pose", "stage": "stage", "n_cycles": "cycles"} | {
+    c: f"{c} (mm)" for c in COLUMNS[1:]
+}
 
 
 @dataclass(frozen=True, eq=False)
@@ -108,47 +112,122 @@ class Iso9283Result:
         return self.table[self.table["stage"] == stage].set_index("pose")
 
     def markdown(self) -> str:
-        """iso9283.md: the table and how to read it."""
+        """iso9283.md: a title, the summary (per pose, verdict, caveats), the table, how to
+        read it."""
         lines = [
             f"# ISO 9283 pose accuracy and repeatability: {self.name}",
             "",
+            verdict(self.table),
+            "",
+            *(f"- {line}" for line in caveats(self.table)),
+            *([""] if caveats(self.table) else []),
+            _markdown_table(per_pose(self.table)),
+            "",
             "AP_p: distance from the commanded position to the barycentre of the attained "
             "positions; RP_l = mean distance to the barycentre + 3 sample standard deviations "
-            "(ISO 9283, Pose accuracy and Pose repeatability). mm. Before: nominal model with "
+            "(ISO 9283, Pose accuracy and Pose repeatability). Before: nominal model with "
             "its best-fit registration; after: the calibrated model's prediction as the "
             "commanded position. RP does not depend on the model.",
             "",
-            "| pose | stage | cycles | AP_p | AP_x | AP_y | AP_z | RP_l |",
-            "|---|---|---|---|---|---|---|---|",
+            _markdown_table(shown(self.table), digits=4),
         ]
-        for _, row in self.table.iterrows():
-            values = " | ".join(f"{row[c]:.4f}" for c in ("AP_p", "AP_x", "AP_y", "AP_z", "RP_l"))
-            lines.append(f"| {row['pose']} | {row['stage']} | {row['n_cycles']} | {values} |")
-        return "\n".join(lines + ["", *self.notes(), *self.warnings()]) + "\n"
+        return "\n".join(lines) + "\n"
 
     def notes(self) -> list[str]:
         """What limits the test's standing: fewer cycles per pose than the standard's."""
-        cycles = sorted(set(self.table["n_cycles"]))
-        if cycles == [STANDARD_CYCLES]:
-            return []
-        return [
-            f"ISO 9283 asks for {STANDARD_CYCLES} cycles per pose; this test has "
-            f"{', '.join(map(str, cycles))}."
-        ]
+        return notes(self.table)
 
     def warnings(self) -> list[str]:
-        """What says the after-calibration figures are not the robot's: AP after above AP
-        before at every pose (the model's tracker frame is not the test's)."""
-        if "after" not in set(self.table["stage"]):
-            return []
-        before, after = self.stage("before")["AP_p"], self.stage("after")["AP_p"]
-        if not (after > before).all():
-            return []
-        return [
-            "AP after calibration exceeds AP before at every pose: was the tracker moved "
-            "after the calibration? The model predicts in the tracker frame of its own "
-            "calibration data (calib register fits it to a new set-up)."
-        ]
+        """What says the after-calibration figures are not the robot's (``warnings``)."""
+        return warnings(self.table)
+
+
+def notes(table: pd.DataFrame) -> list[str]:
+    """What limits a test's standing (its table of ``evaluate_iso9283``): other cycle counts
+    per pose than the standard's 30."""
+    cycles = sorted(set(table["n_cycles"]))
+    if cycles == [STANDARD_CYCLES]:
+        return []
+    return [
+        f"ISO 9283 asks for {STANDARD_CYCLES} cycles per pose; this test has "
+        f"{', '.join(map(str, cycles))}."
+    ]
+
+
+def warnings(table: pd.DataFrame) -> list[str]:
+    """What says the after-calibration figures are not the robot's: AP after above AP
+    before at every pose (the model's tracker frame is not the test's)."""
+    if "after" not in set(table["stage"]):
+        return []
+    before, after = (_stage(table, s)["AP_p"] for s in ("before", "after"))
+    if not (after > before).all():
+        return []
+    return [
+        "AP after calibration exceeds AP before at every pose: was the tracker moved "
+        "after the calibration? The model predicts in the tracker frame of its own "
+        "calibration data (calib register fits it to a new set-up)."
+    ]
+
+
+def caveats(table: pd.DataFrame) -> list[str]:
+    """The warnings, then the notes: what a reader must know before the numbers."""
+    return [*warnings(table), *notes(table)]
+
+
+def _stage(table: pd.DataFrame, stage: str) -> pd.DataFrame:
+    return table[table["stage"] == stage].set_index("pose")
+
+
+def per_pose(table: pd.DataFrame) -> pd.DataFrame:
+    """One row per pose: cycles, AP_p before and after (mm), RP_l (mm, the same for both)."""
+    before = _stage(table, "before")
+    out = pd.DataFrame(
+        {"cycles": before["n_cycles"], "AP_p before (mm)": before["AP_p"]}, index=before.index
+    )
+    if "after" in set(table["stage"]):
+        out["AP_p after (mm)"] = _stage(table, "after")["AP_p"]
+    out["RP_l (mm)"] = before["RP_l"]
+    return out.rename_axis("pose").reset_index()
+
+
+def shown(table: pd.DataFrame) -> pd.DataFrame:
+    """The table with its units in the headers (``HEADERS``), as a report shows it."""
+    return table.rename(columns=HEADERS)
+
+
+def verdict(table: pd.DataFrame) -> str:
+    """One sentence: what the calibration did to AP_p over the poses, and RP_l (mm)."""
+    before = _stage(table, "before")
+    n, rp = len(before), before["RP_l"].max()
+    repeat = f"RP_l up to {rp:.4f} mm (the robot's repeatability, the same before and after)"
+    if "after" not in set(table["stage"]):
+        return (
+            f"Before calibration only (no calibrated model): AP_p "
+            f"{before['AP_p'].min():.4f}-{before['AP_p'].max():.4f} mm over the {n} poses; "
+            f"{repeat}."
+        )
+    after = _stage(table, "after")["AP_p"]
+    lower = int((after < before["AP_p"]).sum())
+    mean_b, mean_a = before["AP_p"].mean(), after.mean()
+    change = 100 * (1 - mean_a / mean_b) if mean_b > 0 else 0.0
+    how = f"{change:.0f} % lower" if change >= 0 else f"{-change:.0f} % higher"
+    return (
+        f"Calibration lowered AP_p at {lower} of {n} poses: mean {mean_b:.4f} mm before, "
+        f"{mean_a:.4f} mm after ({how}), largest {before['AP_p'].max():.4f} -> "
+        f"{after.max():.4f} mm; {repeat}."
+    )
+
+
+def _markdown_table(frame: pd.DataFrame, digits: int = 4) -> str:
+    """A Markdown table of a frame (floats to ``digits`` decimals)."""
+
+    def cell(value) -> str:
+        return f"{value:.{digits}f}" if isinstance(value, float) else str(value)
+
+    lines = ["| " + " | ".join(frame.columns) + " |", "|" + "---|" * len(frame.columns)]
+    for row in frame.itertuples(index=False):
+        lines.append("| " + " | ".join(cell(v) for v in row) + " |")
+    return "\n".join(lines)
 
 
 def _pose_rows(test: IsoTest, commanded: np.ndarray, stage: str) -> list[dict]:

@@ -44,6 +44,7 @@ from calib_lib.workbook import html_safety, mathml, metrics_file, provenance, su
 from calib_lib.workbook.folder import RunFolder
 from calib_lib.workbook.settings import DEFAULTS, RunSettings
 from calib_lib.workbook.steps import inputs
+from calib_lib.workbook.steps.iso9283 import summary_html as iso_summary_html
 
 KERNEL = "python3"
 DERIVE, SYNC, FIT, FIGURES = (
@@ -306,16 +307,21 @@ def _assemble_report(dataset, folder: RunFolder, final: Path, settings, executed
     order = [*executed[1:], executed[0]]
     contents = ", ".join(f"<code>{escape(path.stem)}</code>" for path in order)
     preface = f"<p>Sections: {contents}.</p>"
+    title = f"FK calibration: {dataset.name}"
     if iso_test(dataset) is None:
         static, samples = inputs.static_samples(dataset, folder, settings)
         rows = inputs.fitting_rows(samples)
         summary = summary_page.summarise(folder, samples, static.robot, rows)
         dataset_folder = os.path.relpath(dataset.folder.resolve(), final)
         preface = summary_page.html(summary, dataset_folder) + preface
+    else:  # its title and summary: AP before and after, RP, the verdict and caveats
+        table = metrics_file.read(folder.metrics)["iso9283"]
+        preface = iso_summary_html(table, dataset.name, Path(settings.model).name) + preface
+        title = f"ISO 9283 test: {dataset.name}"
     return export_html(
         order,
         folder.report,
-        f"FK calibration: {dataset.name}",
+        title,
         preface,
         _provenance_html(record),
         published=final,

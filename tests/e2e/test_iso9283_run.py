@@ -32,3 +32,21 @@ def test_calib_run_on_an_iso_test_reports_it_before_and_after(simulated, tmp_pat
             assert rows[(row["pose"], row["stage"])][column] == pytest.approx(row[column], 1e-12)
     html = (run / "report.html").read_text()
     assert "ISO 9283 pose accuracy and repeatability" in html and "after calibration" in html
+    # issue 30: a title and a summary first (AP before and after per pose, RP, the verdict),
+    # units in every table header
+    from bs4 import BeautifulSoup
+
+    page = BeautifulSoup(html, "html.parser")
+    assert page.find("title").get_text() == "ISO 9283 test: sim-iso9283-seed0"
+    assert page.find("h1").get_text() == "ISO 9283 test: sim-iso9283-seed0"
+    assert html.index('id="summary"') < html.index("Sections:")
+    summary = page.find("section", id="summary")
+    assert "Calibration lowered AP_p at 5 of 5 poses" in summary.get_text()
+    cells = [[td.get_text() for td in tr.find_all("td")] for tr in summary.find_all("tr")[1:]]
+    after = {r["pose"]: r["AP_p"] for r in metrics["iso9283"] if r["stage"] == "after"}
+    assert {c[0]: float(c[3]) for c in cells} == pytest.approx(after, abs=5e-5)
+    for table in page.find_all("table"):
+        for th in table.find_all("th"):
+            text = th.get_text().strip()
+            if text.startswith(("AP", "RP", "l_mean", "S_l")):
+                assert text.endswith("(mm)"), text

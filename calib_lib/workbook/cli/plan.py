@@ -64,6 +64,9 @@ def _iso9283_evaluate(args) -> None:
             f"{stage}: AP_p {part['AP_p'].min():.4f}-{part['AP_p'].max():.4f} mm, "
             f"RP_l {part['RP_l'].min():.4f}-{part['RP_l'].max():.4f} mm over {len(part)} poses"
         )
+    from calib_lib.evaluate.iso9283 import verdict
+
+    print(verdict(step.result.table))
     for note in step.result.notes():
         print(f"note: {note}")
     for warning in step.result.warnings():

@@ -2,7 +2,8 @@
 calibration and, with a calibrated model, after.
 
 ``iso9283`` writes into a run folder (the pipeline's, staged by it);
-``evaluate_into`` is ``calib iso9283 evaluate``: the step into its own folder,
+``summary_html`` is the report's title and summary of a test; ``evaluate_into`` is
+``calib iso9283 evaluate``: the step into its own folder,
 staged and published as a whole (kind ``EVALUATION_KIND``: it replaces only an
 earlier evaluation) and apart from the dataset and the model (``check_apart``).
 """
@@ -10,10 +11,12 @@ earlier evaluation) and apart from the dataset and the model (``check_apart``).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from html import escape
 
 from calib_lib import io
 from calib_lib.calibrate import models
 from calib_lib.errors import DatasetError
+from calib_lib.evaluate import iso9283 as iso
 from calib_lib.evaluate.iso9283 import Iso9283Result, evaluate_iso9283, iso_test
 from calib_lib.files import check_apart, staged_folder, write_text
 from calib_lib.plots.iso9283 import attained_positions
@@ -74,3 +77,33 @@ def evaluate_into(dataset_folder, out, model=None) -> IsoStep:
     check_apart(out, [data.folder, *data.input_files, *filter(None, [model])])
     with staged_folder(out, EVALUATION_KIND, replace=True) as tmp:
         return iso9283(data, RunFolder(tmp), model or "")
+
+
+def summary_html(table, name: str, model: str = "") -> str:
+    """The top of an ISO 9283 test's report: its title, the verdict, the caveats (frame
+    mismatch, cycle count) and AP_p before and after per pose with RP_l, in mm; ``table`` is
+    the test's (``Iso9283Result.table``, or metrics.json's ``iso9283`` rows); every value
+    escaped."""
+    import pandas as pd
+
+    table = pd.DataFrame(table)
+    rows = iso.per_pose(table)
+    head = "".join(f"<th>{escape(str(c))}</th>" for c in rows.columns)
+    body = "".join(
+        "<tr>"
+        + "".join(
+            f"<td>{v:.4f}</td>" if isinstance(v, float) else f"<td>{escape(str(v))}</td>"
+            for v in row
+        )
+        + "</tr>"
+        for row in rows.itertuples(index=False)
+    )
+    caveats = "".join(f"<li>{escape(line)}</li>" for line in iso.caveats(table))
+    after = f" and after, with the model <code>{escape(model)}</code>" if model else " only"
+    listed = f'<ul class="warnings">{caveats}</ul>' if caveats else ""
+    return f"""<section id="summary"><h1>ISO 9283 test: {escape(name)}</h1>
+<p>Pose accuracy AP_p and repeatability RP_l per pose, before calibration{after}.</p>
+<p><strong>{escape(iso.verdict(table))}</strong></p>
+{listed}
+<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>
+</section>"""

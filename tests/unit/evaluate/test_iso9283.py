@@ -302,3 +302,80 @@ def test_many_poses_evaluate_linearly_and_the_figure_draws_a_few(rng):
     figure = attained_positions(result)
     assert len(figure.axes) == 2 * MAX_POSES
     assert f"(first {MAX_POSES} of 400 poses)" in figure._suptitle.get_text()
+
+
+def _many_poses_test(rng, n: int, cycles: int = 3) -> IsoTest:
+    """An ISO-style test of n poses (random joints), each visited ``cycles`` times."""
+    q = planning.candidate_poses(ROBOT, n, seed=5)
+    rows_q = np.repeat(q, cycles, axis=0)
+    xyz = kinematics.fk(ROBOT, rows_q) + 20e-6 * rng.standard_normal((len(rows_q), 3))
+    names = np.repeat([f"P{k + 1}" for k in range(n)], cycles)
+    samples = StaticSamples(rows_q, xyz, np.zeros(len(names), dtype=int))
+    return IsoTest(samples, names, np.tile(np.arange(1, cycles + 1), n), ROBOT, f"n{n}")
+
+
+@pytest.mark.parametrize("n", [5, 9, 20])
+def test_the_figure_stays_legible_for_5_to_20_poses(rng, n):
+    """Issue 30: a 9-pose figure was squeezed into one row. Every pose is drawn, at most
+    5 side by side, each panel the same size (inches) for any count."""
+    from calib_lib.plots.iso9283 import PANEL_IN
+
+    figure = attained_positions(evaluate_iso9283(_many_poses_test(rng, n)))
+    width, height = figure.get_size_inches()
+    assert width <= 5 * PANEL_IN[0] + 1e-9  # a page's width: nothing shrinks it further
+    assert height == pytest.approx(2 * PANEL_IN[1] * math.ceil(n / 5))
+    assert sorted(ax.get_title() for ax in figure.axes if ax.get_title()) == sorted(
+        f"P{k + 1}" for k in range(n)
+    )
+    assert len(figure.axes) == 2 * n  # no empty panels
+    for ax in figure.axes:
+        box = ax.get_position()
+        assert box.width * width > 1.4 and box.height * height > 1.4  # inches of the plot
+
+
+def test_the_report_opens_with_a_title_and_a_summary_with_units(rng):
+    """Issue 30: iso9283.md opens with its title, the verdict and the caveats (the cycle
+    count, the frame mismatch) before any table; every number column names its unit."""
+    from calib_lib.evaluate import iso9283
+
+    test = synthetic_test(rng)
+    nominal = models.fit("nominal", test.samples, ROBOT)
+    shifted = models.NominalModel(ROBOT, nominal.rotation, nominal.translation + [2e-4, 0, 0])
+    result = evaluate_iso9283(test, shifted)  # a model in another frame: AP after is worse
+    text = result.markdown()
+    lines = text.splitlines()
+    assert lines[0] == "# ISO 9283 pose accuracy and repeatability: synthetic"
+    first_table = next(k for k, line in enumerate(lines) if line.startswith("|"))
+    top = "\n".join(lines[:first_table])
+    assert "this test has 7, 12, 30" in top and "exceeds AP before at every pose" in top
+    before, after = result.stage("before")["AP_p"], result.stage("after")["AP_p"]
+    lower = int((after < before).sum())
+    assert f"lowered AP_p at {lower} of 5 poses" in top
+    assert f"mean {before.mean():.4f} mm before, {after.mean():.4f} mm after" in top
+    for line in lines:
+        if line.startswith("| pose"):
+            headers = [h.strip() for h in line.strip("|").split("|")]
+            assert all(h.endswith("(mm)") for h in headers if h not in ("pose", "stage", "cycles"))
+    summary = iso9283.per_pose(result.table)
+    assert list(summary["AP_p after (mm)"]) == list(after)
+    assert list(summary["RP_l (mm)"]) == list(result.stage("before")["RP_l"])
+
+
+def test_the_report_page_summary_is_the_tables_values(rng):
+    """The HTML at the top of a run's report of an ISO test (from metrics.json's rows)."""
+    from bs4 import BeautifulSoup
+
+    from calib_lib.workbook.steps.iso9283 import summary_html
+
+    result = evaluate_iso9283(synthetic_test(rng))
+    rows = result.table.to_dict(orient="records")
+    page = BeautifulSoup(summary_html(rows, "<b>x</b>", ""), "html.parser")
+    assert page.find("h1").get_text() == "ISO 9283 test: <b>x</b>"  # escaped
+    headers = [th.get_text() for th in page.find_all("th")]
+    assert headers == ["pose", "cycles", "AP_p before (mm)", "RP_l (mm)"]
+    cells = [[td.get_text() for td in tr.find_all("td")] for tr in page.find_all("tr")[1:]]
+    before = result.stage("before")
+    assert [c[0] for c in cells] == list(before.index)
+    assert [float(c[2]) for c in cells] == pytest.approx(list(before["AP_p"]), abs=5e-5)
+    assert "Before calibration only" in page.get_text()
+    assert "this test has 7, 12, 30" in page.find("ul").get_text()
