@@ -50,3 +50,14 @@ def test_calib_run_on_an_iso_test_reports_it_before_and_after(simulated, tmp_pat
             text = th.get_text().strip()
             if text.startswith(("AP", "RP", "l_mean", "S_l")):
                 assert text.endswith("(mm)"), text
+
+
+def test_calib_run_with_relative_paths_from_the_callers_directory(simulated, monkeypatch, capsys):
+    """Issue 30 (point 6): ``calib run DATASET --model models/x.json`` with relative paths;
+    notebook 05 runs in notebooks/ and reads the caller's model."""
+    monkeypatch.chdir(simulated)
+    args = ["run", "sim-iso9283-seed0", "--model", "geometric.json", "--out", "relative-out"]
+    assert cli.main(args) == 0, capsys.readouterr().err
+    capsys.readouterr()
+    metrics = json.loads((simulated / "relative-out/sim-iso9283-seed0/metrics.json").read_text())
+    assert {r["stage"] for r in metrics["iso9283"]} == {"before", "after"}

@@ -122,3 +122,85 @@ def test_a_relative_robot_of_calib_report_is_the_callers(tmp_path, monkeypatch):
     except SystemExit:
         pass
     assert seen["robot"] == str(work / "robots" / "my.yaml")
+
+
+def _commands(parser, prefix=""):
+    """(command name as in paths.PATHS, its parser) of every leaf command."""
+    for action in parser._actions:
+        if action.__class__.__name__ == "_SubParsersAction":
+            for name, sub in action.choices.items():
+                full = f"{prefix} {name}".strip()
+                yield from _commands(sub, full) or ()
+                if not any(a.__class__.__name__ == "_SubParsersAction" for a in sub._actions):
+                    yield full, sub
+
+
+def _text_arguments(parser) -> set[str]:
+    """The dests of the arguments that take free text (no type, no choices, a value)."""
+    return {
+        a.dest
+        for a in parser._actions
+        if a.type in (None, str)
+        and a.choices is None
+        and a.nargs != 0
+        and a.dest != "help"
+        and a.__class__.__name__ not in ("_SubParsersAction", "_VersionAction")
+    }
+
+
+def test_every_text_argument_of_every_command_is_a_path_or_named_as_none():
+    """Issue 30 (point 6), the kind: a path argument no notebook can misread. Every
+    command's free-text argument is in paths.PATHS (made absolute) or paths.NOT_PATHS,
+    and every listed one exists."""
+    from calib_lib.workbook.cli import paths
+
+    commands = dict(_commands(build_parser()))
+    assert set(commands) == set(paths.PATHS)
+    for name, parser in commands.items():
+        listed = set(paths.PATHS[name]) | set(paths.NOT_PATHS.get(name, ()))
+        assert _text_arguments(parser) == listed, name
+
+
+def test_every_path_argument_is_absolute_before_the_command_runs(tmp_path, monkeypatch):
+    """Each command parsed from another directory with every path argument relative: after
+    ``paths.make_absolute`` (what main does before any handler), each is the caller's
+    directory joined to it; a built-in robot name stays a name."""
+    from calib_lib.workbook.cli import paths
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "my.yaml").write_text("")
+    lines = {
+        "run": "run data/d --out o --model m.json",
+        "report": "report --dataset data/d --out o --model m.json",
+        "batch": "batch a b --glob 'data/*' --out o --model m.json",
+        "fit": "fit data/d --method geometric --out m.json --exports ex",
+        "register": "register m.json data/d --out m2.json",
+        "predict": "predict m.json --joints j.csv --out p.csv",
+        "compensate": "compensate m.json --targets t.csv --out c.csv --seed-joints s.csv",
+        "sync": "sync data/d --out o",
+        "simulate": "simulate --out o",
+        "plan": "plan --robot my.yaml --out o",
+        "simulate-fleet": "simulate-fleet --n 2 --out o",
+        "iso9283 plan": "iso9283 plan --robot ur5 --out o",
+        "iso9283 evaluate": "iso9283 evaluate data/d --model m.json --out o",
+    }
+    assert set(lines) == set(paths.PATHS)
+    for name, line in lines.items():
+        args = build_parser().parse_args(line.replace("'", "").split())
+        given = {dest: getattr(args, dest) for dest in paths.PATHS[name]}
+        paths.make_absolute(args)
+        for dest, value in given.items():
+            if not value:
+                continue
+            now = getattr(args, dest)
+            if value == "ur5":
+                assert now == "ur5"
+                continue
+            pairs = zip(*[v if isinstance(v, list) else [v] for v in (value, now)], strict=True)
+            for before, after in pairs:
+                assert after == str(tmp_path / before), (name, dest)
+    compensate = build_parser().parse_args(
+        ["compensate", "m.json", "--program", "p.script", "--out", "o.script"]
+    )
+    paths.make_absolute(compensate)
+    assert compensate.program == str(tmp_path / "p.script") and compensate.targets is None

@@ -22,6 +22,9 @@ Exit status and messages on stderr:
 - 1, any other exception: a defect in calib_lib, one line that says so;
 - ``--debug`` prints the full traceback before that line.
 
+Every path argument is made absolute against the caller's working directory before
+the command runs (``paths``): the notebooks run in another directory.
+
 Every output goes through ``calib_lib.files`` (staged, then renamed) and is
 checked to be apart from the command's inputs (``files.check_apart``). Each
 command declares its outputs (``set_defaults(outputs=...)``: the paths, from its
@@ -43,7 +46,7 @@ import traceback
 from calib_lib import __version__, config, progress
 from calib_lib.errors import DatasetError, UsageError
 from calib_lib.files import declared_outputs, name_problem, published_path
-from calib_lib.workbook.cli import fit, plan, run, sync
+from calib_lib.workbook.cli import fit, paths, plan, run, sync
 from calib_lib.workbook.cli.options import settings_of as _settings
 from calib_lib.workbook.settings import PROTOCOLS
 
@@ -104,6 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
         plan.add_iso9283,
     ):
         add(sub)
+    paths.declare(sub)
     return parser
 
 
@@ -166,6 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
+    paths.make_absolute(args)  # against the caller's directory: notebooks run elsewhere
     try:
         _check_args(args)
         declared = getattr(args, "outputs", lambda args: [])(args)
