@@ -232,3 +232,46 @@ def test_bad_arguments(setup, tmp_path, capsys):
         err = capsys.readouterr().err
         assert err.startswith("error: ") and message in err and "Traceback" not in err
     assert targets.read_text().startswith("x,y,z,rx,ry,rz")  # the input is never overwritten
+
+
+def test_a_target_at_the_home_singularity_is_singular_with_its_condition(setup, tmp_path, capsys):
+    """Issue 30: the UR home pose q = (-pi, -pi/2, 0, -pi/2, 0, 0) was 'unreachable'; the
+    CSV says 'singular' with the smallest singular value and the joints, the summary line
+    what to do."""
+    folder, model, _, positions, vectors = setup
+    home = kinematics.pose(model.robot, np.array([[-np.pi, -np.pi / 2, 0, -np.pi / 2, 0, 0]]))
+    write_targets(
+        tmp_path / "t.csv",
+        np.vstack([home[:, :3, 3], positions[:1]]),
+        np.vstack([[matrix_rotation_vector(home[0, :3, :3])], vectors[:1]]),
+    )
+    args = ["compensate", str(folder / "geometric.json"), "--targets", str(tmp_path / "t.csv")]
+    assert main([*args, "--out", str(tmp_path / "o.csv")]) == 0
+    line = capsys.readouterr().out
+    assert "1 singular, 1 ok; target 1 is singular (smallest singular value" in line
+    assert "--seed-joints" in line
+    out = pd.read_csv(tmp_path / "o.csv", keep_default_na=False)
+    assert list(out.columns)[-3:] == ["status", "sigma_min", "singular_joints"]
+    assert out["status"].tolist() == ["singular", "ok"]
+    assert 0 < float(out["sigma_min"][0]) < compensation.SINGULAR
+    assert out["q1"][0] == "" and "q4" in out["singular_joints"][0]
+
+
+def test_an_auto_model_compensates(setup, tmp_path, capsys):
+    """The README and the help name auto models (compensation.METHODS): the compensated
+    joints put the auto model's own prediction on the targets."""
+    folder, model, true_model, positions, vectors = setup
+    samples = measure(true_model, general_joints(np.random.default_rng(32), 200))
+    auto = models.fit("auto", samples, model.robot)
+    models.save(auto, tmp_path / "auto.json")
+    write_targets(tmp_path / "t.csv", positions[:5], vectors[:5])
+    args = ["compensate", str(tmp_path / "auto.json"), "--targets", str(tmp_path / "t.csv")]
+    assert main([*args, "--frame", "base", "--out", str(tmp_path / "o.csv")]) == 0
+    capsys.readouterr()
+    out = pd.read_csv(tmp_path / "o.csv")
+    ok = (out["status"] == "ok").to_numpy()
+    assert ok.sum() >= 4
+    q = out.loc[ok, [f"q{i}" for i in range(1, 7)]].to_numpy(float)
+    rotation, translation = compensation.base_frame(auto)
+    reached = (auto.predict(q) - translation) @ rotation
+    assert np.abs(reached - positions[:5][ok]).max() < 1e-8  # m
