@@ -267,7 +267,9 @@ def test_a_model_of_another_tracker_frame_is_flagged_on_stderr_and_in_the_report
     assert "note:" not in console.out and "cycles per pose" not in console.out
     args[4] = str(simulated / "geometric.json")
     assert cli.main(args[:-1] + [str(tmp_path / "right")]) == 0
-    assert capsys.readouterr().err == ""
+    # the right frame: no frame warning (the factory program kept joint 5 fixed, so the
+    # test's poses lie outside its measured range: test_poses_outside_the_models_...)
+    assert "was the tracker moved" not in capsys.readouterr().err
 
 
 def test_a_registered_model_with_a_residual_far_above_its_own_is_warned_about(
@@ -282,8 +284,8 @@ def test_a_registered_model_with_a_residual_far_above_its_own_is_warned_about(
     path.write_text(json.dumps(spec))
     args = ["iso9283", "evaluate", str(simulated / "sim-iso9283-seed0"), "--model", str(path)]
     assert cli.main([*args, "--out", str(tmp_path / "eval")]) == 0
-    (line,) = capsys.readouterr().err.splitlines()
-    assert line == (
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[-1] == (
         "warning: B/poses.csv: the registered poses' residual (300.0 um per coordinate) is "
         "15.0 x the model's own fit residual (20.0 um): the robot, the tool or the mounting "
         "changed: recalibrate"
@@ -323,3 +325,114 @@ def test_many_poses_evaluate_linearly_and_the_figure_draws_a_few(rng):
     figure = attained_positions(result)
     assert len(figure.axes) == 2 * MAX_POSES
     assert f"(first {MAX_POSES} of 400 poses)" in figure._suptitle.get_text()
+
+
+def _many_poses_test(rng, n: int, cycles: int = 3) -> IsoTest:
+    """An ISO-style test of n poses (random joints), each visited ``cycles`` times."""
+    q = planning.candidate_poses(ROBOT, n, seed=5)
+    rows_q = np.repeat(q, cycles, axis=0)
+    xyz = kinematics.fk(ROBOT, rows_q) + 20e-6 * rng.standard_normal((len(rows_q), 3))
+    names = np.repeat([f"P{k + 1}" for k in range(n)], cycles)
+    samples = StaticSamples(rows_q, xyz, np.zeros(len(names), dtype=int))
+    return IsoTest(samples, names, np.tile(np.arange(1, cycles + 1), n), ROBOT, f"n{n}")
+
+
+@pytest.mark.parametrize("n", [5, 9, 20])
+def test_the_figure_stays_legible_for_5_to_20_poses(rng, n):
+    """Issue 30: a 9-pose figure was squeezed into one row. Every pose is drawn, at most
+    5 side by side, each panel the same size (inches) for any count."""
+    from calib_lib.plots.iso9283 import PANEL_IN
+
+    figure = attained_positions(evaluate_iso9283(_many_poses_test(rng, n)))
+    width, height = figure.get_size_inches()
+    assert width <= 5 * PANEL_IN[0] + 1e-9  # a page's width: nothing shrinks it further
+    assert height == pytest.approx(2 * PANEL_IN[1] * math.ceil(n / 5))
+    assert sorted(ax.get_title() for ax in figure.axes if ax.get_title()) == sorted(
+        f"P{k + 1}" for k in range(n)
+    )
+    assert len(figure.axes) == 2 * n  # no empty panels
+    for ax in figure.axes:
+        box = ax.get_position()
+        assert box.width * width > 1.4 and box.height * height > 1.4  # inches of the plot
+
+
+def test_the_report_opens_with_a_title_and_a_summary_with_units(rng):
+    """Issue 30: iso9283.md opens with its title, the verdict and the caveats (the cycle
+    count, the frame mismatch) before any table; every number column names its unit."""
+    from calib_lib.evaluate import iso9283
+
+    test = synthetic_test(rng)
+    nominal = models.fit("nominal", test.samples, ROBOT)
+    shifted = models.NominalModel(ROBOT, nominal.rotation, nominal.translation + [2e-4, 0, 0])
+    result = evaluate_iso9283(test, shifted)  # a model in another frame: AP after is worse
+    text = result.markdown()
+    lines = text.splitlines()
+    assert lines[0] == "# ISO 9283 pose accuracy and repeatability: synthetic"
+    first_table = next(k for k, line in enumerate(lines) if line.startswith("|"))
+    top = "\n".join(lines[:first_table])
+    assert "this test has 7, 12, 30" in top and "exceeds AP before at every pose" in top
+    before, after = result.stage("before")["AP_p"], result.stage("after")["AP_p"]
+    lower = int((after < before).sum())
+    assert f"lowered AP_p at {lower} of 5 poses" in top
+    assert f"mean {before.mean():.4f} mm before, {after.mean():.4f} mm after" in top
+    for line in lines:
+        if line.startswith("| pose"):
+            headers = [h.strip() for h in line.strip("|").split("|")]
+            assert all(h.endswith("(mm)") for h in headers if h not in ("pose", "stage", "cycles"))
+    summary = iso9283.per_pose(result.table)
+    assert list(summary["AP_p after (mm)"]) == list(after)
+    assert list(summary["RP_l (mm)"]) == list(result.stage("before")["RP_l"])
+
+
+def test_the_report_page_summary_is_the_tables_values(rng):
+    """The HTML at the top of a run's report of an ISO test (from metrics.json's rows)."""
+    from bs4 import BeautifulSoup
+
+    from calib_lib.workbook.steps.iso9283 import summary_html
+
+    result = evaluate_iso9283(synthetic_test(rng))
+    rows = result.table.to_dict(orient="records")
+    page = BeautifulSoup(summary_html(rows, "<b>x</b>", ""), "html.parser")
+    assert page.find("h1").get_text() == "ISO 9283 test: <b>x</b>"  # escaped
+    headers = [th.get_text() for th in page.find_all("th")]
+    assert headers == ["pose", "cycles", "AP_p before (mm)", "RP_l (mm)"]
+    cells = [[td.get_text() for td in tr.find_all("td")] for tr in page.find_all("tr")[1:]]
+    before = result.stage("before")
+    assert [c[0] for c in cells] == list(before.index)
+    assert [float(c[2]) for c in cells] == pytest.approx(list(before["AP_p"]), abs=5e-5)
+    assert "Before calibration only" in page.get_text()
+    assert "this test has 7, 12, 30" in page.find("ul").get_text()
+
+
+def test_poses_outside_the_models_measured_range_are_marked_and_warned_about(
+    simulated, tmp_path, capsys
+):
+    """Issue 29: each pose is marked inside or outside the model's measured joint ranges (a
+    column of iso9283.csv), and those outside are named on stderr and in iso9283.md; a model
+    file without ranges (written before them) gets no column."""
+    import dataclasses
+
+    import pandas as pd
+
+    from calib_lib.calibrate.domain import Domain
+
+    dataset = io.load_dataset(simulated / "sim-iso9283-seed0")
+    fitted = models.load(simulated / "geometric.json")
+    test = iso_test(dataset)
+    q1 = test.samples.q[test.rows["P1"]]
+    narrow = Domain(q1.min(axis=0), q1.max(axis=0), {})  # holds P1's joints only
+    path = models.save(dataclasses.replace(fitted, domain=narrow), tmp_path / "narrow.json")
+    out = tmp_path / "eval"
+    args = ["iso9283", "evaluate", str(dataset.folder), "--model", str(path), "--out", str(out)]
+    assert cli.main(args) == 0
+    table = pd.read_csv(out / "iso9283.csv")
+    flags = table[table.stage == "after"].set_index("pose")["inside_measured_range"]
+    assert flags.to_dict() == {"P1": 1, "P2": 0, "P3": 0, "P4": 0, "P5": 0}
+    line = "4 of 5 poses (P2, P3, P4, P5) lie outside the model's measured range"
+    assert line in capsys.readouterr().err
+    assert line in (out / "iso9283.md").read_text()
+    spec = json.loads(path.read_text())
+    del spec["domain"]
+    path.write_text(json.dumps(spec))
+    assert cli.main(args[:-1] + [str(tmp_path / "old")]) == 0
+    assert "inside_measured_range" not in (tmp_path / "old" / "iso9283.csv").read_text()
