@@ -6,6 +6,7 @@ import pytest
 from beyond_data import general_joints, measure, true_robot
 
 from calib_lib.calibrate import compensation, models, planning
+from calib_lib.io.csv_streams import INSIDE_COLUMN
 from calib_lib.robot import kinematics
 from calib_lib.robot.geometry import matrix_rotation_vector
 from calib_lib.workbook.cli import main
@@ -251,7 +252,7 @@ def test_a_target_at_the_home_singularity_is_singular_with_its_condition(setup, 
     assert "1 singular, 1 ok; target 1 is singular (smallest singular value" in line
     assert "--seed-joints" in line
     out = pd.read_csv(tmp_path / "o.csv", keep_default_na=False)
-    assert list(out.columns)[-3:] == ["status", "sigma_min", "singular_joints"]
+    assert list(out.columns)[-4:] == ["status", "sigma_min", "singular_joints", INSIDE_COLUMN]
     assert out["status"].tolist() == ["singular", "ok"]
     assert 0 < float(out["sigma_min"][0]) < compensation.SINGULAR
     assert out["q1"][0] == "" and "q4" in out["singular_joints"][0]
