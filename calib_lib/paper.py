@@ -23,3 +23,12 @@ TABLE3 = {
         "sigma_um": {"x": 124.2, "y": 99.1, "z": 67.6, "mean": 99.8},
     },
 }
+
+ROBOTS = ("ur5", "ur5-paper")  # built-in models of the paper's robot (nominal, the paper's DH)
+SEARCH = "shuffled"  # its hyperparameter search (the toolbox's GridMLSSVR)
+
+
+def comparable(robot_name: str, search: str = SEARCH) -> bool:
+    """Whether Table 3 of a robot and hyperparameter search compares like with like with the
+    paper's: its robot (a UR5) and its protocol (shuffled search, scored on the fitted points)."""
+    return robot_name in ROBOTS and search == SEARCH

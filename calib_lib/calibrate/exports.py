@@ -18,6 +18,16 @@
   represents any chain exactly. The tool point (in the wrist_3 frame) and the
   base transform are extra fields beside ``kinematics``.
 
+Each export says which model it holds and, where the caller knows the held-out errors
+(``write_all(..., holdout=)``: a run's comparison), what it loses against the recommended
+model held out, and where the recommended model has terms that no controller's kinematics
+holds, that ``calib compensate`` applies them (``export_notes``). DH deltas beyond
+``MAX_CONF_LENGTH_M`` or ``MAX_CONF_ANGLE_RAD`` are flagged (``controller_flags``): the FK
+they give is exact, but they are no physical link errors, and a controller that rounds or
+range-checks them does not reproduce it. Standard DH has no other form: for non-parallel
+axes the common normal, and so each d, theta, a, alpha, is unique (up to the sign of x),
+so the same FK cannot be written with smaller deltas.
+
 A model with the compliance option keeps its compliances as a field, by name
 (``compliance_rad_per_nm``: c2, c3 of a UR-type arm, ``terms.compliance_names``): the
 exported geometry is the robot's at q + C tau(q) (``calib_lib.robot.gravity``).
@@ -37,6 +47,8 @@ from calib_lib.robot import chain_ik, gravity, kinematics
 from calib_lib.robot.geometry import matrix_rotation_vector, matrix_rpy, rotate, translate
 from calib_lib.robot.robots import Robot
 
+MAX_CONF_LENGTH_M = 1000.0  # a DH length delta of kilometres is no link error
+MAX_CONF_ANGLE_RAD = math.radians(5.0)  # nor an angle delta over a few degrees
 ROS_LINKS = ("shoulder", "upper_arm", "forearm", "wrist_1", "wrist_2", "wrist_3")
 PARALLEL_SINE = 1e-12  # axes closer to parallel than this are treated as parallel
 CONF_NOTE = (
@@ -115,6 +127,77 @@ def _note(model, geo) -> str:
             f"{', '.join(extra)} terms (their values are here; calib compensate applies them)"
         )
     return "; ".join(parts)
+
+
+def beyond_chain(model) -> list[str]:
+    """The terms of a model that calibration.conf and kinematics.yaml cannot hold (they
+    write the joint chain only): compliance, thermal, drift, joint-periodic, kernel."""
+    geo = _geometric(model)
+    terms = model.terms if model.method == "auto" else geo.terms
+    extra = [n for n in SWITCHES if getattr(terms, n)]
+    extra += ["joint-periodic"] if terms.harmonics else []
+    extra += ["kernel residual"] if terms.kernel or model.method == "hybrid" else []
+    return extra
+
+
+def holdout_note(label: str, holdout: dict | None, recommended: str = "", extra=()) -> str:
+    """Which model the exports hold and what it loses against the recommended one, held
+    out; holdout: {label: statistics with "mean3d_um" (um)} of a run, None when unknown;
+    extra: the recommended model's ``beyond_chain`` terms."""
+    if not holdout or label not in holdout:
+        return f"these files hold the {label} model"
+    mine = holdout[label]["mean3d_um"]
+    text = f"these files hold the {label} model (held-out mean 3D error {mine:.1f} um)"
+    if recommended == label or recommended not in holdout:
+        return text + (", the recommended model" if recommended == label else "")
+    best = holdout[recommended]["mean3d_um"]
+    text += f"; the recommended model, {recommended}, holds out {best:.1f} um"
+    if recommended == "nominal":
+        return text + ": no calibrated model predicts held-out poses better than the nominal"
+    text += f": these files lose {mine - best:.1f} um ({mine / best:.1f} times its error)"
+    if recommended == "mlssvr":
+        return text + "; mlssvr maps joints to positions: no controller file holds it"
+    if extra:
+        text += (
+            f"; its {', '.join(extra)} terms cannot be written into a controller's kinematics: "
+            f"calib compensate models/{recommended}.json applies them to targets"
+        )
+    return text
+
+
+def controller_flags(deltas: dict) -> list[str]:
+    """The DH deltas of ``ur_deltas`` beyond the controller-file limits, as text."""
+    flags = []
+    for key, limit in (("delta_d", MAX_CONF_LENGTH_M), ("delta_a", MAX_CONF_LENGTH_M)):
+        flags += [f"{key}[{j}] = {v:.4g} m" for j, v in enumerate(deltas[key], 1) if abs(v) > limit]
+    for key in ("delta_theta", "delta_alpha"):
+        flags += [
+            f"{key}[{j}] = {v:.4g} rad ({math.degrees(v):.1f} deg)"
+            for j, v in enumerate(deltas[key], 1)
+            if abs(v) > MAX_CONF_ANGLE_RAD
+        ]
+    return flags
+
+
+def flags_note(flags: list[str]) -> str:
+    """The warning of implausible controller values, or "" without any."""
+    if not flags:
+        return ""
+    return (
+        f"WARNING: implausible values for a controller file: {', '.join(flags)} (limits "
+        f"{MAX_CONF_LENGTH_M:g} m, {math.degrees(MAX_CONF_ANGLE_RAD):g} deg). The FK they give "
+        "is exact (nearly parallel axes put the DH common normals far out and the offsets "
+        "cancel), but they are no link errors: a controller that rounds or range-checks them "
+        "will not reproduce it. Check the controller before loading, or compensate the "
+        "program's targets with calib compensate instead"
+    )
+
+
+def export_notes(model, label: str = "", holdout=None, recommended: str = "", extra=()):
+    """(holdout note, controller warning or "") of ``write_all``'s files."""
+    label = label or model.method
+    flags = controller_flags(ur_deltas(model))
+    return holdout_note(label, holdout, recommended, extra), flags_note(flags)
 
 
 # --------------------------------------------------------------------------- DH / UR
@@ -206,9 +289,19 @@ def ur_deltas(model) -> dict:
     }
 
 
-def calibration_conf(deltas: dict) -> str:
-    """The [DH] section of a UR controller calibration.conf for ``ur_deltas``."""
+def _comment(text: str, prefix: str) -> list[str]:
+    """Comment lines of at most 96 characters of text, each starting with prefix."""
+    import textwrap
+
+    return [prefix + line for line in textwrap.wrap(text, 96 - len(prefix))]
+
+
+def calibration_conf(deltas: dict, notes=()) -> str:
+    """The [DH] section of a UR controller calibration.conf for ``ur_deltas``, with the
+    ``export_notes`` as comments."""
     lines = ["[DH]", *(f"  # {line}" for line in CONF_NOTE)]
+    for note in notes:
+        lines += _comment(note, "  # ")
     for key in ("delta_theta", "delta_a", "delta_d", "delta_alpha"):
         lines.append(f"  {key} = [" + ", ".join(repr(float(v)) for v in deltas[key]) + "]")
     return "\n".join(lines) + "\n"
@@ -274,9 +367,11 @@ def ros_yaml(spec: dict) -> str:
     return yaml.safe_dump(spec, sort_keys=False, default_flow_style=False)
 
 
-def write_all(model, folder) -> dict:
+def write_all(model, folder, notes=None) -> dict:
     """parameters.json, ur_deltas.json, kinematics.yaml and, for a UR-type arm, the controller's
-    calibration.conf into folder."""
+    calibration.conf into folder. ``notes`` (default ``export_notes(model)``): every file
+    says the first (a field "export" of the JSON files, comments of the others), the DH
+    files (ur_deltas.json, calibration.conf) also the second, a warning of their values."""
     import json
     from pathlib import Path
 
@@ -284,12 +379,15 @@ def write_all(model, folder) -> dict:
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
+    held, warning = export_notes(model) if notes is None else notes
     deltas = ur_deltas(model)
+    dh = [n for n in (held, warning) if n]  # the DH files get the warning of their values
+    comments = "".join(line + "\n" for line in _comment(held, "# "))
     files = {
-        "parameters.json": json.dumps(parameters_json(model), indent=1) + "\n",
-        "ur_deltas.json": json.dumps(deltas, indent=1) + "\n",
-        "calibration.conf": calibration_conf(deltas),
-        "kinematics.yaml": ros_yaml(ros_kinematics(model)),
+        "parameters.json": json.dumps(parameters_json(model) | {"export": [held]}, indent=1) + "\n",
+        "ur_deltas.json": json.dumps(deltas | {"export": dh}, indent=1) + "\n",
+        "calibration.conf": calibration_conf(deltas, dh),
+        "kinematics.yaml": comments + ros_yaml(ros_kinematics(model)),
     }
     if not chain_ik.is_ur_type(_geometric(model).robot):
         del files["calibration.conf"]  # a UR controller's file

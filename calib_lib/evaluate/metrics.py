@@ -58,12 +58,14 @@ def error_stats(predicted, measured) -> dict:
     }
 
 
-def table3(uncalibrated: dict, calibrated: dict | None) -> pd.DataFrame:
+def table3(uncalibrated: dict, calibrated: dict | None, with_paper: bool = True) -> pd.DataFrame:
     """Table 3 laid out like the paper's, with the paper's values beside ours (um).
 
     Args:
         uncalibrated, calibrated: ``axis_stats`` results; without a calibrated
             model (None) its column is left out.
+        with_paper: the paper's columns (``paper_*_um``); False where they would not
+            compare like with like (``paper.comparable``).
     """
     rows = []
     for index, label in (("mae_um", "MAE"), ("sigma_um", "sigma")):
@@ -79,4 +81,6 @@ def table3(uncalibrated: dict, calibrated: dict | None) -> pd.DataFrame:
                 }
             )
     frame = pd.DataFrame(rows).set_index(["index", "axis"])
+    if not with_paper:
+        frame = frame.drop(columns=["paper_calibrated_um", "paper_uncalibrated_um"])
     return frame.drop(columns="calibrated_um") if calibrated is None else frame

@@ -67,7 +67,12 @@ class Fitted:
                 )
         if self.exports:
             lines.append("exports: " + ", ".join(str(f) for f in self.exports))
+            lines.append(exports.export_notes(self.model)[0])
         return lines
+
+    def warnings(self) -> list[str]:
+        """The exports' warning of implausible controller values (``exports.flags_note``)."""
+        return [w for w in exports.export_notes(self.model)[1:] if w] if self.exports else []
 
 
 def _write_exports(model, folder: Path) -> tuple[Path, ...]:

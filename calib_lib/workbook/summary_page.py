@@ -28,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from calib_lib.calibrate import models
+from calib_lib.calibrate.exports import holdout_note
 from calib_lib.calibrate.models.specs import LABELS
 from calib_lib.evaluate import coverage, heldout_spread, metrics, recommendation, validation
 from calib_lib.io import StaticSamples
@@ -226,6 +227,8 @@ def html(summary: Summary, dataset_folder: str) -> str:
         else "not saved as a model file"
     )
     exports = ", ".join(_link(p) for p in summary.exports) or "none"
+    held = {row.label: row.heldout for row in summary.rows}
+    exports += f" ({e(holdout_note('geometric', held, summary.recommended))})"
     close = _within_error(summary, recommended)
     if close:
         saved += (

@@ -26,6 +26,8 @@ def _fit(args) -> None:
         exports_dir=args.exports,
     )
     print(*fitted.summary_lines(), sep="\n")
+    for line in fitted.warnings():
+        print(line, file=sys.stderr)
 
 
 def _fit_outputs(args) -> list:

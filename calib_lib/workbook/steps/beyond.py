@@ -1,5 +1,5 @@
 """Step 04: the models beyond the paper, their identifiability, held-out comparison,
-compensation and the simulated pose-count study."""
+exports, compensation and the simulated pose-count study (``steps.studies``)."""
 
 from __future__ import annotations
 
@@ -10,27 +10,18 @@ import pandas as pd
 from threadpoolctl import threadpool_limits
 
 from calib_lib import io, parallel, progress
-from calib_lib.calibrate import compensation, exports, identifiability, models, planning
+from calib_lib.calibrate import exports, identifiability, models, planning
 from calib_lib.calibrate.models import specs
 from calib_lib.evaluate import ablation as term_ablation
-from calib_lib.evaluate import compensation as simulated_compensation
-from calib_lib.evaluate import (
-    full_pose,
-    model_comparison,
-    noise_floor,
-    pose_count,
-    recommendation,
-    validation,
-)
+from calib_lib.evaluate import full_pose, model_comparison, noise_floor, recommendation, validation
 from calib_lib.files import write_text
 from calib_lib.io.truth import read_truth
-from calib_lib.plots import accuracy
 from calib_lib.plots import identifiability as identifiability_plots
-from calib_lib.robot import chain_ik, gravity, kinematics
+from calib_lib.robot import chain_ik, gravity
 from calib_lib.workbook import metrics_file
 from calib_lib.workbook.folder import RunFolder, save_csv, save_figure
 from calib_lib.workbook.settings import RunSettings
-from calib_lib.workbook.steps import inputs
+from calib_lib.workbook.steps import inputs, studies
 from calib_lib.workbook.steps.fit import paper_models
 
 GEOMETRIC_LABELS = ("geometric", "geometric+compliance", "geometric+robust", "hybrid", "auto")
@@ -78,10 +69,26 @@ class Beyond:
     models_table: pd.DataFrame
     compensation: pd.DataFrame | None  # simulated: errors reached (um) per model
     compensation_note: str
-    pose_counts: pd.DataFrame | None
+    pose_counts: pd.DataFrame | None  # None: not run, or not of this data (studies)
     figures: dict
     skipped: str  # why MLS-SVR is not in the comparison, or ""
     flags: dict = field(default_factory=dict)  # model -> {parameter: why it is implausible}
+    export_notes: tuple[str, ...] = ()  # what the exports hold, lose and flag (exports)
+    pose_study: tuple[str, str] = ("", "")  # the pose-count study's robot and scenario
+
+    def pose_count_text(self) -> str:
+        """The pose-count study's heading and description (Markdown)."""
+        return studies.pose_count_text(*self.pose_study)
+
+    def noise_floor_text(self) -> str:
+        """What the noise floor is, in Markdown, for simulated data (a truth file); else ""."""
+        if "noise_floor" not in self.comparison:
+            return ""
+        return (
+            "The noise floor (simulated data) is the true model's error on the same held-out "
+            f"measurements ({self.truth}: true parameters and tracker transform): no model can "
+            "beat it on average."
+        )
 
     def best_model(self) -> str:
         """The recommended model of the comparison (``evaluate.recommendation``)."""
@@ -112,6 +119,7 @@ class Beyond:
             ),
             f"robust option (soft-L1): {self.robust_outliers} samples flagged as outliers",
             "exports: " + ", ".join(relative(p) for p in self.exports.values()),
+            *self.export_notes,
         ]
         return "\n".join(lines)
 
@@ -207,78 +215,6 @@ def _full_pose_ranks(gain) -> dict:
     }
 
 
-def _data_branch(robot, q) -> np.ndarray | None:
-    """The IK seed of the compensation targets: the measured configuration (n,) rad nearest
-    the mean tool position, so that the targets lie on the arm configuration (wrist and
-    elbow branch) the calibration saw; None (HOME_Q) for a UR-type arm, whose analytic IK
-    keeps the branch of the paper's programs."""
-    if chain_ik.is_ur_type(robot):
-        return None
-    positions = kinematics.fk(robot, q)
-    return q[np.argmin(np.linalg.norm(positions - positions.mean(axis=0), axis=1))]
-
-
-def compensation_study(robot, fitted: dict, true_model, folder: RunFolder, settings, q_data):
-    """(errors table or None, note, figure or None): the joints that the calibrated models
-    say reach tool-down targets on the configuration of the measured joints ``q_data``, and
-    what the true robot reaches with them (simulated)."""
-    branch = _data_branch(robot, q_data)
-    reachable = planning.candidate_poses(
-        robot, settings.compensation_targets, settings.seed + 1, "tool-down", q_seed=branch
-    )
-    rotation, translation = fitted["geometric"].base_transform()
-    targets = kinematics.fk(robot, reachable) @ rotation.T + translation
-    if true_model is None:
-        hybrid = fitted["hybrid"]
-        seeds = None if branch is None else reachable
-        result = compensation.compensate_targets(
-            hybrid, kinematics.fk(robot, reachable), q_seed=seeds
-        )
-        path = folder.beyond("tables", "compensated_joints.csv")
-        frame = pd.DataFrame(result.q, columns=[f"q{i}" for i in range(1, robot.n_joints + 1)])
-        save_csv(frame, path, index=False)
-        both = np.isfinite(result.q).all(axis=1) & np.isfinite(result.q_nominal).all(axis=1)
-        nominal_q = result.q_nominal[both]
-        predicted = np.linalg.norm(hybrid.predict(nominal_q) - targets[both], axis=1) * 1e6
-        note = (
-            f"{len(targets)} targets: the hybrid model predicts a mean 3D error of "
-            f"{predicted.mean():.1f} um for the nominal joints; largest joint correction "
-            f"{np.abs(result.q[both] - nominal_q).max() * 1e3:.3f} mrad; compensated joints "
-            f"in {folder.relative(path)}"
-        )
-        if not both.all():
-            note += f" ({int((~both).sum())} without a nominal or a compensated solution)"
-        return None, note, None, None
-    summary, errors, left_out = {}, {}, {}
-    for name in ("geometric", "hybrid"):
-        study = simulated_compensation.simulation_study(
-            fitted[name],
-            fitted["nominal"],
-            true_model,
-            targets,
-            None if branch is None else reachable,
-        )
-        ok = study["compensated"]
-        if name == "geometric":  # the uncalibrated robot, on the same targets
-            summary["nominal"] = study["errors"]["nominal"]
-            reached = study["reached_nominal"]
-            errors["nominal IK"] = np.linalg.norm(reached - targets[ok], axis=1) * 1e6
-        summary[name] = study["errors"]["compensated"]
-        reached = study["reached_compensated"]
-        errors[f"compensated ({name})"] = np.linalg.norm(reached - targets[ok], axis=1) * 1e6
-        left_out[name] = int((~ok).sum())
-    figure = accuracy.compensation(errors)
-    save_figure(figure, folder.beyond("figures", "compensation.png"))
-    keys = ("mean3d_um", "p95_um", "max_um")
-    table = pd.DataFrame({k: {key: v[key] for key in keys} for k, v in summary.items()}).T
-    note = f"{len(targets)} tool-down targets; errors reached by the true robot (um)"
-    if any(left_out.values()):
-        note += "; not compensated (unreachable, singular or at a joint limit): " + ", ".join(
-            f"{n} for {name}" for name, n in left_out.items()
-        )
-    return table, note, figure, summary
-
-
 def beyond(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> Beyond:
     """Everything of notebook 04; writes models/, beyond/ and its metrics.json sections.
 
@@ -300,7 +236,6 @@ def _beyond(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> Beyon
     geometric = fitted["geometric"]
     for name in ("geometric", "geometric+compliance", "hybrid", "auto"):
         models.save(fitted[name], folder.model(name))
-    export_files = exports.write_all(geometric, folder.beyond("exports"))
     parameters = geometric.parameters()
     save_csv(parameters, folder.beyond("tables", "geometric_parameters.csv"))
     figures = {"standard_errors": identifiability_plots.standard_errors(parameters)}
@@ -339,17 +274,22 @@ def _beyond(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> Beyon
     save_csv(models_table, folder.beyond("tables", "models.csv"))
     selection_steps = pd.DataFrame(fitted["auto"].selection.steps)
     save_csv(selection_steps, folder.beyond("tables", "auto_selection.csv"), index=False)
-    comp_table, comp_note, comp_figure, comp_summary = compensation_study(
-        robot, fitted, true_model, folder, settings, train.q
-    )
-    if comp_figure is not None:
+    holdout = {k: v["holdout"] for k, v in comparison.items() if k != "noise_floor"}
+    best = recommendation.recommended(holdout)
+    extra_terms = exports.beyond_chain(fitted[best]) if best in studies.COMPENSABLE[1:] else []
+    notes = exports.export_notes(geometric, "geometric", holdout, best, extra_terms)
+    export_files = exports.write_all(geometric, folder.beyond("exports"), notes)
+    comp_table = comp_figure = comp_summary = None
+    if true_model is None:
+        comp_note = studies.measured_compensation(robot, fitted, holdout, folder, settings, train.q)
+    else:
+        comp_table, comp_note, comp_figure, comp_summary = studies.compensation_study(
+            robot, fitted, true_model, folder, settings, train.q
+        )
         figures["compensation"] = comp_figure
-    counts = None
-    if settings.pose_counts:
-        counts = pose_count.study(settings.pose_counts, settings.pose_scenario, settings.seed)
-        save_csv(counts, folder.beyond("tables", "pose_count_study.csv"), index=False)
-        figures["pose_counts"] = accuracy.pose_count(counts)
-        save_figure(figures["pose_counts"], folder.beyond("figures", "pose_count_study.png"))
+    pose_robot, counts = studies.pose_count_robot(data, settings), None
+    if pose_robot:
+        counts = studies.pose_count_study(settings, folder, figures)
     extra = {
         "geometric_compliance_holdout": comparison["geometric+compliance"]["holdout"],
         "identifiability": {
@@ -396,4 +336,6 @@ def _beyond(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> Beyon
         figures,
         skipped,
         implausible(fitted),
+        tuple(n for n in notes if n),
+        (pose_robot or "", settings.pose_scenario),
     )

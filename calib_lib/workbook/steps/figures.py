@@ -8,11 +8,10 @@ import numpy as np
 import pandas as pd
 from threadpoolctl import threadpool_limits
 
-from calib_lib import io
+from calib_lib import io, paper
 from calib_lib.evaluate import metrics, validation
 from calib_lib.files import write_text
 from calib_lib.io import StaticSamples
-from calib_lib.paper import CITATION
 from calib_lib.plots import positions
 from calib_lib.workbook import metrics_file
 from calib_lib.workbook.describe import markdown_table, source_line
@@ -23,6 +22,15 @@ from calib_lib.workbook.steps.fit import paper_models
 
 PAPER_MODELS = ("nominal", "mlssvr")  # the uncalibrated and calibrated columns
 TABLE3_PROTOCOL = "fitted and scored on the same static points (the paper's)"
+SIMULATED_PAPER = (
+    "On the simulated `paper` scenario the uncalibrated column matches the paper's by "
+    "construction (the true robot's errors are sized to it); the calibrated column is a "
+    "prediction, and it comes out lower than the paper's measured 20.9 um (about 14 um on "
+    "seed 0). The simulator has the UR5's specified repeatability and the tracker's specified "
+    "noise, but not the scatter within a dwell (about 18 um, 1 sigma per axis, e.g. the arm "
+    "settling after a stop) that the paper's figure implies: no published UR5 figure sizes it, "
+    "so it is left out (README, Simulator)."
+)  # notebook 03 on simulated data of the paper's robot
 
 
 @dataclass(frozen=True)
@@ -37,9 +45,22 @@ class PaperFigures:
     table3: pd.DataFrame
     protocol: str
     heldout: dict  # model -> error statistics on held-out samples
+    comparable: bool = True  # the paper's robot and protocol: its columns stand beside ours
 
     def heldout_table(self) -> pd.DataFrame:
         return heldout_table(self.heldout)
+
+    def table3_text(self) -> str:
+        """What Table 3 sets beside this dataset's columns, in Markdown."""
+        if not self.comparable:
+            return (
+                "The paper's values are not set beside these: they are of another robot or "
+                "another hyperparameter search, not comparable with this dataset's."
+            )
+        text = "The paper's values (a measured UR5, 209 points) stand beside ours."
+        if self.dataset.source == "simulated":
+            text += "\n\n" + SIMULATED_PAPER
+        return text
 
 
 def heldout_table(heldout: dict) -> pd.DataFrame:
@@ -52,8 +73,8 @@ def heldout_table(heldout: dict) -> pd.DataFrame:
     return pd.DataFrame(rows).T
 
 
-def write_table3(table: pd.DataFrame, folder: RunFolder, dataset) -> None:
-    """table3.csv and table3.md (um)."""
+def write_table3(table: pd.DataFrame, folder: RunFolder, dataset, comparable: bool) -> None:
+    """table3.csv and table3.md (um); the paper's citation where its columns stand beside."""
     write_text(folder.table3("csv"), table.round(2).to_csv())
     lines = [
         "# Table 3: FK error indexes (um)",
@@ -63,7 +84,7 @@ def write_table3(table: pd.DataFrame, folder: RunFolder, dataset) -> None:
         "Protocol of the paper: hyperparameters by shuffled k-fold CV over all static "
         "points, scored on the points fitted.",
         "",
-        f"Paper: {CITATION}.",
+        f"Paper: {paper.CITATION}." if comparable else "Paper's values: not comparable, left out.",
         "",
     ]
     write_text(folder.table3("md"), "\n".join(lines + markdown_table(table.round(1))) + "\n")
@@ -86,8 +107,9 @@ def paper_figures(data: io.Dataset, folder: RunFolder, settings: RunSettings) ->
     stats = {"uncalibrated": metrics.axis_stats(uncalibrated, points.xyz)}
     if mlssvr is not None:
         stats["calibrated"] = metrics.axis_stats(calibrated, points.xyz)
-    table3 = metrics.table3(stats["uncalibrated"], stats.get("calibrated"))
-    write_table3(table3, folder, data)
+    comparable = paper.comparable(static.robot.name, settings.search)
+    table3 = metrics.table3(stats["uncalibrated"], stats.get("calibrated"), comparable)
+    write_table3(table3, folder, data, comparable)
     protocol = inputs.protocol_of(data, samples, settings)
     folds = validation.folds_for(samples, protocol, k=settings.cv, seed=settings.seed)
     heldout = {}
@@ -112,4 +134,6 @@ def paper_figures(data: io.Dataset, folder: RunFolder, settings: RunSettings) ->
             else {"gamma": mlssvr.gamma, "lam": mlssvr.lam, "search": mlssvr.search}
         ),
     )
-    return PaperFigures(data, points, uncalibrated, calibrated, figures, table3, protocol, heldout)
+    return PaperFigures(
+        data, points, uncalibrated, calibrated, figures, table3, protocol, heldout, comparable
+    )

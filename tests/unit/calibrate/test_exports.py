@@ -106,3 +106,60 @@ def test_exports_of_the_nominal_robot_are_the_nominal_values():
     assert kin["wrist_1"]["z"] == pytest.approx(0.10915, abs=1e-9)
     q = general_joints(np.random.default_rng(26), 100)
     assert np.abs(exports.fk_from_deltas(robot, deltas, q) - model.predict(q)).max() < TOLERANCE
+
+
+def test_exports_say_what_they_lose_against_the_recommended_model_held_out():
+    """Issue 30, point 2: the numbers of the UR10 report (geometric 445, auto 122 um)."""
+    holdout = {"geometric": {"mean3d_um": 445.0}, "auto": {"mean3d_um": 122.0}}
+    extra = ["joint-periodic", "kernel residual"]
+    note = exports.holdout_note("geometric", holdout, "auto", extra)
+    assert note == (
+        "these files hold the geometric model (held-out mean 3D error 445.0 um); the "
+        "recommended model, auto, holds out 122.0 um: these files lose 323.0 um (3.6 times its "
+        "error); its joint-periodic, kernel residual terms cannot be written into a controller's "
+        "kinematics: calib compensate models/auto.json applies them to targets"
+    )
+    same = exports.holdout_note(
+        "geometric", holdout | {"geometric": {"mean3d_um": 99.0}}, "geometric"
+    )
+    assert same.endswith("(held-out mean 3D error 99.0 um), the recommended model")
+    assert exports.holdout_note("geometric", None) == "these files hold the geometric model"
+
+
+def test_controller_files_flag_deltas_of_kilometres_and_angles_of_degrees():
+    deltas = {
+        "delta_d": [0.0, 2863.0, -2789.0, -74.0, 1e-4, 0.0],
+        "delta_a": [1e-4, 0.04, 2e-4, 0.0, 0.0, 0.0],
+        "delta_theta": [0.0, 0.58, -0.05, 0.0, 0.0, 0.0],
+        "delta_alpha": [0.0, 0.0, 0.0, -0.1, 0.0, 0.0],
+    }
+    flags = exports.controller_flags(deltas)
+    assert flags == [
+        "delta_d[2] = 2863 m",
+        "delta_d[3] = -2789 m",
+        "delta_theta[2] = 0.58 rad (33.2 deg)",
+        "delta_alpha[4] = -0.1 rad (-5.7 deg)",
+    ]
+    small = {key: [0.01 * v for v in values] for key, values in deltas.items()}
+    assert exports.controller_flags(small) == [] and exports.flags_note([]) == ""
+
+
+def test_every_export_says_its_model_and_the_dh_files_their_warning(fitted, tmp_path):
+    model, _, _ = fitted
+    held, warning = exports.export_notes(model, "geometric", {"geometric": {"mean3d_um": 20.0}})
+    deltas = exports.ur_deltas(model)
+    assert warning.startswith("WARNING: implausible values for a controller file: ")
+    assert all(flag in warning for flag in exports.controller_flags(deltas))
+    files = exports.write_all(model, tmp_path, (held, warning))
+    conf = files["calibration.conf"].read_text()
+    assert (
+        "  # WARNING: implausible values" in conf and "  # these files hold the geometric" in conf
+    )
+    assert json.loads(files["ur_deltas.json"].read_text())["export"] == [held, warning]
+    assert json.loads(files["parameters.json"].read_text())["export"] == [held]
+    kinematics_yaml = files["kinematics.yaml"].read_text()
+    assert kinematics_yaml.startswith("# these files hold the geometric model")
+    assert "WARNING" not in kinematics_yaml and yaml.safe_load(kinematics_yaml)["kinematics"]
+    # the comments change nothing that the controller reads
+    robot = load_robot("ur5", calibration=files["calibration.conf"])
+    np.testing.assert_allclose(robot.d, np.array(load_robot("ur5").d) + deltas["delta_d"])

@@ -1,0 +1,87 @@
+"""Issue 30 end to end: the report of measured data of a robot other than the paper's has no
+simulated study, no paper column set beside its own, no text naming another robot, a
+compensation study inside the measured joint ranges, and exports that say what they hold."""
+
+import json
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+from bs4 import BeautifulSoup
+
+from calib_lib import io
+from calib_lib.evaluate import coverage
+from calib_lib.simulate import simulate, write_recording
+from calib_lib.workbook.steps import studies
+
+ROBOT = "kr6-r900"
+
+
+@pytest.fixture(scope="module")
+def measured_run(tmp_path_factory):
+    """(dataset folder, run folder) of ``calib run`` (default pose counts) on a KR 6 recording
+    marked measured as a user's dataset.yaml does: ``source: measured``, no truth file."""
+    root = tmp_path_factory.mktemp("measured")
+    rec = simulate("quick", seed=2, robot=ROBOT, waypoints=30, duration=240.0, geometry="paper")
+    dataset = write_recording(rec, root / "data", "csv", "csv")
+    spec = yaml.safe_load((dataset / "dataset.yaml").read_text())
+    spec["source"] = "measured"
+    del spec["citation"]  # it names the truth file
+    (dataset / "dataset.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
+    for truth in (root / "data").glob("*.truth.yaml"):
+        truth.unlink()
+    child = subprocess.run(
+        [sys.executable, "-m", "calib_lib.workbook.cli", "run", str(dataset)]
+        + ["--out", str(root / "reports"), "--protocol", "group-kfold", "--cv", "5"]
+        + ["--no-ablation"],
+        capture_output=True,
+        text=True,
+        timeout=1800,  # a hang guard only
+    )
+    assert child.returncode == 0, child.stderr
+    return dataset, root / "reports" / dataset.name
+
+
+def test_the_report_holds_no_study_or_paper_column_of_another_robot(measured_run):
+    _, out = measured_run
+    page = BeautifulSoup((out / "report.html").read_text(), "html.parser")
+    for tag in page(["style", "script"]):
+        tag.decompose()
+    text = page.get_text(" ")
+    assert "MEASURED data" in text and ROBOT in text
+    assert not re.search(r"ur5|ur10|ur3", text, re.IGNORECASE)
+    assert "Pose-count study" not in text and "noise floor" not in text.lower()
+    assert "paper_calibrated_um" not in text and "Errata against the paper" not in text
+    assert "The paper's values are not set beside these" in text
+    assert not list((out / "beyond").rglob("pose_count_study.*"))
+    assert list(pd.read_csv(out / "table3.csv").columns) == [
+        "index",
+        "axis",
+        "calibrated_um",
+        "uncalibrated_um",
+    ]
+
+
+def test_the_compensation_targets_lie_inside_the_measured_ranges(measured_run):
+    _, out = measured_run
+    measured = io.load_dataset(out / "static").poses.q
+    compensated = pd.read_csv(out / "beyond" / "tables" / "compensated_joints.csv").to_numpy()
+    ok = np.isfinite(compensated).all(axis=1)
+    assert ok.sum() >= 0.9 * len(compensated)
+    assert not coverage.outside_measured(measured, compensated[ok]).any()
+    metrics = json.loads((out / "metrics.json").read_text())
+    best = studies.compensation_model(metrics["holdout"])[0]
+    text = (out / "notebooks" / "04_beyond_the_paper.ipynb").read_text()
+    assert "inside the measured joint ranges" in text and f"({best})" in text
+
+
+def test_the_exports_say_which_model_they_hold(measured_run):
+    _, out = measured_run
+    exported = json.loads((out / "beyond" / "exports" / "parameters.json").read_text())
+    assert exported["export"][0].startswith("these files hold the geometric model (held-out")
+    deltas = json.loads((out / "beyond" / "exports" / "ur_deltas.json").read_text())
+    assert deltas["export"][0] == exported["export"][0]
