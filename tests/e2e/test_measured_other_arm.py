@@ -69,10 +69,14 @@ def test_the_report_holds_no_study_or_paper_column_of_another_robot(measured_run
 def test_the_compensation_targets_lie_inside_the_measured_ranges(measured_run):
     _, out = measured_run
     measured = io.load_dataset(out / "static").poses.q
-    compensated = pd.read_csv(out / "beyond" / "tables" / "compensated_joints.csv").to_numpy()
+    tables = out / "beyond" / "tables"
+    targets = pd.read_csv(tables / "compensation_targets.csv").to_numpy()
+    assert len(targets) == 200 and not coverage.outside_measured(measured, targets).any()
+    compensated = pd.read_csv(tables / "compensated_joints.csv").to_numpy()
     ok = np.isfinite(compensated).all(axis=1)
     assert ok.sum() >= 0.9 * len(compensated)
-    assert not coverage.outside_measured(measured, compensated[ok]).any()
+    moved = np.ptp(measured, axis=0) > 0.01  # rad; the tool-down program keeps joint 4 still
+    assert not coverage.outside_measured(measured[:, moved], compensated[ok][:, moved]).any()
     metrics = json.loads((out / "metrics.json").read_text())
     best = studies.compensation_model(metrics["holdout"])[0]
     text = (out / "notebooks" / "04_beyond_the_paper.ipynb").read_text()

@@ -59,9 +59,12 @@ def compensation_model(holdout: dict) -> tuple[str, str]:
 
 
 def measured_compensation(robot, fitted: dict, holdout: dict, folder: RunFolder, settings, q_data):
-    """The note of the compensation of measured data: the nominal tool poses at joints drawn
-    inside the measured joint ranges (``inside_joints``), compensated with
-    ``compensation_model``; writes beyond/tables/compensated_joints.csv."""
+    """The note of the compensation of measured data: the nominal tool poses (the nominal
+    model's, in the tracker frame) at joints drawn inside the measured joint ranges
+    (``inside_joints``), compensated with
+    ``compensation_model``; writes those joints (compensation_targets.csv) and the compensated
+    ones (compensated_joints.csv: a joint that the data hardly moved can leave its range)
+    into beyond/tables/."""
     label, why = compensation_model(holdout)
     q = inside_joints(q_data, settings.compensation_targets, settings.seed + 1)
     if label == "nominal":
@@ -70,16 +73,24 @@ def measured_compensation(robot, fitted: dict, holdout: dict, folder: RunFolder,
             "better): there is nothing to compensate"
         )
     model = fitted[label]
-    poses = kinematics.pose(robot, q)
-    vectors = np.array([matrix_rotation_vector(r) for r in poses[:, :3, :3]])
-    result = compensation.compensate_targets(model, poses[:, :3, 3], vectors, q_seed=q)
-    path = folder.beyond("tables", "compensated_joints.csv")
-    frame = pd.DataFrame(result.q, columns=[f"q{i}" for i in range(1, robot.n_joints + 1)])
-    save_csv(frame, path, index=False)
-    ok = np.isfinite(result.q).all(axis=1)
+    columns = [f"q{i}" for i in range(1, robot.n_joints + 1)]
+    save_csv(
+        pd.DataFrame(q, columns=columns),
+        folder.beyond("tables", "compensation_targets.csv"),
+        index=False,
+    )
+    poses, nominal = kinematics.pose(robot, q), fitted["nominal"]
+    tracker = nominal.predict(q)  # where the uncalibrated robot goes, as registered
     rotation, translation = compensation.base_frame(model)
-    predicted = (model.predict(q) - translation) @ rotation
-    error = np.linalg.norm(predicted - poses[:, :3, 3], axis=1) * 1e6
+    turned = rotation.T @ nominal.rotation @ poses[:, :3, :3]  # in the model's base frame
+    vectors = np.array([matrix_rotation_vector(r) for r in turned])
+    result = compensation.compensate_targets(
+        model, (tracker - translation) @ rotation, vectors, q_seed=q
+    )
+    path = folder.beyond("tables", "compensated_joints.csv")
+    save_csv(pd.DataFrame(result.q, columns=columns), path, index=False)
+    ok = np.isfinite(result.q).all(axis=1)
+    error = np.linalg.norm(model.predict(q) - tracker, axis=1) * 1e6
     outside = int(coverage.outside_measured(q_data, result.q[ok]).sum())
     note = (
         f"{len(q)} targets: the nominal tool poses at joints drawn inside the measured joint "

@@ -10,7 +10,7 @@ import pytest
 from beyond_data import general_joints, measure, true_robot
 
 from calib_lib import paper
-from calib_lib.calibrate import compensation, models
+from calib_lib.calibrate import models
 from calib_lib.evaluate import coverage, metrics
 from calib_lib.robot import kinematics
 from calib_lib.workbook.folder import RunFolder
@@ -64,9 +64,10 @@ def test_measured_compensation_targets_and_joints_stay_inside_the_measured_range
     assert not coverage.outside_measured(q_data, q).any()
     # the geometric model puts the tool at the nominal tool poses of the drawn joints
     drawn = studies.inside_joints(q_data, 60, settings.seed + 1)
-    rotation, translation = compensation.base_frame(fitted["geometric"])
-    reached = (fitted["geometric"].predict(q) - translation) @ rotation
-    assert np.abs(reached - kinematics.fk(robot, drawn)).max() < 1e-9
+    nominal = fitted["nominal"]
+    reached = fitted["geometric"].predict(q)
+    expected = kinematics.fk(robot, drawn) @ nominal.rotation.T + nominal.translation
+    assert np.abs(reached - expected).max() < 1e-9
     assert "recommended model (geometric)" in note and "0 of 60 compensated" in note
 
 
