@@ -9,7 +9,7 @@
   construction (as UR's own calibration: nearly parallel axes 2-3-4 give
   common normals far away, so d deltas of metres to hundreds of metres that
   cancel in the FK). The last DH frame is put on the last axis with the nominal
-  theta_n and d_n; the tool point is re-expressed in it. ``robots.load_robot(
+  theta_n, d_n, a_n, alpha_n; the tool point is re-expressed in it. ``robots.load_robot(
   name, calibration=...)`` reads the file back; calibration.conf is written for
   UR-type arms only (it is a UR controller's file).
 - ``ros_kinematics``: a ur_description style kinematics YAML, per joint x y
@@ -225,7 +225,8 @@ def dh_chain(chain, nominal: Robot) -> tuple[np.ndarray, np.ndarray]:
     normal of axes i and i+1 gives x_i (its sign the one nearer the chain's
     own x_i, i.e. the smaller theta change); exactly parallel axes take the
     normal at the nominal d_i. The last frame sits on axis n at the nominal
-    theta_n, d_n (a_n = alpha_n = 0) and the tool point is re-expressed in it.
+    theta_n, d_n, a_n, alpha_n (zero deltas: any frame turning with joint n is exact) and
+    the tool point is re-expressed in it.
     """
     parts = link_parts(chain)
     joints = len(parts)
@@ -260,8 +261,9 @@ def dh_chain(chain, nominal: Robot) -> tuple[np.ndarray, np.ndarray]:
         table[i] = (theta, s, a, alpha)
         dh = dh @ rotate("z", theta) @ translate(z=s) @ translate(x=a) @ rotate("x", alpha)
         dh[:3, 3] = foot_a + a * x  # the same point, without accumulated rounding
-    table[-1] = (nominal.theta_offset[-1], nominal.d[-1], 0.0, 0.0)
+    table[-1] = (nominal.theta_offset[-1], nominal.d[-1], nominal.a[-1], nominal.alpha[-1])
     dh = dh @ rotate("z", table[-1, 0]) @ translate(z=table[-1, 1])
+    dh = dh @ translate(x=table[-1, 2]) @ rotate("x", table[-1, 3])
     tool_world = frames[joints] @ np.append(np.asarray(chain)[-3:], 1.0)
     tool = np.linalg.solve(dh, tool_world)[:3]
     return table, tool

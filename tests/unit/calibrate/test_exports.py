@@ -163,3 +163,18 @@ def test_every_export_says_its_model_and_the_dh_files_their_warning(fitted, tmp_
     # the comments change nothing that the controller reads
     robot = load_robot("ur5", calibration=files["calibration.conf"])
     np.testing.assert_allclose(robot.d, np.array(load_robot("ur5").d) + deltas["delta_d"])
+
+
+def test_the_last_dh_frame_keeps_the_nominal_twist_of_a_turned_flange():
+    """KR 6 R900: alpha_6 = pi in its nominal table. The last frame keeps it, so the file has no
+    delta of 180 degrees there (flagged before), and the FK is still the model's."""
+    robot, true_model = true_robot(seed=24, scale=3.0, name="kr6-r900")
+    samples = measure(true_model, general_joints(np.random.default_rng(25), 200))
+    model = models.fit("geometric", samples, robot)
+    deltas = exports.ur_deltas(model)
+    assert deltas["delta_alpha"][-1] == 0.0 and deltas["delta_a"][-1] == 0.0
+    assert not [f for f in exports.controller_flags(deltas) if f.startswith("delta_alpha[6]")]
+    q = general_joints(np.random.default_rng(26), 300)
+    positions = exports.fk_from_deltas(robot, deltas, q)
+    tolerance = TOLERANCE + FAR_NORMAL_TOLERANCE * np.abs(deltas["delta_d"]).max()
+    assert np.abs(positions - model.predict(q)).max() < tolerance
