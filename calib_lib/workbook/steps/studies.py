@@ -97,12 +97,26 @@ def measured_compensation(robot, fitted: dict, holdout: dict, folder: RunFolder,
         f"ranges (the middle {100 * (1 - 2 * MARGIN):.0f} % of each), compensated with {why}; "
         f"it predicts a mean 3D error of {error.mean():.1f} um for the nominal joints; "
         f"largest joint correction {np.abs(result.q[ok] - q[ok]).max() * 1e3:.3f} mrad; "
-        f"{outside} of {int(ok.sum())} compensated joint sets outside the measured ranges; "
+        f"{outside} of {int(ok.sum())} compensated joint sets outside the measured ranges"
+        f"{_outside_joints(q_data, result.q[ok])}; "
         f"compensated joints in {folder.relative(path)}"
     )
     if not ok.all():
         note += f" ({int((~ok).sum())} not compensated: unreachable, singular or at a limit)"
     return note
+
+
+def _outside_joints(q_data, q) -> str:
+    """Which joints of joint sets q (M, n) rad leave the measured ranges of q_data (N, n):
+    " (joint j: count, its measured range in mrad; ...)", or "" when none does."""
+    low, high = q_data.min(axis=0), q_data.max(axis=0)
+    counts = ((q < low) | (q > high)).sum(axis=0)
+    parts = [
+        f"joint {j + 1}: {n}, its measured range {1e3 * (high[j] - low[j]):.3g} mrad"
+        for j, n in enumerate(counts)
+        if n
+    ]
+    return f" ({'; '.join(parts)})" if parts else ""
 
 
 def compensation_study(robot, fitted: dict, true_model, folder: RunFolder, settings, q_data):

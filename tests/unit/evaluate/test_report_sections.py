@@ -68,7 +68,8 @@ def test_measured_compensation_targets_and_joints_stay_inside_the_measured_range
     reached = fitted["geometric"].predict(q)
     expected = kinematics.fk(robot, drawn) @ nominal.rotation.T + nominal.translation
     assert np.abs(reached - expected).max() < 1e-9
-    assert "recommended model (geometric)" in note and "0 of 60 compensated" in note
+    assert "recommended model (geometric)" in note
+    assert "0 of 60 compensated joint sets outside the measured ranges;" in note
 
 
 def test_the_pose_count_study_belongs_to_simulated_data_or_its_own_robot():
