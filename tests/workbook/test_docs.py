@@ -221,9 +221,13 @@ def test_calibration_conf_with_large_d_deltas_has_the_model_fk(tmp_path, capsys)
     out = tmp_path / "exports"
     argv = ["fit", str(config.REAL_UR5_DIR), "--method", "geometric"]
     assert main([*argv, "--out", str(tmp_path / "geometric.json"), "--exports", str(out)]) == 0
-    capsys.readouterr()
+    console = capsys.readouterr()
     text = (out / "calibration.conf").read_text()
     assert "# Large delta_d of joints 2-4" in text
+    # the file and the console say which model it holds and flag its angle deltas (issue 30)
+    assert "these files hold the geometric model" in console.out
+    warning = "WARNING: implausible values for a controller file: delta_theta[2] = "
+    assert console.err.startswith(warning) and f"  # {warning}" in text
     robot = load_robot("ur5", calibration=out / "calibration.conf")
     nominal = load_robot("ur5")
     delta_d = np.subtract(robot.d, nominal.d)
