@@ -201,6 +201,8 @@ def model_description(robot: Robot) -> str:
     if chain_ik.is_ur_type(robot):
         mass = masses(robot)
         stated = "stated" if mass is not LINK_MASS else "UR5 published, 170 g reflector"
+        if mass is LINK_MASS and robot.name not in ("ur5", "ur5-paper"):  # said as not its own
+            stated = f"a UR5's published, 170 g reflector: none stated for this {robot.name}"
         return (
             f"UR lumped masses ({stated}): upper arm {mass['upper_arm']:.3f} kg, forearm "
             f"{mass['forearm']:.3f} kg, wrist and payload {mass['wrist']:.3f} kg; "

@@ -340,6 +340,10 @@ def test_the_exports_and_reports_name_the_gravity_model(panda_fit):
     assert exports.parameters_json(rigid)["gravity_model"] is None
     ur = gravity.model_description(load_robot("ur5"))
     assert ur.startswith("UR lumped masses (UR5 published, 170 g reflector): upper arm 8.393 kg")
+    other = gravity.model_description(load_robot("ur10"))  # the UR5's masses, said as not its own
+    assert other.startswith(
+        "UR lumped masses (a UR5's published, 170 g reflector: none stated for this ur10): upper"
+    )
     arm = gravity.model_description(ARM7)
     assert "default 20 kg per m of link length; 6.8, 0.2, 8," in arm
 
