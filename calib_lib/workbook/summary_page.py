@@ -228,7 +228,7 @@ def html(summary: Summary, dataset_folder: str) -> str:
     )
     exports = ", ".join(_link(p) for p in summary.exports) or "none"
     held = {row.label: row.heldout for row in summary.rows}
-    exports += f" ({e(holdout_note('geometric', held, summary.recommended))})"
+    exports += f": {e(holdout_note('geometric', held, summary.recommended))}"
     close = _within_error(summary, recommended)
     if close:
         saved += (
@@ -259,7 +259,7 @@ The spread is the standard deviation of the per-fold mean 3D errors and its
 standard error (sd / sqrt(folds)). MAE: mean of the x, y, z mean absolute errors.</p>
 {_table(summary)}
 <p><strong>Recommended: {e(summary.recommended)}</strong> (lowest held-out mean 3D error,
-{recommended.heldout["mean3d_um"]:.1f} um), {saved}. Exported (geometric model):
+{recommended.heldout["mean3d_um"]:.1f} um), {saved}. Exported:
 {exports}.</p>
 <h2>Warnings</h2>
 <ul class="warnings">{warnings}</ul>

@@ -12,6 +12,7 @@ from calib_lib import io, paper
 from calib_lib.evaluate import metrics, validation
 from calib_lib.files import write_text
 from calib_lib.io import StaticSamples
+from calib_lib.io.truth import read_truth
 from calib_lib.plots import positions
 from calib_lib.workbook import metrics_file
 from calib_lib.workbook.describe import markdown_table, source_line
@@ -30,7 +31,7 @@ SIMULATED_PAPER = (
     "noise, but not the scatter within a dwell (about 18 um, 1 sigma per axis, e.g. the arm "
     "settling after a stop) that the paper's figure implies: no published UR5 figure sizes it, "
     "so it is left out (README, Simulator)."
-)  # notebook 03 on simulated data of the paper's robot
+)  # notebook 03 on the simulated paper scenario of the paper's robot
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,7 @@ class PaperFigures:
     protocol: str
     heldout: dict  # model -> error statistics on held-out samples
     comparable: bool = True  # the paper's robot and protocol: its columns stand beside ours
+    scenario: str = ""  # the simulated scenario (truth file), "" for measured data
 
     def heldout_table(self) -> pd.DataFrame:
         return heldout_table(self.heldout)
@@ -58,7 +60,7 @@ class PaperFigures:
                 "another hyperparameter search, not comparable with this dataset's."
             )
         text = "The paper's values (a measured UR5, 209 points) stand beside ours."
-        if self.dataset.source == "simulated":
+        if self.scenario == "paper":
             text += "\n\n" + SIMULATED_PAPER
         return text
 
@@ -134,6 +136,17 @@ def paper_figures(data: io.Dataset, folder: RunFolder, settings: RunSettings) ->
             else {"gamma": mlssvr.gamma, "lam": mlssvr.lam, "search": mlssvr.search}
         ),
     )
+    truth = read_truth(data.folder)
+    scenario = str(truth.spec.get("scenario", "")) if truth else ""
     return PaperFigures(
-        data, points, uncalibrated, calibrated, figures, table3, protocol, heldout, comparable
+        data,
+        points,
+        uncalibrated,
+        calibrated,
+        figures,
+        table3,
+        protocol,
+        heldout,
+        comparable,
+        scenario,
     )

@@ -99,3 +99,17 @@ def test_table3_sets_the_paper_beside_only_the_paper_robot_and_protocol():
     assert alone.loc[("MAE", "Mean"), "calibrated_um"] == 2.0
     beside = metrics.table3(stats, stats)
     assert beside.loc[("MAE", "Mean"), "paper_calibrated_um"] == 20.9
+
+
+def test_table3_text_names_the_paper_and_its_scenario_only_where_they_belong():
+    from calib_lib.workbook.steps.figures import SIMULATED_PAPER, PaperFigures
+
+    def text(comparable, scenario):
+        figures = PaperFigures(None, None, None, None, {}, None, "", {}, comparable, scenario)
+        return figures.table3_text()
+
+    assert text(True, "paper").endswith(SIMULATED_PAPER)
+    assert text(True, "").startswith("The paper's values (a measured UR5, 209 points) stand")
+    assert SIMULATED_PAPER not in text(True, "quick") and "UR5" in text(True, "quick")
+    other = text(False, "paper")
+    assert "UR5" not in other and other.startswith("The paper's values are not set beside")
