@@ -196,8 +196,14 @@ def flags_note(flags: list[str]) -> str:
 def export_notes(model, label: str = "", holdout=None, recommended: str = "", extra=()):
     """(holdout note, controller warning or "") of ``write_all``'s files."""
     label = label or model.method
-    flags = controller_flags(ur_deltas(model))
-    return holdout_note(label, holdout, recommended, extra), flags_note(flags)
+    held = holdout_note(label, holdout, recommended, extra)
+    own = beyond_chain(model)
+    if own:  # what the files leave out of the model they hold
+        held += (
+            f"; they hold its joint chain, not its {', '.join(own)} terms: calib compensate "
+            "with its model file applies them"
+        )
+    return held, flags_note(controller_flags(ur_deltas(model)))
 
 
 # --------------------------------------------------------------------------- DH / UR

@@ -178,3 +178,17 @@ def test_the_last_dh_frame_keeps_the_nominal_twist_of_a_turned_flange():
     positions = exports.fk_from_deltas(robot, deltas, q)
     tolerance = TOLERANCE + FAR_NORMAL_TOLERANCE * np.abs(deltas["delta_d"]).max()
     assert np.abs(positions - model.predict(q)).max() < tolerance
+
+
+def test_the_exports_of_a_hybrid_model_say_they_hold_its_chain_only(fitted):
+    model, _, _ = fitted
+    samples = measure(
+        true_robot(seed=21, scale=3.0)[1], general_joints(np.random.default_rng(27), 80)
+    )
+    hybrid = models.fit("hybrid", samples, model.robot)
+    held, _ = exports.export_notes(hybrid)
+    assert held == (
+        "these files hold the hybrid model; they hold its joint chain, not its kernel residual "
+        "terms: calib compensate with its model file applies them"
+    )
+    assert exports.export_notes(model)[0] == "these files hold the geometric model"
