@@ -10,7 +10,7 @@
   construction (as UR's own calibration: nearly parallel axes 2-3-4 give
   common normals far away, so d deltas of metres to hundreds of metres that
   cancel in the FK). The last DH frame is put on the last axis with the nominal
-  theta_n and d_n; the tool point is re-expressed in it. ``robots.load_robot(
+  theta_n, d_n, a_n, alpha_n; the tool point is re-expressed in it. ``robots.load_robot(
   name, calibration=...)`` reads the file back; calibration.conf is written for
   UR-type arms only (it is a UR controller's file).
 - ``ros_kinematics``: a ur_description style kinematics YAML, per joint x y
@@ -18,6 +18,16 @@
   the joint frame in the previous one, the joint turning about its z; this
   represents any chain exactly. The tool point (in the wrist_3 frame) and the
   base transform are extra fields beside ``kinematics``.
+
+Each export says which model it holds and, where the caller knows the held-out errors
+(``write_all(..., holdout=)``: a run's comparison), what it loses against the recommended
+model held out, and where the recommended model has terms that no controller's kinematics
+holds, that ``calib compensate`` applies them (``export_notes``). DH deltas beyond
+``MAX_CONF_LENGTH_M`` or ``MAX_CONF_ANGLE_RAD`` are flagged (``controller_flags``): the FK
+they give is exact, but they are no physical link errors, and a controller that rounds or
+range-checks them does not reproduce it. Standard DH has no other form: for non-parallel
+axes the common normal, and so each d, theta, a, alpha, is unique (up to the sign of x),
+so the same FK cannot be written with smaller deltas.
 
 A model with the compliance option keeps its compliances as a field, by name
 (``compliance_rad_per_nm``: c2, c3 of a UR-type arm, ``terms.compliance_names``): the
@@ -39,6 +49,8 @@ from calib_lib.robot import chain_ik, gravity, kinematics
 from calib_lib.robot.geometry import matrix_rotation_vector, matrix_rpy, rotate, translate
 from calib_lib.robot.robots import Robot
 
+MAX_CONF_LENGTH_M = 1000.0  # a DH length delta of kilometres is no link error
+MAX_CONF_ANGLE_RAD = math.radians(5.0)  # nor an angle delta over a few degrees
 ROS_LINKS = ("shoulder", "upper_arm", "forearm", "wrist_1", "wrist_2", "wrist_3")
 PARALLEL_SINE = 1e-12  # axes closer to parallel than this are treated as parallel
 CONF_NOTE = (
@@ -120,6 +132,113 @@ def _note(model, geo) -> str:
     return "; ".join(parts)
 
 
+def beyond_chain(model) -> list[str]:
+    """The terms of a model that calibration.conf and kinematics.yaml cannot hold (they
+    write the joint chain only): compliance, thermal, drift, joint-periodic, kernel."""
+    geo = _geometric(model)
+    terms = model.terms if model.method == "auto" else geo.terms
+    extra = [n for n in SWITCHES if getattr(terms, n)]
+    extra += ["joint-periodic"] if terms.harmonics else []
+    extra += ["kernel residual"] if terms.kernel or model.method == "hybrid" else []
+    return extra
+
+
+def holdout_note(label: str, holdout: dict | None, recommended: str = "", extra=()) -> str:
+    """Which model the exports hold and what it loses against the recommended one, held
+    out; holdout: {label: statistics with "mean3d_um" (um)} of a run, None when unknown;
+    extra: the recommended model's ``beyond_chain`` terms."""
+    if not holdout or label not in holdout:
+        return f"these files hold the {label} model"
+    mine = holdout[label]["mean3d_um"]
+    text = f"these files hold the {label} model (held-out mean 3D error {mine:.1f} um)"
+    if recommended == label or recommended not in holdout:
+        return text + (", the recommended model" if recommended == label else "")
+    best = holdout[recommended]["mean3d_um"]
+    text += f"; the recommended model, {recommended}, holds out {best:.1f} um"
+    if recommended == "nominal":
+        return text + ": no calibrated model predicts held-out poses better than the nominal"
+    text += f": these files lose {mine - best:.1f} um ({mine / best:.1f} times its error)"
+    if recommended == "mlssvr":
+        return text + "; mlssvr maps joints to positions: no controller file holds it"
+    if extra:
+        text += (
+            f"; its {', '.join(extra)} terms cannot be written into a controller's kinematics: "
+            f"calib compensate models/{recommended}.json applies them to targets"
+        )
+    return text
+
+
+def controller_flags(deltas: dict, robot: Robot | None = None) -> list[str]:
+    """The DH deltas of ``ur_deltas`` beyond the controller-file limits, as text.
+
+    With the nominal ``robot``, the theta deltas of a run of joints whose nominal axes are
+    parallel (twist 0 or pi between them, UR joints 2-4) are judged by their sum, the net
+    turn about the common axis direction: each alone is the DH artefact of the far common
+    normals (UR's factory files carry about 1 rad each, summing to 1e-4 rad). Angles are
+    judged modulo a turn."""
+    flags = []
+    for key, limit in (("delta_d", MAX_CONF_LENGTH_M), ("delta_a", MAX_CONF_LENGTH_M)):
+        flags += [f"{key}[{j}] = {v:.4g} m" for j, v in enumerate(deltas[key], 1) if abs(v) > limit]
+    runs = [] if robot is None else parallel_runs(robot)
+    joints = range(1, len(deltas["delta_theta"]) + 1)
+    alone = [j for j in joints if not any(j in run for run in runs)]
+    for key, judged in (("delta_theta", alone), ("delta_alpha", joints)):
+        flags += [
+            f"{key}[{j}] = {v:.4g} rad ({math.degrees(v):.1f} deg)"
+            for j in judged
+            if abs(math.remainder(v := deltas[key][j - 1], 2 * math.pi)) > MAX_CONF_ANGLE_RAD
+        ]
+    for run in runs:
+        total = math.remainder(sum(deltas["delta_theta"][j - 1] for j in run), 2 * math.pi)
+        if abs(total) > MAX_CONF_ANGLE_RAD:
+            joints = f"{run[0]}-{run[-1]}"
+            flags.append(
+                f"delta_theta[{joints}] sum = {total:.4g} rad ({math.degrees(total):.1f} deg)"
+            )
+    return flags
+
+
+def parallel_runs(robot: Robot) -> list[tuple[int, ...]]:
+    """Runs of consecutive joints (from 1) whose nominal axes are parallel: twist alpha of
+    0 or pi (to 1e-9 rad) from each to the next."""
+    runs, current = [], [1]
+    for j, alpha in enumerate(robot.alpha[:-1], start=1):
+        if abs(math.sin(alpha)) < 1e-9:
+            current.append(j + 1)
+        else:
+            runs.append(tuple(current))
+            current = [j + 1]
+    runs.append(tuple(current))
+    return [r for r in runs if len(r) > 1]
+
+
+def flags_note(flags: list[str]) -> str:
+    """The warning of implausible controller values, or "" without any."""
+    if not flags:
+        return ""
+    return (
+        f"WARNING: implausible values for a controller file: {', '.join(flags)} (limits "
+        f"{MAX_CONF_LENGTH_M:g} m, {math.degrees(MAX_CONF_ANGLE_RAD):g} deg). The FK they give "
+        "is exact (nearly parallel axes put the DH common normals far out and the offsets "
+        "cancel), but they are no link errors: a controller that rounds or range-checks them "
+        "will not reproduce it. Check the controller before loading, or compensate the "
+        "program's targets with calib compensate instead"
+    )
+
+
+def export_notes(model, label: str = "", holdout=None, recommended: str = "", extra=()):
+    """(holdout note, controller warning or "") of ``write_all``'s files."""
+    label = label or model.method
+    held = holdout_note(label, holdout, recommended, extra)
+    own = beyond_chain(model)
+    if own:  # what the files leave out of the model they hold
+        held += (
+            f"; they hold its joint chain, not its {', '.join(own)} terms: calib compensate "
+            "with its model file applies them"
+        )
+    return held, flags_note(controller_flags(ur_deltas(model), model.robot))
+
+
 # --------------------------------------------------------------------------- DH / UR
 
 
@@ -145,7 +264,8 @@ def dh_chain(chain, nominal: Robot) -> tuple[np.ndarray, np.ndarray]:
     normal of axes i and i+1 gives x_i (its sign the one nearer the chain's
     own x_i, i.e. the smaller theta change); exactly parallel axes take the
     normal at the nominal d_i. The last frame sits on axis n at the nominal
-    theta_n, d_n (a_n = alpha_n = 0) and the tool point is re-expressed in it.
+    theta_n, d_n, a_n, alpha_n (zero deltas: any frame turning with joint n is exact) and
+    the tool point is re-expressed in it.
     """
     parts = link_parts(chain)
     joints = len(parts)
@@ -180,8 +300,9 @@ def dh_chain(chain, nominal: Robot) -> tuple[np.ndarray, np.ndarray]:
         table[i] = (theta, s, a, alpha)
         dh = dh @ rotate("z", theta) @ translate(z=s) @ translate(x=a) @ rotate("x", alpha)
         dh[:3, 3] = foot_a + a * x  # the same point, without accumulated rounding
-    table[-1] = (nominal.theta_offset[-1], nominal.d[-1], 0.0, 0.0)
+    table[-1] = (nominal.theta_offset[-1], nominal.d[-1], nominal.a[-1], nominal.alpha[-1])
     dh = dh @ rotate("z", table[-1, 0]) @ translate(z=table[-1, 1])
+    dh = dh @ translate(x=table[-1, 2]) @ rotate("x", table[-1, 3])
     tool_world = frames[joints] @ np.append(np.asarray(chain)[-3:], 1.0)
     tool = np.linalg.solve(dh, tool_world)[:3]
     return table, tool
@@ -209,9 +330,19 @@ def ur_deltas(model) -> dict:
     }
 
 
-def calibration_conf(deltas: dict) -> str:
-    """The [DH] section of a UR controller calibration.conf for ``ur_deltas``."""
+def _comment(text: str, prefix: str) -> list[str]:
+    """Comment lines of at most 96 characters of text, each starting with prefix."""
+    import textwrap
+
+    return [prefix + line for line in textwrap.wrap(text, 96 - len(prefix))]
+
+
+def calibration_conf(deltas: dict, notes=()) -> str:
+    """The [DH] section of a UR controller calibration.conf for ``ur_deltas``, with the
+    ``export_notes`` as comments."""
     lines = ["[DH]", *(f"  # {line}" for line in CONF_NOTE)]
+    for note in notes:
+        lines += _comment(note, "  # ")
     for key in ("delta_theta", "delta_a", "delta_d", "delta_alpha"):
         lines.append(f"  {key} = [" + ", ".join(repr(float(v)) for v in deltas[key]) + "]")
     return "\n".join(lines) + "\n"
@@ -277,9 +408,11 @@ def ros_yaml(spec: dict) -> str:
     return yaml.safe_dump(spec, sort_keys=False, default_flow_style=False)
 
 
-def write_all(model, folder) -> dict:
+def write_all(model, folder, notes=None) -> dict:
     """parameters.json, ur_deltas.json, kinematics.yaml and, for a UR-type arm, the controller's
-    calibration.conf into folder."""
+    calibration.conf into folder. ``notes`` (default ``export_notes(model)``): every file
+    says the first (a field "export" of the JSON files, comments of the others), the DH
+    files (ur_deltas.json, calibration.conf) also the second, a warning of their values."""
     import json
     from pathlib import Path
 
@@ -287,12 +420,15 @@ def write_all(model, folder) -> dict:
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
+    held, warning = export_notes(model) if notes is None else notes
     deltas = ur_deltas(model)
+    dh = [n for n in (held, warning) if n]  # the DH files get the warning of their values
+    comments = "".join(line + "\n" for line in _comment(held, "# "))
     files = {
-        "parameters.json": json.dumps(parameters_json(model), indent=1) + "\n",
-        "ur_deltas.json": json.dumps(deltas, indent=1) + "\n",
-        "calibration.conf": calibration_conf(deltas),
-        "kinematics.yaml": ros_yaml(ros_kinematics(model)),
+        "parameters.json": json.dumps(parameters_json(model) | {"export": [held]}, indent=1) + "\n",
+        "ur_deltas.json": json.dumps(deltas | {"export": dh}, indent=1) + "\n",
+        "calibration.conf": calibration_conf(deltas, dh),
+        "kinematics.yaml": comments + ros_yaml(ros_kinematics(model)),
     }
     if not chain_ik.is_ur_type(_geometric(model).robot):
         del files["calibration.conf"]  # a UR controller's file

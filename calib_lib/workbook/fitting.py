@@ -71,15 +71,20 @@ class Fitted:
                 )
         if self.exports:
             lines.append("exports: " + ", ".join(str(f) for f in self.exports))
+            lines.append(exports.export_notes(self.model)[0])
         return lines
 
     def warnings(self) -> list[str]:
         """``warning:`` lines of the implausible fitted values (``plausibility_findings``;
-        none for a nominal or MLS-SVR model, which fit no geometry)."""
-        if self.method not in ("geometric", "hybrid", "auto"):
-            return []
-        found = plausibility_findings.findings(self.model, self.method)
-        return [f"warning: {finding.message()}" for finding in found]
+        none for a nominal or MLS-SVR model, which fit no geometry), then the exports'
+        warning of implausible controller values (``exports.flags_note``)."""
+        found = []
+        if self.method in ("geometric", "hybrid", "auto"):
+            findings = plausibility_findings.findings(self.model, self.method)
+            found = [f"warning: {finding.message()}" for finding in findings]
+        if self.exports:
+            found += [w for w in exports.export_notes(self.model)[1:] if w]
+        return found
 
 
 def _write_exports(model, folder: Path) -> tuple[Path, ...]:

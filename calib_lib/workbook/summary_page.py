@@ -32,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 from calib_lib.calibrate import models
+from calib_lib.calibrate.exports import holdout_note
 from calib_lib.calibrate.models.specs import LABELS
 from calib_lib.evaluate import coverage, heldout_spread, metrics, recommendation, validation
 from calib_lib.io import StaticSamples
@@ -264,6 +265,8 @@ def html(summary: Summary, dataset_folder: str) -> str:
         else "not saved as a model file"
     )
     exports = ", ".join(_link(p) for p in summary.exports) or "none"
+    held = {row.label: row.heldout for row in summary.rows}
+    exports += f": {e(holdout_note('geometric', held, summary.recommended))}"
     close = _within_error(summary, recommended)
     if close:
         saved += (
@@ -294,7 +297,7 @@ The spread is the standard deviation of the per-fold mean 3D errors and its
 standard error (sd / sqrt(folds)). MAE: mean of the x, y, z mean absolute errors.</p>
 {_table(summary)}
 <p><strong>Recommended: {e(summary.recommended)}</strong> (lowest held-out mean 3D error,
-{recommended.heldout["mean3d_um"]:.1f} um), {saved}. Exported (geometric model):
+{recommended.heldout["mean3d_um"]:.1f} um), {saved}. Exported:
 {exports}.</p>
 <h2>Warnings</h2>
 <ul class="warnings">{warnings}</ul>

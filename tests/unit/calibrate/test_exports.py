@@ -106,3 +106,118 @@ def test_exports_of_the_nominal_robot_are_the_nominal_values():
     assert kin["wrist_1"]["z"] == pytest.approx(0.10915, abs=1e-9)
     q = general_joints(np.random.default_rng(26), 100)
     assert np.abs(exports.fk_from_deltas(robot, deltas, q) - model.predict(q)).max() < TOLERANCE
+
+
+def test_exports_say_what_they_lose_against_the_recommended_model_held_out():
+    """Issue 30, point 2: the numbers of the UR10 report (geometric 445, auto 122 um)."""
+    holdout = {"geometric": {"mean3d_um": 445.0}, "auto": {"mean3d_um": 122.0}}
+    extra = ["joint-periodic", "kernel residual"]
+    note = exports.holdout_note("geometric", holdout, "auto", extra)
+    assert note == (
+        "these files hold the geometric model (held-out mean 3D error 445.0 um); the "
+        "recommended model, auto, holds out 122.0 um: these files lose 323.0 um (3.6 times its "
+        "error); its joint-periodic, kernel residual terms cannot be written into a controller's "
+        "kinematics: calib compensate models/auto.json applies them to targets"
+    )
+    same = exports.holdout_note(
+        "geometric", holdout | {"geometric": {"mean3d_um": 99.0}}, "geometric"
+    )
+    assert same.endswith("(held-out mean 3D error 99.0 um), the recommended model")
+    assert exports.holdout_note("geometric", None) == "these files hold the geometric model"
+
+
+def test_controller_files_flag_deltas_of_kilometres_and_angles_of_degrees():
+    deltas = {
+        "delta_d": [0.0, 2863.0, -2789.0, -74.0, 1e-4, 0.0],
+        "delta_a": [1e-4, 0.04, 2e-4, 0.0, 0.0, 0.0],
+        "delta_theta": [0.0, 0.58, -0.05, 0.0, 0.0, 0.0],
+        "delta_alpha": [0.0, 0.0, 0.0, -0.1, 0.0, 0.0],
+    }
+    flags = exports.controller_flags(deltas)
+    assert flags == [
+        "delta_d[2] = 2863 m",
+        "delta_d[3] = -2789 m",
+        "delta_theta[2] = 0.58 rad (33.2 deg)",
+        "delta_alpha[4] = -0.1 rad (-5.7 deg)",
+    ]
+    small = {key: [0.01 * v for v in values] for key, values in deltas.items()}
+    assert exports.controller_flags(small) == [] and exports.flags_note([]) == ""
+
+
+def test_every_export_says_its_model_and_the_dh_files_their_warning(
+    fitted, tmp_path, monkeypatch
+):
+    """The fitted model's file is plausible (its parallel joints' net turn is small); with
+    limits of 1 um and 1 urad every delta is flagged, and the warning reaches the files."""
+    model, _, _ = fitted
+    deltas = exports.ur_deltas(model)
+    assert exports.export_notes(model)[1] == ""
+    monkeypatch.setattr(exports, "MAX_CONF_LENGTH_M", 1e-6)
+    monkeypatch.setattr(exports, "MAX_CONF_ANGLE_RAD", 1e-6)
+    held, warning = exports.export_notes(model, "geometric", {"geometric": {"mean3d_um": 20.0}})
+    assert warning.startswith("WARNING: implausible values for a controller file: ")
+    flags = exports.controller_flags(deltas, model.robot)
+    assert "delta_theta[2-4] sum" in warning and all(flag in warning for flag in flags)
+    files = exports.write_all(model, tmp_path, (held, warning))
+    conf = files["calibration.conf"].read_text()
+    assert (
+        "  # WARNING: implausible values" in conf and "  # these files hold the geometric" in conf
+    )
+    assert json.loads(files["ur_deltas.json"].read_text())["export"] == [held, warning]
+    assert json.loads(files["parameters.json"].read_text())["export"] == [held]
+    kinematics_yaml = files["kinematics.yaml"].read_text()
+    assert kinematics_yaml.startswith("# these files hold the geometric model")
+    assert "WARNING" not in kinematics_yaml and yaml.safe_load(kinematics_yaml)["kinematics"]
+    # the comments change nothing that the controller reads
+    robot = load_robot("ur5", calibration=files["calibration.conf"])
+    np.testing.assert_allclose(robot.d, np.array(load_robot("ur5").d) + deltas["delta_d"])
+
+
+def test_the_last_dh_frame_keeps_the_nominal_twist_of_a_turned_flange():
+    """KR 6 R900: alpha_6 = pi in its nominal table. The last frame keeps it, so the file has no
+    delta of 180 degrees there (flagged before), and the FK is still the model's."""
+    robot, true_model = true_robot(seed=24, scale=3.0, name="kr6-r900")
+    samples = measure(true_model, general_joints(np.random.default_rng(25), 200))
+    model = models.fit("geometric", samples, robot)
+    deltas = exports.ur_deltas(model)
+    assert deltas["delta_alpha"][-1] == 0.0 and deltas["delta_a"][-1] == 0.0
+    assert not [f for f in exports.controller_flags(deltas) if f.startswith("delta_alpha[6]")]
+    q = general_joints(np.random.default_rng(26), 300)
+    positions = exports.fk_from_deltas(robot, deltas, q)
+    tolerance = TOLERANCE + FAR_NORMAL_TOLERANCE * np.abs(deltas["delta_d"]).max()
+    assert np.abs(positions - model.predict(q)).max() < tolerance
+
+
+def test_the_exports_of_a_hybrid_model_say_they_hold_its_chain_only(fitted):
+    model, _, _ = fitted
+    samples = measure(
+        true_robot(seed=21, scale=3.0)[1], general_joints(np.random.default_rng(27), 80)
+    )
+    hybrid = models.fit("hybrid", samples, model.robot)
+    held, _ = exports.export_notes(hybrid)
+    assert held == (
+        "these files hold the hybrid model; they hold its joint chain, not its kernel residual "
+        "terms: calib compensate with its model file applies them"
+    )
+    assert exports.export_notes(model)[0] == "these files hold the geometric model"
+
+
+def test_urs_own_factory_files_are_not_flagged_their_parallel_joints_judged_by_the_sum():
+    """UR's factory calibration.conf files (data/reference) carry delta_theta of about 1 rad
+    and delta_d of hundreds of metres on the parallel joints 2-4, summing to 1e-4 rad and
+    mm: not flagged for their robot; a net turn of those joints of 6 degrees is."""
+    from calib_lib import config
+
+    path = config.FACTORY_CALIBRATIONS_DIR / "ur-factory-calibrations.yaml"
+    entries = yaml.safe_load(path.read_text())["calibrations"]
+    assert len(entries) >= 3
+    for entry in entries:
+        robot = load_robot(entry["robot"])
+        deltas = {k: entry[k] for k in ("delta_theta", "delta_a", "delta_d", "delta_alpha")}
+        assert max(abs(v) for v in deltas["delta_theta"]) > 0.5  # each alone: over 5 degrees
+        assert exports.controller_flags(deltas, robot) == []
+    assert exports.parallel_runs(load_robot("ur5")) == [(2, 3, 4)]
+    turned = dict(deltas, delta_theta=[0.0, 1.0, -0.9, 0.0052, 0.0, 0.0])
+    assert exports.controller_flags(turned, load_robot("ur5")) == [
+        "delta_theta[2-4] sum = 0.1052 rad (6.0 deg)"
+    ]
