@@ -144,9 +144,7 @@ def test_controller_files_flag_deltas_of_kilometres_and_angles_of_degrees():
     assert exports.controller_flags(small) == [] and exports.flags_note([]) == ""
 
 
-def test_every_export_says_its_model_and_the_dh_files_their_warning(
-    fitted, tmp_path, monkeypatch
-):
+def test_every_export_says_its_model_and_the_dh_files_their_warning(fitted, tmp_path, monkeypatch):
     """The fitted model's file is plausible (its parallel joints' net turn is small); with
     limits of 1 um and 1 urad every delta is flagged, and the warning reaches the files."""
     model, _, _ = fitted
