@@ -3,7 +3,10 @@
 import re
 from pathlib import Path
 
+import pytest
 from bs4 import BeautifulSoup
+
+CHROMIUM = Path("/usr/bin/chromium")
 
 JOINT_FILE = "joints<img src=x onerror=alert('XSS-f1')>.csv"
 
@@ -25,3 +28,50 @@ def assert_no_injection(soup: BeautifulSoup) -> None:
         assert not (element.name in ("a", "img", "iframe", "b", "i") and "XSS-" in element.text)
     for node in soup.find_all(string=re.compile("XSS-")):
         assert node.parent.name in TEXT_CONTAINERS, (node.parent.name, str(node)[:80])
+
+
+def browse(report: Path, screenshot: Path) -> dict:
+    """Open report.html in headless Chromium with every non-file request aborted."""
+    from playwright.sync_api import sync_playwright
+
+    if not CHROMIUM.is_file():
+        pytest.fail(f"{CHROMIUM} missing: apt-get install -y chromium (.ci/run does)")
+    args = [
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+    ]
+    seen = {"blocked": [], "dialogs": [], "errors": []}
+
+    def route(r):
+        if r.request.url.startswith(("file:", "data:")):
+            r.continue_()
+        else:
+            seen["blocked"].append(r.request.url)
+            r.abort()
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=args)
+        try:
+            page = browser.new_page(viewport={"width": 1280, "height": 1000})
+            page.route("**/*", route)
+            page.on("dialog", lambda d: (seen["dialogs"].append(d.message), d.dismiss()))
+            page.on("pageerror", lambda e: seen["errors"].append(str(e)))
+            page.goto(report.as_uri(), wait_until="load", timeout=120_000)
+            page.wait_for_selector("#summary .js-plotly-plot .main-svg", timeout=60_000)
+            seen["text"] = page.evaluate("document.body.innerText")
+            seen["images"] = page.evaluate(
+                "[...document.images].map(i => [i.complete, i.naturalWidth])"
+            )
+            seen["math"] = page.evaluate(
+                "[...document.querySelectorAll('math')].map(m => m.getBoundingClientRect().width)"
+            )
+            screenshot.parent.mkdir(parents=True, exist_ok=True)
+            page.locator("#summary").screenshot(path=str(screenshot))
+        finally:
+            browser.close()
+    return seen

@@ -110,6 +110,14 @@ def findings(model, label: str | None = None) -> list[Finding]:
     return sorted(found, key=lambda f: KINDS.index(f.kind))
 
 
+def warning_lines(model, label: str | None = None) -> list[str]:
+    """``warning:`` lines of a model's findings, as ``calib fit`` and ``calib compensate``
+    print them; none for a nominal or MLS-SVR model, which fit no geometry."""
+    if model.method not in ("geometric", "hybrid", "auto"):
+        return []
+    return [f"warning: {finding.message()}" for finding in findings(model, label)]
+
+
 def merge(by_model: dict[str, list[Finding]]) -> list[Finding]:
     """The findings of several models, the same kind and parameters once (the first
     model's numbers, every model named), in order of ``KINDS``."""

@@ -78,12 +78,10 @@ class Fitted:
         """``warning:`` lines of the implausible fitted values (``plausibility_findings``;
         none for a nominal or MLS-SVR model, which fit no geometry), then the exports'
         warning of implausible controller values (``exports.flags_note``)."""
-        found = []
-        if self.method in ("geometric", "hybrid", "auto"):
-            findings = plausibility_findings.findings(self.model, self.method)
-            found = [f"warning: {finding.message()}" for finding in findings]
-        if self.exports:
-            found += [w for w in exports.export_notes(self.model)[1:] if w]
+        found = plausibility_findings.warning_lines(self.model, self.method)
+        if self.exports:  # the files' "WARNING: ..." comment, as a console line
+            notes = exports.export_notes(self.model)[1:]
+            found += [f"warning: {w.removeprefix('WARNING: ')}" for w in notes if w]
         return found
 
 

@@ -99,9 +99,16 @@ def compensate_targets(model_file, targets, frame: str, seed_joints, out) -> Wri
             "near the joints you mean, or move the target off the singularity"
         )
     solved = result.q[np.isfinite(result.q).all(axis=1)]
-    return Written(
-        path, f"{len(points)} targets: {counts}", _outside(model.domain, solved, what="targets")
-    )
+    warnings = (*_implausible(model), *_outside(model.domain, solved, what="targets"))
+    return Written(path, f"{len(points)} targets: {counts}", warnings)
+
+
+def _implausible(model) -> tuple[str, ...]:
+    """calib fit's warnings of the model's implausible fitted values: a tool offset far from
+    the declared one makes every correction about that large."""
+    from calib_lib.calibrate import plausibility_findings
+
+    return tuple(plausibility_findings.warning_lines(model))
 
 
 def compensate_program(model_file, program, frame: str, seed_joints, out) -> Written:
@@ -135,4 +142,5 @@ def compensate_program(model_file, program, frame: str, seed_joints, out) -> Wri
         path,
         f"{counts['compensated']} pose literals compensated, {counts['left as written']} "
         f"targets left as written (reasons in {side})",
+        _implausible(model),
     )

@@ -12,6 +12,7 @@ import pandas as pd
 import pytest
 import yaml
 from bs4 import BeautifulSoup
+from html_checks import browse
 
 from calib_lib import io
 from calib_lib.evaluate import coverage
@@ -19,6 +20,7 @@ from calib_lib.simulate import simulate, write_recording
 from calib_lib.workbook.steps import studies
 
 ROBOT = "kr6-r900"
+TOOL_ERROR_M = 0.015  # planted in dataset.yaml's tool offset (z)
 
 
 @pytest.fixture(scope="module")
@@ -31,6 +33,7 @@ def measured_run(tmp_path_factory):
     spec = yaml.safe_load((dataset / "dataset.yaml").read_text())
     spec["source"] = "measured"
     del spec["citation"]  # it names the truth file
+    spec["tool_offset_m"][2] += TOOL_ERROR_M  # a declared tool 15 mm off: the summary says so
     (dataset / "dataset.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
     for truth in (root / "data").glob("*.truth.yaml"):
         truth.unlink()
@@ -89,3 +92,28 @@ def test_the_exports_say_which_model_they_hold(measured_run):
     assert exported["export"][0].startswith("these files hold the geometric model (held-out")
     deltas = json.loads((out / "beyond" / "exports" / "ur_deltas.json").read_text())
     assert deltas["export"][0] == exported["export"][0]
+
+
+@pytest.mark.browser
+def test_the_report_renders_offline_and_its_summary_warns_of_the_planted_tool(
+    measured_run, tmp_path
+):
+    """The browser test on this measured non-UR5 run: no request leaves, every image loads,
+    no raw TeX or MathML in the visible text or in any id, and the summary's first warning
+    names the tool offset planted 15 mm off, with the fitted value to put in dataset.yaml."""
+    dataset, out = measured_run
+    seen = browse(out / "report.html", tmp_path / "summary.png")
+    assert seen["blocked"] == [] and seen["dialogs"] == [] and seen["errors"] == []
+    text = seen["text"]
+    assert "\\begin{" not in text and not re.search(r"\$[^$\s][^$]*\$", text), "raw TeX"
+    assert "<math" not in text and "mathml" not in text.lower()
+    assert len(seen["images"]) >= 8 and all(c and w > 0 for c, w in seen["images"])
+    page = BeautifulSoup((out / "report.html").read_text(), "html.parser")
+    ids = [element["id"] for element in page.find_all(id=True)]
+    assert ids and not [i for i in ids if re.search(r"[<>\"]|math", i)]
+    warnings = page.find(id="summary").find("ul", class_="warnings").find_all("li")
+    first = warnings[0].get_text()
+    assert "tool offset" in first and "dataset.yaml" in first, first
+    declared = yaml.safe_load((dataset / "dataset.yaml").read_text())["tool_offset_m"]
+    fitted_z = float(re.search(r"tool_offset_m: \[[^,]+, [^,]+, ([-0-9.e]+)\]", first)[1])
+    assert abs(fitted_z - (declared[2] - TOOL_ERROR_M)) < 1e-3  # m: the true tool, found

@@ -11,22 +11,18 @@ every path in it checked to exist relative to the report's folder.
 
 import json
 import re
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 import yaml
-from html_checks import JOINT_FILE, assert_no_injection, page_of
+from html_checks import JOINT_FILE, assert_no_injection, browse, page_of
 
 from calib_lib import config, io
 from calib_lib.robot.robots import load_robot
 from calib_lib.simulate import simulate, write_recording
 from calib_lib.workbook import pipeline
 from calib_lib.workbook.settings import RunSettings
-
-CHROMIUM = Path("/usr/bin/chromium")
-
 
 ARTIFACTS = config.REPORTS_DIR / "test-artifacts"
 
@@ -86,53 +82,6 @@ def test_user_text_is_escaped_in_the_report(hostile_run):
     text = " ".join(soup.get_text(" ").split())
     assert " ".join(CITATION.split()) in text  # shown as typed
     assert ROBOT_NAME in text and JOINT_FILE in text
-
-
-def browse(report: Path, screenshot: Path) -> dict:
-    """Open report.html in headless Chromium with every non-file request aborted."""
-    from playwright.sync_api import sync_playwright
-
-    if not CHROMIUM.is_file():
-        pytest.fail(f"{CHROMIUM} missing: apt-get install -y chromium (.ci/run does)")
-    args = [
-        "--headless",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--no-first-run",
-    ]
-    seen = {"blocked": [], "dialogs": [], "errors": []}
-
-    def route(r):
-        if r.request.url.startswith(("file:", "data:")):
-            r.continue_()
-        else:
-            seen["blocked"].append(r.request.url)
-            r.abort()
-
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=args)
-        try:
-            page = browser.new_page(viewport={"width": 1280, "height": 1000})
-            page.route("**/*", route)
-            page.on("dialog", lambda d: (seen["dialogs"].append(d.message), d.dismiss()))
-            page.on("pageerror", lambda e: seen["errors"].append(str(e)))
-            page.goto(report.as_uri(), wait_until="load", timeout=120_000)
-            page.wait_for_selector("#summary .js-plotly-plot .main-svg", timeout=60_000)
-            seen["text"] = page.evaluate("document.body.innerText")
-            seen["images"] = page.evaluate(
-                "[...document.images].map(i => [i.complete, i.naturalWidth])"
-            )
-            seen["math"] = page.evaluate(
-                "[...document.querySelectorAll('math')].map(m => m.getBoundingClientRect().width)"
-            )
-            screenshot.parent.mkdir(parents=True, exist_ok=True)
-            page.locator("#summary").screenshot(path=str(screenshot))
-        finally:
-            browser.close()
-    return seen
 
 
 @pytest.mark.browser

@@ -226,8 +226,9 @@ def test_calibration_conf_with_large_d_deltas_has_the_model_fk(tmp_path, capsys)
     assert "# Large delta_d of joints 2-4" in text
     # the file and the console say which model it holds and flag its angle deltas (issue 30)
     assert "these files hold the geometric model" in console.out
-    warning = "WARNING: implausible values for a controller file: delta_theta[2] = "
-    assert console.err.startswith(warning) and f"  # {warning}" in text
+    # hundreds of metres, as in UR's own files, and theta deltas of about a radian that sum to
+    # nearly nothing over the parallel joints 2-4: no controller warning
+    assert console.err == "" and "WARNING" not in text
     robot = load_robot("ur5", calibration=out / "calibration.conf")
     nominal = load_robot("ur5")
     delta_d = np.subtract(robot.d, nominal.d)

@@ -41,10 +41,12 @@ def test_calib_fit_warns_of_a_tool_offset_15_mm_off_and_exports_it(tmp_path, cap
     assert main([*args, "--exports", str(exports)]) == 0
     console = capsys.readouterr()
     found = json.loads((exports / "parameters.json").read_text())["plausibility"]
+    # the fitted values' warnings; a controller file's (its DH deltas) may follow
+    lines = [x for x in console.err.splitlines() if "for a controller file" not in x]
     if not wrong:
-        assert console.err == "" and found == []
+        assert lines == [] and found == []
         return
-    (line,) = console.err.splitlines()
+    (line,) = lines
     assert line.startswith("warning: geometric: tool offset fitted at (")
     (finding,) = found
     assert finding["kind"] == "tool_offset" and finding["message"] in line
@@ -52,6 +54,12 @@ def test_calib_fit_warns_of_a_tool_offset_15_mm_off_and_exports_it(tmp_path, cap
     np.testing.assert_allclose(finding["fitted"], true_tool, atol=0.3e-3)
     assert f"{1e3 * finding['fitted'][2]:.2f}" in line  # the fitted t_z in mm
     assert f"tool_offset_m: [{finding['fitted'][0]:.6f}," in line  # and as dataset.yaml's m
+    # calib compensate with that model says it too: every correction is about 15 mm
+    targets = tmp_path / "targets.csv"
+    targets.write_text("x,y,z\n400.0,-100.0,300.0\n")
+    compensate = ["compensate", str(out), "--targets", str(targets)]
+    assert main([*compensate, "--out", str(tmp_path / "c.csv")]) == 0
+    assert line in capsys.readouterr().err.splitlines()
 
 
 def _content(plausibility, geometric_um=100.0, iso=()):
