@@ -79,14 +79,18 @@ def _relative_difference(a, b, path=""):
 
 
 def test_default_run_equals_the_committed_expected_results(tmp_path, capfd, monkeypatch):
-    """``calib run`` on the default dataset: progress and no warning on the console; its
+    """``calib run`` on the default dataset: progress and one warning on the console (the
+    paper's MLS-SVR, held out, worse than the nominal model: issue 30's warnings that
+    matter); its
     metrics.json and table3.csv as committed before the workbook layer was rebuilt
     (provenance aside; ``beyond.compensation`` since issue 17's compensation; the
     scenario's realism, the auto method and the hybrid's extended search since issue
     15; the sync's drift factor since issue 18: drift -0.0132 ppm for -0.0137, every
     other figure within 3e-6 relative, table3.csv unchanged; since issue 28 the
     held-out figures of 10 group folds, not one fold per waypoint of its 38; since issue
-    30 an empty ``plausibility``: no implausible fitted value), to 1e-9 relative. The
+    30 an empty ``plausibility``: no implausible fitted value; since issue 29 the hybrid's
+    kernel faded outside a training fold's joint ranges: its held-out and compensation
+    figures within 2e-6 relative), to 1e-9 relative. The
     folds run on 2 worker processes (``calib_lib.parallel``); the expected copy was made
     in one."""
     from calib_lib.workbook.cli import main
@@ -96,7 +100,8 @@ def test_default_run_equals_the_committed_expected_results(tmp_path, capfd, monk
     folder = write_recording(simulate("paper", seed=0), tmp_path / "raw")
     assert main(["run", str(folder), "--out", str(tmp_path / "reports")]) == 0
     console = capfd.readouterr()
-    assert not [line for line in console.err.splitlines() if line.strip()], console.err
+    warned = [line for line in console.err.splitlines() if line.strip()]
+    assert len(warned) == 1 and warned[0].startswith("warning: mlssvr: held-out mean 3D error")
     progress = [line for line in console.out.splitlines() if " ... " in line]
     assert [line.split(":")[0] for line in progress] == [p.stem for p in NOTEBOOKS[:5]]
     out = tmp_path / "reports" / "sim-paper-seed0"

@@ -240,7 +240,8 @@ def test_six_planned_reference_poses_register_within_1_2_times_the_old_error(
 ):
     """The issue's Done-when with the poses ``calib plan --register 6`` suggests: in the middle
     of the measured ranges, spread apart. Measured (mean of POOLS plans and measurements):
-    1.05 (geometric) and 1.13 (hybrid); over truth seeds 5-7, 1.02-1.06 and 1.12-1.15."""
+    1.04 (geometric) and 1.19 (hybrid; one plan 1.44); over 7 draws of the sessions,
+    1.02-1.09 and 1.12-1.21 (docs/models.md)."""
     model, true_model = fitted[method], sessions["true_model"]
     before = _error(model, sessions["A_test"])
     ratios = []

@@ -264,6 +264,7 @@ def test_a_model_of_another_tracker_frame_is_flagged_on_stderr_and_in_the_report
     console = capsys.readouterr()
     assert console.err.startswith("warning: AP after calibration exceeds AP before at every")
     assert "was the tracker moved" in (out / "iso9283.md").read_text()
+    assert "was the tracker moved" in _summary_text(out, path)  # the report's summary
     assert "note:" not in console.out and "cycles per pose" not in console.out
     args[4] = str(simulated / "geometric.json")
     assert cli.main(args[:-1] + [str(tmp_path / "right")]) == 0
@@ -290,6 +291,18 @@ def test_a_registered_model_with_a_residual_far_above_its_own_is_warned_about(
         "15.0 x the model's own fit residual (20.0 um): the robot, the tool or the mounting "
         "changed: recalibrate"
     )
+    assert lines[-1].removeprefix("warning: ") in _summary_text(tmp_path / "eval", path)
+
+
+def _summary_text(out, model) -> str:
+    """The text of the report summary (``summary_html``) of an evaluation's iso9283.csv."""
+    import pandas as pd
+    from bs4 import BeautifulSoup
+
+    from calib_lib.workbook.steps.iso9283 import summary_html
+
+    rows = pd.read_csv(out / "iso9283.csv").to_dict(orient="records")
+    return BeautifulSoup(summary_html(rows, "test", str(model)), "html.parser").get_text()
 
 
 def test_evaluate_rejects_a_dataset_without_pose_cycle(simulated, tmp_path, capsys):
