@@ -74,7 +74,7 @@ def test_every_command_works_on_the_arms_recording(arm_run, tmp_path, capsys):
     for method in ("geometric", "hybrid", "auto"):
         args = ["predict", str(tmp_path / f"{method}.json"), "--joints", str(tmp_path / "q.csv")]
         assert main([*args, "--out", str(tmp_path / f"{method}.csv")]) == 0
-    predicted = pd.read_csv(tmp_path / "geometric.csv").to_numpy()
+    predicted = pd.read_csv(tmp_path / "geometric.csv")[["x", "y", "z"]].to_numpy()
     assert predicted.shape == (5, 3) and np.isfinite(predicted).all()
     targets = pd.DataFrame({"x": [450.0, 480.0], "y": [0.0, 50.0], "z": [350.0, 300.0]})
     targets.to_csv(tmp_path / "targets.csv", index=False)

@@ -14,7 +14,7 @@ def test_derivation_notebook_runs_under_papermill(tmp_path):
     text = json.dumps([c.get("outputs", []) for c in executed.cells])
     assert "robot: ur10e" in text
     assert "Phi is 2000 x 40" in text
-    assert "two regressors run together" in text
+    assert "two regressors run together" not in text  # the paper's errata: its UR5 only
     html = (out / "report.html").read_text()
     assert "Symbolic forward kinematics" in html and "def " not in html  # code hidden
     assert not list(tmp_path.glob(".kinematics-*"))  # no temporary folder left

@@ -17,10 +17,11 @@ from html_checks import browse
 from calib_lib import io
 from calib_lib.evaluate import coverage
 from calib_lib.simulate import simulate, write_recording
+from calib_lib.workbook.cli import main
 from calib_lib.workbook.steps import studies
 
 ROBOT = "kr6-r900"
-TOOL_ERROR_M = 0.015  # planted in dataset.yaml's tool offset (z)
+TOOL_ERROR_M = 0.015  # planted in planted_run's dataset.yaml tool offset (x)
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +34,6 @@ def measured_run(tmp_path_factory):
     spec = yaml.safe_load((dataset / "dataset.yaml").read_text())
     spec["source"] = "measured"
     del spec["citation"]  # it names the truth file
-    spec["tool_offset_m"][2] += TOOL_ERROR_M  # a declared tool 15 mm off: the summary says so
     (dataset / "dataset.yaml").write_text(yaml.safe_dump(spec, sort_keys=False))
     for truth in (root / "data").glob("*.truth.yaml"):
         truth.unlink()
@@ -94,14 +94,35 @@ def test_the_exports_say_which_model_they_hold(measured_run):
     assert deltas["export"][0] == exported["export"][0]
 
 
+@pytest.fixture(scope="module")
+def planted_run(tmp_path_factory):
+    """(dataset folder, run folder) of ``calib run`` on a static KR 6 dataset of 80 general
+    poses, marked measured, whose dataset.yaml declares the tool TOOL_ERROR_M off in x (the
+    tool-down recording above cannot identify its tool: no finding could name it)."""
+    from beyond_data import TOOL, general_joints, measure, true_robot
+
+    root = tmp_path_factory.mktemp("planted")
+    _, true_model = true_robot(seed=31, name=ROBOT)
+    samples = measure(true_model, general_joints(np.random.default_rng(32), 80))
+    folder = root / "kr6-planted"
+    io.write_poses(folder / "poses.csv", samples.q, samples.xyz, group=samples.group)
+    spec = {"name": folder.name, "kind": "static", "robot": ROBOT, "source": "measured"}
+    spec |= {"tool_offset_m": [TOOL[0] + TOOL_ERROR_M, TOOL[1], TOOL[2]]}
+    spec |= {"poses": {"file": "poses.csv", "angle_unit": "rad", "length_unit": "mm"}}
+    io.write_dataset_yaml(folder, spec)
+    quick = ["--cv", "5", "--pose-counts", "", "--no-ablation"]
+    assert main(["run", str(folder), *quick, "--out", str(root / "reports")]) == 0
+    return folder, root / "reports" / folder.name
+
+
 @pytest.mark.browser
 def test_the_report_renders_offline_and_its_summary_warns_of_the_planted_tool(
-    measured_run, tmp_path
+    planted_run, tmp_path
 ):
-    """The browser test on this measured non-UR5 run: no request leaves, every image loads,
+    """The browser test on a measured non-UR5 run: no request leaves, every image loads,
     no raw TeX or MathML in the visible text or in any id, and the summary's first warning
     names the tool offset planted 15 mm off, with the fitted value to put in dataset.yaml."""
-    dataset, out = measured_run
+    dataset, out = planted_run
     seen = browse(out / "report.html", tmp_path / "summary.png")
     assert seen["blocked"] == [] and seen["dialogs"] == [] and seen["errors"] == []
     text = seen["text"]
@@ -115,5 +136,5 @@ def test_the_report_renders_offline_and_its_summary_warns_of_the_planted_tool(
     first = warnings[0].get_text()
     assert "tool offset" in first and "dataset.yaml" in first, first
     declared = yaml.safe_load((dataset / "dataset.yaml").read_text())["tool_offset_m"]
-    fitted_z = float(re.search(r"tool_offset_m: \[[^,]+, [^,]+, ([-0-9.e]+)\]", first)[1])
-    assert abs(fitted_z - (declared[2] - TOOL_ERROR_M)) < 1e-3  # m: the true tool, found
+    fitted_x = float(re.search(r"tool_offset_m: \[([-0-9.e]+),", first)[1])
+    assert abs(fitted_x - (declared[0] - TOOL_ERROR_M)) < 1e-3  # m: the true tool, found

@@ -309,9 +309,11 @@ def test_fit_and_predict_round_trip(quick_run, tmp_path, capsys):
             == 0
         )
         lines = predictions.read_text().splitlines()
-        assert lines[0] == "x,y,z" and len(lines) == len(samples) + 1
+        assert lines[0] == "x,y,z,inside_measured_range" and len(lines) == len(samples) + 1
         assert len(lines[1].split(",")[0].split(".")[1]) >= 6
-        written = pd.read_csv(predictions).to_numpy() * 1e-3
+        table = pd.read_csv(predictions)
+        assert (table["inside_measured_range"] == 1).all()  # the fitted samples themselves
+        written = table[["x", "y", "z"]].to_numpy() * 1e-3
         assert np.abs(written - model.predict(samples.q)).max() < 1e-9
         error = metrics.axis_stats(written, samples.xyz)["mae_um"]["mean"]
         assert error < (30.0 if method == "mlssvr" else 200.0)

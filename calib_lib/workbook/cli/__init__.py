@@ -193,9 +193,12 @@ def main(argv: list[str] | None = None) -> int:
             traceback.print_exc()
         if _interrupted(err):
             import logging
+            import warnings
 
-            # the interrupted kernel's pending tasks, reported at exit, are not news
+            # the interrupted kernel's pending tasks, reported at exit, are not news; nor is
+            # its start, interrupted before it ran, when its frames are released
             logging.getLogger("asyncio").setLevel(logging.CRITICAL)
+            warnings.filterwarnings("ignore", "coroutine .* was never awaited", RuntimeWarning)
             print(INTERRUPTED, file=sys.stderr)
             return 130
         refused = _refused_write(err)
