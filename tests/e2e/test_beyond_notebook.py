@@ -56,6 +56,11 @@ def test_notebook_04_adds_its_models_to_the_report(beyond_run):
     assert f"{m['beyond']['identifiability']['rank']} of " in printed
     assert "auto chose: " in printed and "ablation skipped" in printed
     assert not list((out / "beyond").rglob("pose_count_study.*"))
+    # issue 29: the measured ranges beside the joint limits, and what they mean for auto
+    html = (out / "report.html").read_text()
+    assert "Where the models were measured" in html and "measured_low_deg" in html
+    assert "limit_low_deg" in html and "periodic_from_order" in html
+    assert "covers fewer than 1.5 periods" in printed
 
 
 def _printed(notebook) -> str:
