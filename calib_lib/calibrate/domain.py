@@ -4,7 +4,8 @@ A model's ``domain`` holds the range [low, high] of each joint's readings
 (rad) over the samples it was fitted to, and, for a model with the
 temperature or drift term, the range of the samples' temperature (deg C) or
 time (s). A row (q, temperature, time) lies inside when every joint reading
-and every condition the model uses is within its range (``outside``);
+and every condition the model uses is within its range, to ``TOLERANCE``
+(a reading written in degrees and read back; ``outside``);
 elsewhere the model extrapolates. Joint readings are compared as given, not
 modulo a turn: q and q + 2 pi are one arm pose but different cable and gear
 states.
@@ -34,6 +35,7 @@ import numpy as np
 KERNEL_MARGIN = 0.3  # rad: the kernel residual's fade outside the measured joint ranges
 COVERED_PERIODS = 1.5  # periods of a joint-periodic term its joint's measured range must span
 CONDITIONS = {"temperature": "deg C", "time": "s"}  # condition -> unit
+TOLERANCE = 1e-9  # rad, deg C, s: a reading this far beyond a range is inside (unit rounding)
 
 
 @dataclass(frozen=True)
@@ -92,14 +94,13 @@ class Domain:
         is not checked)."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
         out = {
-            f"joint {j + 1}": (q[:, j] < self.low[j]) | (q[:, j] > self.high[j])
+            f"joint {j + 1}": _beyond(q[:, j], self.low[j], self.high[j])
             for j in range(len(self.low))
         }
         given = {"temperature": temperature, "time": time}
         for name, (low, high) in self.conditions.items():
             if given[name] is not None:
-                values = np.asarray(given[name], dtype=float)
-                out[name] = (values < low) | (values > high)
+                out[name] = _beyond(np.asarray(given[name], dtype=float), low, high)
         return out
 
     def outside(self, q, temperature=None, time=None) -> np.ndarray:
@@ -126,3 +127,8 @@ class Domain:
             "joint_high_rad": self.high.tolist(),
             **{f"{name}_range": list(r) for name, r in self.conditions.items()},
         }
+
+
+def _beyond(values: np.ndarray, low: float, high: float) -> np.ndarray:
+    """(N,) bool: values more than TOLERANCE below low or above high."""
+    return (values < low - TOLERANCE) | (values > high + TOLERANCE)

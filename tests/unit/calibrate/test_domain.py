@@ -232,3 +232,10 @@ def test_auto_asks_more_of_a_periodic_term_whose_period_its_range_does_not_cover
         )
     assert {(2, 2), (3, 1)} <= set(auto.terms.harmonics)
     assert any(s["gain_needed"] == selection.UNCOVERED_GAIN and s["accepted"] for s in periodic)
+
+
+def test_a_reading_rounded_through_degrees_is_inside_a_millionth_of_a_radian_is_not():
+    measured = Domain(np.array([-1.0]), np.array([1.0]), {})
+    edge = np.radians(np.degrees(np.array([[1.0], [-1.0]])) * (1 + 1e-15))
+    assert not measured.outside(edge).any()
+    assert measured.outside(np.array([[1.0 + 1e-6], [-1.0 - 1e-6]])).all()
