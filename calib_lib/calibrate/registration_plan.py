@@ -9,8 +9,9 @@ joint-periodic terms are least certain). So the candidates are drawn uniformly i
 middle ``INTERIOR`` share of each measured joint range, and chosen greedily: first the
 candidate whose tool point lies farthest from the candidates' centroid, then each the
 farthest from those chosen. On simulated sessions (docs/models.md, "Calibrate once, use
-later") 6 such poses gave 1.02-1.15 x the model's own held-out error, against 1.19-1.45 x
-for 6 poses spread over the whole measured ranges.
+later") 6 such poses gave 1.02-1.09 x the model's own held-out error (geometric) and
+1.12-1.21 x (hybrid), against 1.19-1.25 x and 1.22-1.45 x for 6 poses spread over the
+whole measured ranges.
 
 The joint vectors combine measured ranges, not measured poses: check each for collisions
 before running them (the plan says so).

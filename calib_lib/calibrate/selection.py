@@ -231,14 +231,14 @@ def harmonic_candidates(n_joints: int, max_order: int = MAX_ORDER) -> list[tuple
 
 def gains_needed(pairs, measured: Domain, min_gain: float = MIN_GAIN) -> np.ndarray:
     """(len(pairs),) the relative gain each pair must bring: min_gain where the measured range
-    of its joint covers its period several times (``Domain.admits``), UNCOVERED_GAIN where
+    of its joint covers its period COVERED_PERIODS times (``Domain.admits``), UNCOVERED_GAIN where
     not (such a term is held outside the range: ``terms.harmonic_angles``)."""
     return np.array([min_gain if measured.admits(j, k) else UNCOVERED_GAIN for j, k in pairs])
 
 
 def uncovered_orders(measured: Domain, max_order: int = MAX_ORDER) -> list[str]:
-    """Per joint whose measured range does not cover some orders' periods several times, one
-    line saying which, and what stage 2 and the model do with them."""
+    """Per joint whose measured range covers some orders' periods fewer than COVERED_PERIODS
+    times, one line saying which, and what stage 2 and the model do with them."""
     lines = []
     for j, span in enumerate(measured.span, start=1):
         if span <= 0:

@@ -185,8 +185,8 @@ def harmonic_columns(per_joint, q, pairs) -> np.ndarray:
 def harmonic_angles(q, pairs, coefficients, measured: Domain | None = None) -> np.ndarray:
     """Joint angle errors (N, n) in rad of the pairs' amplitudes (2H,) (``harmonic_names``).
 
-    measured: the model's domain; a pair whose period its joint's range does not cover
-    several times (``Domain.admits``) is held at its value at the nearest measured reading
+    measured: the model's domain; a pair whose period its joint's range covers fewer than
+    COVERED_PERIODS times (``Domain.admits``) is held at its value at the nearest measured reading
     (``Domain.nearest``) outside that range.
     """
     q = np.atleast_2d(np.asarray(q, dtype=float))
