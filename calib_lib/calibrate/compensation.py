@@ -29,17 +29,21 @@ from dataclasses import dataclass, fields
 import numpy as np
 from tqdm import tqdm
 
+from calib_lib.calibrate.model_pose import (
+    ORIENTATION_TOL,
+    POSITION_TOL,
+    asym,
+    model_pose,
+    newton,
+    pose_jacobian,
+)
 from calib_lib.errors import UsageError
 from calib_lib.robot import chain_ik, ik, kinematics, numeric_ik
 from calib_lib.robot.geometry import matrix_rotation_vector, rotation_vector_matrix
 from calib_lib.robot.robots import Robot
 from calib_lib.robot.workspace import HOME_Q
 
-STEP = 1e-6  # rad, finite-difference step of the joint Jacobian
 TOOL_DOWN = np.array([math.pi, 0.0, 0.0])  # rad, the commanded rotation vector by default
-POSITION_TOL = 1e-9  # m, Newton's method stops below this position error
-ORIENTATION_TOL = 1e-9  # rad, and below this orientation error
-ITERATIONS = 20
 CHUNK = 10_000  # targets solved at once: about 100 MB of intermediate arrays
 #: smallest singular value of the 6 x 6 Jacobian (m/rad on rad/rad) below which a
 #: pose is near a singularity: a 1 mm or 1 mrad change of target needs > 50 mrad of joints
@@ -88,100 +92,6 @@ def base_frame(model) -> tuple[np.ndarray, np.ndarray]:
         f"compensation needs a {', '.join(METHODS[:-1])} or {METHODS[-1]} model; a "
         f"{model.method} model has no base frame and no tool orientation"
     )
-
-
-def chain_rotations(q, chain) -> np.ndarray:
-    """Flange orientations (N, 3, 3) of the parametric chain (``kinematics.param_names``).
-
-    The product of Rz(q_i + theta_i) Rx(alpha_i) Ry(beta_i): the lengths do not rotate.
-    """
-    q = np.atleast_2d(q)
-    out = np.broadcast_to(np.eye(3), (len(q), 3, 3))
-    for i in range(q.shape[1]):
-        theta, _, _, alpha, beta = chain[5 * i : 5 * i + 5]
-        angle = q[:, i] + theta
-        c, s = np.cos(angle), np.sin(angle)
-        rz = np.zeros((len(q), 3, 3))
-        rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1], rz[:, 2, 2] = c, -s, s, c, 1.0
-        ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
-        rx_ry = np.array([[1, 0, 0], [0, ca, -sa], [0, sa, ca]]) @ np.array(
-            [[cb, 0, sb], [0, 1, 0], [-sb, 0, cb]]
-        )
-        out = out @ rz @ rx_ry
-    return out
-
-
-def model_rotations(model, q) -> np.ndarray:
-    """Tool orientations (N, 3, 3) in the model's base frame.
-
-    Geometric: its calibrated chain (at the arm's joints: with the compliance
-    deflection and the joint-periodic errors of its options); hybrid: its
-    geometric part (the MLS-SVR corrects positions only); nominal: the
-    nominal chain.
-    """
-    q = np.atleast_2d(q)
-    if model.method == "nominal":
-        return kinematics.pose(model.robot, q)[:, :3, :3]
-    geometric = getattr(model, "geometric", model)
-    arm = geometric.measurement.joints(q, geometric.values)
-    return kinematics.base_turned(geometric.robot, chain_rotations(arm, geometric.chain))
-
-
-def _asym(e) -> np.ndarray:
-    """vee((E - E') / 2) of rotations (..., 3, 3): sin(angle) axis, ~ the rotation vector."""
-    return 0.5 * np.stack(
-        [e[..., 2, 1] - e[..., 1, 2], e[..., 0, 2] - e[..., 2, 0], e[..., 1, 0] - e[..., 0, 1]],
-        axis=-1,
-    )
-
-
-def _angle(e) -> np.ndarray:
-    """Rotation angles (N,) in rad of rotations (N, 3, 3), accurate near 0."""
-    cos = (np.trace(e, axis1=-2, axis2=-1) - 1) / 2
-    return np.arctan2(np.linalg.norm(_asym(e), axis=-1), cos)
-
-
-def _model_pose(model, frame, q):
-    """(tool positions (N, 3) m, orientations (N, 3, 3)) in the model's base frame."""
-    rotation, translation = frame
-    return (model.predict(q) - translation) @ rotation, model_rotations(model, q)
-
-
-def _pose_jacobian(model, frame, q) -> np.ndarray:
-    """d (position, orientation) / d q, (N, 6, n) by central differences (m/rad, rad/rad)."""
-    n, joints = q.shape
-    steps = np.concatenate([np.eye(joints), -np.eye(joints)]) * STEP  # (2 n, n)
-    p, r = _model_pose(model, frame, (q[None] + steps[:, None]).reshape(-1, joints))
-    p, r = p.reshape(2, joints, n, 3), r.reshape(2, joints, n, 3, 3)
-    jac = np.empty((n, 6, joints))
-    jac[:, :3] = np.transpose(p[0] - p[1], (1, 2, 0)) / (2 * STEP)
-    turn = _asym(r[0] @ np.swapaxes(r[1], -1, -2))  # (6, n, 3)
-    jac[:, 3:] = np.transpose(turn, (1, 2, 0)) / (2 * STEP)
-    return jac
-
-
-def _newton(model, frame, q, positions, rotations):
-    """(q, position error (N,) m, orientation error (N,) rad) after Newton's method."""
-    q = q.copy()
-    active = np.arange(len(q))
-    for _ in range(ITERATIONS + 1):
-        p, r = _model_pose(model, frame, q[active])
-        e = np.concatenate(
-            [positions[active] - p, _asym(rotations[active] @ np.swapaxes(r, -1, -2))], axis=1
-        )
-        done = (np.linalg.norm(e[:, :3], axis=1) < POSITION_TOL) & (
-            np.linalg.norm(e[:, 3:], axis=1) < ORIENTATION_TOL
-        )
-        active = active[~done]
-        if not active.size:
-            break
-        jac = _pose_jacobian(model, frame, q[active])
-        jjt = jac @ np.swapaxes(jac, 1, 2) + 1e-14 * np.eye(6)
-        step = np.linalg.solve(jjt, e[~done][..., None])
-        q[active] += (np.swapaxes(jac, 1, 2) @ step)[..., 0]
-    p, r = _model_pose(model, frame, q)
-    position_error = np.linalg.norm(positions - p, axis=1)
-    return q, position_error, _angle(rotations @ np.swapaxes(r, -1, -2))
 
 
 def nearest_rotation_vector(rotation, reference) -> np.ndarray:
@@ -336,8 +246,8 @@ def compensate_targets(
 def _model_ik(model, frame, targets, rotations, seed) -> np.ndarray:
     """The model's own numeric IK (N, n) rad from the seeds (its last iterate where it fails)."""
     return numeric_ik.solve(
-        lambda q: _model_pose(model, frame, q),
-        lambda q: _pose_jacobian(model, frame, q),
+        lambda q: model_pose(model, frame, q),
+        lambda q: pose_jacobian(model, frame, q),
         targets,
         rotations,
         seed,
@@ -359,14 +269,14 @@ def _compensate_chunk(model, targets, rotation_vectors, seed, joint_limit) -> Co
     reachable, own, q_nominal = chain_ik.nominal_ik(model.robot, poses, seed)
     q, q_start = q_nominal.copy(), q_nominal.copy()
     residual, turn = np.full(n, np.nan), np.full(n, np.nan)
-    q[reachable], residual[reachable], turn[reachable] = _newton(
+    q[reachable], residual[reachable], turn[reachable] = newton(
         model, frame, q_nominal[reachable], targets[reachable], rotations[reachable]
     )
     reached = (residual < POSITION_TOL) & (turn < ORIENTATION_TOL)
     other = np.flatnonzero(~own)
     if other.size:
         start = _model_ik(model, frame, targets[other], rotations[other], seed[other])
-        q_own, residual_own, turn_own = _newton(
+        q_own, residual_own, turn_own = newton(
             model, frame, start, targets[other], rotations[other]
         )
         hit = (residual_own < POSITION_TOL) & (turn_own < ORIENTATION_TOL)
@@ -384,7 +294,7 @@ def _compensate_chunk(model, targets, rotation_vectors, seed, joint_limit) -> Co
         q_nominal[k] = np.nan  # the nominal arm does not reach it on the seed's branch
     sigma = np.full(n, np.nan)
     if reached.any():
-        jac = _pose_jacobian(model, frame, q[reached])
+        jac = pose_jacobian(model, frame, q[reached])
         sigma[reached] = np.linalg.svd(jac, compute_uv=False)[:, -1]
     status = np.full(n, OK, dtype=object)
     status[sigma < SINGULAR] = SINGULARITY
@@ -401,7 +311,7 @@ def _compensate_chunk(model, targets, rotation_vectors, seed, joint_limit) -> Co
         joints[stuck[found]] = named[found]
     near = np.flatnonzero(status == SINGULARITY)
     if near.size:
-        joints[near] = _null_joints(_pose_jacobian(model, frame, q[near]))[1]
+        joints[near] = _null_joints(pose_jacobian(model, frame, q[near]))[1]
     q[~reached] = np.nan
     positions = np.full((n, 3), np.nan)
     vectors = np.full((n, 3), np.nan)
@@ -451,13 +361,13 @@ def _stuck_at_singularity(model, frame, start, end, targets, rotations):
         rows = np.flatnonzero(np.isfinite(q).all(axis=1))
         if not rows.size:
             continue
-        jac = _pose_jacobian(model, frame, q[rows])
+        jac = pose_jacobian(model, frame, q[rows])
         sigma, joints = _null_joints(jac)
         if is_end:
             u = np.linalg.svd(jac)[0][:, :, -1]
-            p, r = _model_pose(model, frame, q[rows])
+            p, r = model_pose(model, frame, q[rows])
             e = np.concatenate(
-                [targets[rows] - p, _asym(rotations[rows] @ np.swapaxes(r, -1, -2))], axis=1
+                [targets[rows] - p, asym(rotations[rows] @ np.swapaxes(r, -1, -2))], axis=1
             )
             along = np.abs(np.einsum("ni,ni->n", u, e)) / np.linalg.norm(e, axis=1)
             boundary[rows] = (sigma < SINGULAR) & (along > BOUNDARY)

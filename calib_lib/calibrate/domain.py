@@ -23,7 +23,7 @@ evidence: docs/models.md, "Domain of validity"):
   share of its period measured: it cannot be told from the geometry's smooth
   terms) is held at its value at the nearest measured reading
   (``terms.harmonic_angles``), and ``auto`` asks more of it
-  (``selection.UNCOVERED_GAIN``).
+  (``harmonic_selection.UNCOVERED_GAIN``).
 """
 
 from __future__ import annotations

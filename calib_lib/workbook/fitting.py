@@ -19,6 +19,7 @@ from pathlib import Path
 
 from calib_lib import io
 from calib_lib.calibrate import exports, models, plausibility_findings
+from calib_lib.calibrate.export_notes import export_notes
 from calib_lib.calibrate.models import specs
 from calib_lib.errors import DatasetError
 from calib_lib.files import check_apart, check_file_output, staged_folder
@@ -71,16 +72,16 @@ class Fitted:
                 )
         if self.exports:
             lines.append("exports: " + ", ".join(str(f) for f in self.exports))
-            lines.append(exports.export_notes(self.model)[0])
+            lines.append(export_notes(self.model)[0])
         return lines
 
     def warnings(self) -> list[str]:
         """``warning:`` lines of the implausible fitted values (``plausibility_findings``;
         none for a nominal or MLS-SVR model, which fit no geometry), then the exports'
-        warning of implausible controller values (``exports.flags_note``)."""
+        warning of implausible controller values (``export_notes.flags_note``)."""
         found = plausibility_findings.warning_lines(self.model, self.method)
         if self.exports:  # the files' "WARNING: ..." comment, as a console line
-            notes = exports.export_notes(self.model)[1:]
+            notes = export_notes(self.model)[1:]
             found += [f"warning: {w.removeprefix('WARNING: ')}" for w in notes if w]
         return found
 
@@ -88,7 +89,8 @@ class Fitted:
 def _write_exports(model, folder: Path) -> tuple[Path, ...]:
     """The exports of a geometric or hybrid model, published as ``folder``; their paths."""
     with staged_folder(folder, EXPORTS_KIND, replace=True) as tmp:
-        names = [path.name for path in exports.write_all(model, tmp).values()]
+        written = exports.write_all(model, tmp, export_notes(model))
+        names = [path.name for path in written.values()]
     return tuple(folder / name for name in names)
 
 

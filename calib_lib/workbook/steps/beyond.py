@@ -10,7 +10,7 @@ import pandas as pd
 from threadpoolctl import threadpool_limits
 
 from calib_lib import io, parallel, progress
-from calib_lib.calibrate import exports, identifiability, models, planning
+from calib_lib.calibrate import export_notes, exports, identifiability, models, planning
 from calib_lib.calibrate import plausibility_findings as plausible
 from calib_lib.calibrate.models import specs
 from calib_lib.evaluate import ablation as term_ablation
@@ -271,8 +271,8 @@ def _beyond(data: io.Dataset, folder: RunFolder, settings: RunSettings) -> Beyon
     save_csv(selection_steps, folder.beyond("tables", "auto_selection.csv"), index=False)
     holdout = {k: v["holdout"] for k, v in comparison.items() if k != "noise_floor"}
     best = recommendation.recommended(holdout)
-    extra_terms = exports.beyond_chain(fitted[best]) if best in studies.COMPENSABLE[1:] else []
-    notes = exports.export_notes(geometric, "geometric", holdout, best, extra_terms)
+    extra_terms = export_notes.beyond_chain(fitted[best]) if best in studies.COMPENSABLE[1:] else []
+    notes = export_notes.export_notes(geometric, "geometric", holdout, best, extra_terms)
     export_files = exports.write_all(geometric, folder.beyond("exports"), notes)
     comp_table = comp_figure = comp_summary = None
     if true_model is None:

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from conftest import chain_positions
 
-from calib_lib.calibrate import exports, measurement
+from calib_lib.calibrate import exports, measurement, model_pose
+from calib_lib.calibrate.export_notes import export_notes
 from calib_lib.calibrate.models.geometric import GeometricModel
 from calib_lib.evaluate.noise_floor import TrueModel
 from calib_lib.io import StaticSamples
@@ -106,7 +107,7 @@ def test_targets_the_true_seven_joint_arm_reached_are_all_compensated(truth, fit
     test, exact = measured(truth, 200, seed=3)
     held_out = np.linalg.norm(model.predict(test.q) - test.xyz, axis=1).mean()
     rotation, _ = model.base_transform()
-    tool = rotation @ compensation.model_rotations(model, test.q)
+    tool = rotation @ model_pose.model_rotations(model, test.q)
     vectors = [matrix_rotation_vector(r) for r in tool]
     targets, base_vectors = compensation.to_base_frame(model, exact, vectors)
     result = compensation.compensate_targets(model, targets, base_vectors, test.q)
@@ -123,7 +124,7 @@ def test_the_exports_of_a_seven_joint_arm_reproduce_its_fk(fitted, tmp_path):
     """The DH deltas (common normals of 7 axes) by the suite's own DH product; the ROS
     kinematics named by the joints; no UR controller file for an arm that is no UR."""
     model, train = fitted
-    files = exports.write_all(model, tmp_path)
+    files = exports.write_all(model, tmp_path, export_notes(model))
     assert sorted(files) == ["kinematics.yaml", "parameters.json", "ur_deltas.json"]
     deltas = json.loads(files["ur_deltas.json"].read_text())
     assert len(deltas["delta_theta"]) == len(deltas["delta_d"]) == 7
@@ -207,7 +208,7 @@ def test_a_robot_with_a_base_transform_is_calibrated_in_its_base_frame(tmp_path)
     # base-frame targets (position and the model's tool orientation) reached by the model
     q = test.q[:30]
     base = (model.predict(q) - fitted_translation) @ fitted_rotation
-    turns = compensation.model_rotations(model, q)
+    turns = model_pose.model_rotations(model, q)
     vectors = np.array([matrix_rotation_vector(r) for r in turns])
     result = compensation.compensate_targets(model, base, vectors, q + 0.01)
     ok = result.status == "ok"
@@ -235,7 +236,7 @@ def test_calib_compensate_solves_a_seven_joint_arms_targets(fitted, tmp_path, ca
     q = train.q[:20]
     rotation, translation = compensation.base_frame(model)
     base = (model.predict(q) - translation) @ rotation
-    vectors = np.array([matrix_rotation_vector(r) for r in compensation.model_rotations(model, q)])
+    vectors = np.array([matrix_rotation_vector(r) for r in model_pose.model_rotations(model, q)])
     targets = pd.DataFrame(base * 1e3, columns=["x", "y", "z"])
     targets[["rx", "ry", "rz"]] = vectors
     targets.to_csv(tmp_path / "targets.csv", index=False)

@@ -5,7 +5,7 @@ import pytest
 from beyond_data import general_joints, measure, true_robot
 from chain_data import ARM7, dh_poses
 
-from calib_lib.calibrate import compensation, models, planning
+from calib_lib.calibrate import compensation, model_pose, models, planning
 from calib_lib.calibrate.models.nominal import NominalModel
 from calib_lib.errors import UsageError
 from calib_lib.evaluate import compensation as simulated_compensation
@@ -83,7 +83,7 @@ def held_out(calibrated):
 
 
 def tracker_orientation(true_model, q):
-    return true_model.rotation @ compensation.chain_rotations(q, true_model.params)
+    return true_model.rotation @ model_pose.chain_rotations(q, true_model.params)
 
 
 def test_compensated_poses_land_within_the_held_out_error(calibrated, held_out):
@@ -108,8 +108,8 @@ def test_compensated_poses_land_within_the_held_out_error(calibrated, held_out):
     assert compensated_um.mean() < 1.15 * true.mean()
     assert np.percentile(compensated_um, 95) < 1.15 * np.percentile(true, 95)
     # by the model: position and orientation as commanded, to the stated tolerances
-    assert result.residual_m[ok].max() < compensation.POSITION_TOL
-    assert result.orientation_residual_rad[ok].max() < compensation.ORIENTATION_TOL
+    assert result.residual_m[ok].max() < model_pose.POSITION_TOL
+    assert result.orientation_residual_rad[ok].max() < model_pose.ORIENTATION_TOL
     # the true tool orientation is nearer the commanded one than without compensation
     commanded = rotation @ np.array([rotation_vector_matrix(w) for w in vectors[ok]])
     for q, bound in ((result.q_nominal[ok], None), (result.q[ok], "compensated")):
@@ -146,7 +146,7 @@ def test_chain_rotations_agree_with_positions_of_a_moved_tool_point(held_out):
     model, *_ = held_out
     q = general_joints(np.random.default_rng(42), 20)
     chain = model.chain.copy()
-    rotations = compensation.chain_rotations(q, chain)
+    rotations = model_pose.chain_rotations(q, chain)
     chain[-3:] = 0.0
     origin = kinematics.fk_params(q, chain)
     for axis in range(3):
@@ -290,7 +290,7 @@ def test_targets_beyond_the_nominal_reach_that_the_model_reaches_are_compensated
     q[:40, 2] = rng.choice([-1, 1], 40) * np.radians(rng.uniform(1.5, 3.0, 40))
     measured = true_model.predict(q)
     rotation, _ = model.base_transform()
-    vectors = [matrix_rotation_vector(r) for r in rotation @ compensation.model_rotations(model, q)]
+    vectors = [matrix_rotation_vector(r) for r in rotation @ model_pose.model_rotations(model, q)]
     targets, base_vectors = compensation.to_base_frame(model, measured, vectors)
     result = compensation.compensate_targets(model, targets, base_vectors, q)
     poses = np.tile(np.eye(4), (len(q), 1, 1))
@@ -302,7 +302,7 @@ def test_targets_beyond_the_nominal_reach_that_the_model_reaches_are_compensated
     assert "unreachable" not in set(result.status)
     assert set(result.status[:40]) <= {"ok", "near a singularity"}
     np.testing.assert_allclose(model.predict(result.q), measured, rtol=0, atol=1e-9)
-    assert result.orientation_residual_rad.max() < compensation.ORIENTATION_TOL
+    assert result.orientation_residual_rad.max() < model_pose.ORIENTATION_TOL
     assert np.abs(ik.nearest_turn(result.q, q) - q).max() < 0.01  # on the seed's own branch
     # the true robot goes where it went, within the model's error (~5 um, 3D)
     assert np.linalg.norm(true_model.predict(result.q) - measured, axis=1).max() < 50e-6
@@ -343,7 +343,7 @@ def test_a_target_at_a_singularity_is_singular_not_unreachable(held_out):
     default_seed = compensation.chain_ik.as_seeds(model.robot, None, 1)
     start = compensation.chain_ik.nominal_ik(model.robot, pose[:1], default_seed)[2]
     frame = compensation.base_frame(model)
-    sigma = np.linalg.svd(compensation._pose_jacobian(model, frame, start), compute_uv=False)
+    sigma = np.linalg.svd(model_pose.pose_jacobian(model, frame, start), compute_uv=False)
     assert result.sigma_min[0] == pytest.approx(sigma[0, -1], rel=1e-6)
     assert result.sigma_min[0] < compensation.SINGULAR
     assert result.singular_joints[1] == "q4 q6"  # q4 and q6 on one axis: the wrist

@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 from beyond_data import true_robot
 
-from calib_lib.calibrate import models, selection
+from calib_lib.calibrate import harmonic_selection, models
 from calib_lib.calibrate.domain import COVERED_PERIODS, KERNEL_MARGIN, Domain
+from calib_lib.calibrate.evidence import MIN_GAIN
 from calib_lib.calibrate.models import AutoModel, GeometricModel, HybridModel
 from calib_lib.calibrate.terms import harmonic_angles
 from calib_lib.errors import DatasetError
@@ -136,7 +137,7 @@ def test_the_periodic_order_rule_and_the_kernel_weight():
     np.testing.assert_allclose(
         measured.kernel_weight(q), np.exp(-0.5 * (distance / KERNEL_MARGIN) ** 2), rtol=1e-12
     )
-    assert selection.uncovered_orders(measured) == [
+    assert harmonic_selection.uncovered_orders(measured) == [
         "joint 1: its measured range of 2.000 rad covers fewer than 1.5 periods of orders 1-4: "
         "such a term must lower the error by 5% (not 1%), and outside the range it is held at "
         "its value at the nearest measured reading",
@@ -145,9 +146,9 @@ def test_the_periodic_order_rule_and_the_kernel_weight():
         "its value at the nearest measured reading",
         "joint 3: did not move: no joint-periodic term of it can be chosen",
     ]
-    needed = selection.gains_needed([(1, 4), (1, 5), (3, 40)], measured)
+    needed = harmonic_selection.gains_needed([(1, 4), (1, 5), (3, 40)], measured)
     np.testing.assert_array_equal(
-        needed, [selection.UNCOVERED_GAIN, selection.MIN_GAIN, selection.UNCOVERED_GAIN]
+        needed, [harmonic_selection.UNCOVERED_GAIN, MIN_GAIN, harmonic_selection.UNCOVERED_GAIN]
     )
 
 
@@ -226,12 +227,14 @@ def test_auto_asks_more_of_a_periodic_term_whose_period_its_range_does_not_cover
     periodic = [s for s in auto.selection.steps if s["stage"] == "joint-periodic"]
     for step in periodic:
         joint, order = (int(w) for w in step["candidate"].split()[1::2])
-        assert step["gain_needed"] == selection.gains_needed([(joint, order)], measured)[0]
+        assert step["gain_needed"] == harmonic_selection.gains_needed([(joint, order)], measured)[0]
         assert step["accepted"] == (
             step["gain"] >= step["gain_needed"] and step["z"] >= step["z_needed"]
         )
     assert {(2, 2), (3, 1)} <= set(auto.terms.harmonics)
-    assert any(s["gain_needed"] == selection.UNCOVERED_GAIN and s["accepted"] for s in periodic)
+    assert any(
+        s["gain_needed"] == harmonic_selection.UNCOVERED_GAIN and s["accepted"] for s in periodic
+    )
 
 
 def test_a_reading_rounded_through_degrees_is_inside_a_millionth_of_a_radian_is_not():

@@ -10,7 +10,7 @@ import yaml
 from beyond_data import general_joints, measure, true_robot
 from conftest import chain_positions
 
-from calib_lib.calibrate import exports, models
+from calib_lib.calibrate import export_notes, exports, models
 from calib_lib.robot import kinematics
 from calib_lib.robot.robots import load_robot
 
@@ -27,7 +27,8 @@ def fitted(tmp_path_factory):
     samples = measure(true_model, general_joints(np.random.default_rng(22), 200))
     model = models.fit("geometric", samples, robot)
     folder = tmp_path_factory.mktemp("exports")
-    return model, exports.write_all(model, folder), general_joints(np.random.default_rng(23), 500)
+    files = exports.write_all(model, folder, export_notes.export_notes(model))
+    return model, files, general_joints(np.random.default_rng(23), 500)
 
 
 def rotation(axis, angle):
@@ -112,18 +113,18 @@ def test_exports_say_what_they_lose_against_the_recommended_model_held_out():
     """Issue 30, point 2: the numbers of the UR10 report (geometric 445, auto 122 um)."""
     holdout = {"geometric": {"mean3d_um": 445.0}, "auto": {"mean3d_um": 122.0}}
     extra = ["joint-periodic", "kernel residual"]
-    note = exports.holdout_note("geometric", holdout, "auto", extra)
+    note = export_notes.holdout_note("geometric", holdout, "auto", extra)
     assert note == (
         "these files hold the geometric model (held-out mean 3D error 445.0 um); the "
         "recommended model, auto, holds out 122.0 um: these files lose 323.0 um (3.6 times its "
         "error); its joint-periodic, kernel residual terms cannot be written into a controller's "
         "kinematics: calib compensate models/auto.json applies them to targets"
     )
-    same = exports.holdout_note(
+    same = export_notes.holdout_note(
         "geometric", holdout | {"geometric": {"mean3d_um": 99.0}}, "geometric"
     )
     assert same.endswith("(held-out mean 3D error 99.0 um), the recommended model")
-    assert exports.holdout_note("geometric", None) == "these files hold the geometric model"
+    assert export_notes.holdout_note("geometric", None) == "these files hold the geometric model"
 
 
 def test_controller_files_flag_deltas_of_kilometres_and_angles_of_degrees():
@@ -133,7 +134,7 @@ def test_controller_files_flag_deltas_of_kilometres_and_angles_of_degrees():
         "delta_theta": [0.0, 0.58, -0.05, 0.0, 0.0, 0.0],
         "delta_alpha": [0.0, 0.0, 0.0, -0.1, 0.0, 0.0],
     }
-    flags = exports.controller_flags(deltas)
+    flags = export_notes.controller_flags(deltas)
     assert flags == [
         "delta_d[2] = 2863 m",
         "delta_d[3] = -2789 m",
@@ -141,7 +142,7 @@ def test_controller_files_flag_deltas_of_kilometres_and_angles_of_degrees():
         "delta_alpha[4] = -0.1 rad (-5.7 deg)",
     ]
     small = {key: [0.01 * v for v in values] for key, values in deltas.items()}
-    assert exports.controller_flags(small) == [] and exports.flags_note([]) == ""
+    assert export_notes.controller_flags(small) == [] and export_notes.flags_note([]) == ""
 
 
 def test_every_export_says_its_model_and_the_dh_files_their_warning(fitted, tmp_path, monkeypatch):
@@ -149,12 +150,14 @@ def test_every_export_says_its_model_and_the_dh_files_their_warning(fitted, tmp_
     limits of 1 um and 1 urad every delta is flagged, and the warning reaches the files."""
     model, _, _ = fitted
     deltas = exports.ur_deltas(model)
-    assert exports.export_notes(model)[1] == ""
-    monkeypatch.setattr(exports, "MAX_CONF_LENGTH_M", 1e-6)
-    monkeypatch.setattr(exports, "MAX_CONF_ANGLE_RAD", 1e-6)
-    held, warning = exports.export_notes(model, "geometric", {"geometric": {"mean3d_um": 20.0}})
+    assert export_notes.export_notes(model)[1] == ""
+    monkeypatch.setattr(export_notes, "MAX_CONF_LENGTH_M", 1e-6)
+    monkeypatch.setattr(export_notes, "MAX_CONF_ANGLE_RAD", 1e-6)
+    held, warning = export_notes.export_notes(
+        model, "geometric", {"geometric": {"mean3d_um": 20.0}}
+    )
     assert warning.startswith("WARNING: implausible values for a controller file: ")
-    flags = exports.controller_flags(deltas, model.robot)
+    flags = export_notes.controller_flags(deltas, model.robot)
     assert "delta_theta[2-4] sum" in warning and all(flag in warning for flag in flags)
     files = exports.write_all(model, tmp_path, (held, warning))
     conf = files["calibration.conf"].read_text()
@@ -179,7 +182,7 @@ def test_the_last_dh_frame_keeps_the_nominal_twist_of_a_turned_flange():
     model = models.fit("geometric", samples, robot)
     deltas = exports.ur_deltas(model)
     assert deltas["delta_alpha"][-1] == 0.0 and deltas["delta_a"][-1] == 0.0
-    assert not [f for f in exports.controller_flags(deltas) if f.startswith("delta_alpha[6]")]
+    assert not [f for f in export_notes.controller_flags(deltas) if f.startswith("delta_alpha[6]")]
     q = general_joints(np.random.default_rng(26), 300)
     positions = exports.fk_from_deltas(robot, deltas, q)
     tolerance = TOLERANCE + FAR_NORMAL_TOLERANCE * np.abs(deltas["delta_d"]).max()
@@ -192,12 +195,12 @@ def test_the_exports_of_a_hybrid_model_say_they_hold_its_chain_only(fitted):
         true_robot(seed=21, scale=3.0)[1], general_joints(np.random.default_rng(27), 80)
     )
     hybrid = models.fit("hybrid", samples, model.robot)
-    held, _ = exports.export_notes(hybrid)
+    held, _ = export_notes.export_notes(hybrid)
     assert held == (
         "these files hold the hybrid model; they hold its joint chain, not its kernel residual "
         "terms: calib compensate with its model file applies them"
     )
-    assert exports.export_notes(model)[0] == "these files hold the geometric model"
+    assert export_notes.export_notes(model)[0] == "these files hold the geometric model"
 
 
 def test_urs_own_factory_files_are_not_flagged_their_parallel_joints_judged_by_the_sum():
@@ -213,9 +216,9 @@ def test_urs_own_factory_files_are_not_flagged_their_parallel_joints_judged_by_t
         robot = load_robot(entry["robot"])
         deltas = {k: entry[k] for k in ("delta_theta", "delta_a", "delta_d", "delta_alpha")}
         assert max(abs(v) for v in deltas["delta_theta"]) > 0.5  # each alone: over 5 degrees
-        assert exports.controller_flags(deltas, robot) == []
-    assert exports.parallel_runs(load_robot("ur5")) == [(2, 3, 4)]
+        assert export_notes.controller_flags(deltas, robot) == []
+    assert export_notes.parallel_runs(load_robot("ur5")) == [(2, 3, 4)]
     turned = dict(deltas, delta_theta=[0.0, 1.0, -0.9, 0.0052, 0.0, 0.0])
-    assert exports.controller_flags(turned, load_robot("ur5")) == [
+    assert export_notes.controller_flags(turned, load_robot("ur5")) == [
         "delta_theta[2-4] sum = 0.1052 rad (6.0 deg)"
     ]

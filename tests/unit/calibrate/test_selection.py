@@ -5,7 +5,8 @@ import pandas as pd
 import pytest
 from beyond_data import general_joints, true_robot
 
-from calib_lib.calibrate import selection
+from calib_lib.calibrate import harmonic_selection, selection
+from calib_lib.calibrate.terms import harmonic_columns
 from calib_lib.io import StaticSamples
 from calib_lib.robot import kinematics
 from calib_lib.robot.geometry import matrix_rotation_vector
@@ -64,7 +65,7 @@ def test_harmonic_columns_are_the_derivative_of_the_positions():
     q = general_joints(np.random.default_rng(4), 20)
     jac = kinematics.jacobian_params(q, truth.params)
     joints = jac[:, :, [5 * j for j in range(6)]]
-    columns = selection.harmonic_columns(joints, q, [(2, 7)])
+    columns = harmonic_columns(joints, q, [(2, 7)])
     step = 1e-7
     plus = kinematics.fk_params(_joint_periodic(q, [(2, 7, step, 0.0)]), truth.params)
     minus = kinematics.fk_params(_joint_periodic(q, [(2, 7, -step, 0.0)]), truth.params)
@@ -529,8 +530,8 @@ def test_all_candidates_at_once_score_as_each_one_solved_alone():
 
     robot, samples = _samples([(1, 13, 60e-6, 0.3)], n=120)
     fits = selection._InnerFits(samples, robot, random_group_folds(samples.group, 4, 0))
-    pairs = selection.harmonic_candidates(robot.n_joints, max_order=8)
-    fold = selection._linear_folds(fits, selection.Terms(), pairs)[1]
+    pairs = harmonic_selection.harmonic_candidates(robot.n_joints, max_order=8)
+    fold = harmonic_selection._linear_folds(fits, selection.Terms(), pairs)[1]
     for chosen in ([], [3], [3, 20, 41]):
         untried = [c for c in range(len(pairs)) if c not in chosen]
         direct = np.stack([fold.error(chosen + [c]) for c in untried], axis=1)
