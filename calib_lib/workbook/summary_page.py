@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 
 from calib_lib.calibrate import models
-from calib_lib.calibrate.exports import holdout_note
+from calib_lib.calibrate.export_notes import holdout_note
 from calib_lib.calibrate.models.specs import LABELS
 from calib_lib.evaluate import coverage, heldout_spread, metrics, recommendation, validation
 from calib_lib.io import StaticSamples
