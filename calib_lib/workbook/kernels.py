@@ -55,11 +55,22 @@ class ClosedSocketNoise(logging.Filter):
         return not (type(error).__name__ == "ZMQError" and error.errno == errno.ENOTSOCK)
 
 
+class PendingKernelTaskNoise(logging.Filter):
+    """Drops asyncio's "Task was destroyed but it is pending!" for one of ipykernel's own
+    tasks (its control and shell dispatchers, ``Kernel.``), destroyed when the kernel exits
+    after its notebook has finished. Every other record passes."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        text = record.getMessage()
+        return not (text.startswith("Task was destroyed but it is pending!") and "Kernel." in text)
+
+
 def quiet_closed_sockets() -> None:
     """``ClosedSocketNoise`` on tornado's logger of this process (the kernel manager's, and
     each kernel's: ipykernel prints tornado's records to the kernel's stderr, which is the
-    run's)."""
+    run's), ``PendingKernelTaskNoise`` on asyncio's."""
     logging.getLogger("tornado.general").addFilter(ClosedSocketNoise())
+    logging.getLogger("asyncio").addFilter(PendingKernelTaskNoise())
 
 
 #: the kernel's start-up line that quiets its own closed sockets (no name left behind)

@@ -126,15 +126,22 @@ def passes(error):
     except Exception:
         record = log.makeRecord(log.name, logging.ERROR, "f", 1, "m", (), sys.exc_info())
     return log.filter(record)
+def asyncio_passes(text):
+    loop = logging.getLogger("asyncio")
+    return loop.filter(loop.makeRecord(loop.name, logging.ERROR, "f", 1, text, (), None))
+pending = "Task was destroyed but it is pending!\\ntask: <Task pending name='Task-42' coro="
 print(json.dumps([passes(zmq.ZMQError(errno.ENOTSOCK)), passes(zmq.ZMQError(errno.EAGAIN)),
-                  sorted(k for k in globals() if not k.startswith("_") and k == "calib_lib")]))
+                  sorted(k for k in globals() if not k.startswith("_") and k == "calib_lib"),
+                  asyncio_passes(pending + "<Kernel.dispatch_control() running>>"),
+                  asyncio_passes(pending + "<my_own_task() running>>")]))
 """
 
 
 def test_a_kernel_drops_its_closed_sockets_late_event_and_nothing_else(tmp_path):
     """The kernel's own tornado log (ipykernel prints it to the run's stderr) drops the
     ENOTSOCK record of a socket closed by the shutdown, as the manager's does; the start-up
-    line leaves no name in the notebook's namespace."""
+    line leaves no name in the notebook's namespace; asyncio's record of a pending ipykernel task
+    destroyed at exit is dropped too (it once reached a default run's stderr), any other kept."""
     import json
 
     import papermill
@@ -147,7 +154,7 @@ def test_a_kernel_drops_its_closed_sockets_late_event_and_nothing_else(tmp_path)
         kernel_manager_class=kernels.kernel_manager(),
         progress_bar=False,
     )
-    assert json.loads(done.cells[0].outputs[0]["text"]) == [False, True, []]
+    assert json.loads(done.cells[0].outputs[0]["text"]) == [False, True, [], False, True]
 
 
 @pytest.mark.parametrize(
