@@ -2,6 +2,7 @@
 
 import numpy as np
 
+from calib_lib import io
 from calib_lib.evaluate.noise_floor import TrueModel
 from calib_lib.io import StaticSamples
 from calib_lib.robot import kinematics
@@ -42,3 +43,14 @@ def measure(model: TrueModel, q, noise: float = 10e-6, seed: int = 1) -> StaticS
     rng = np.random.default_rng(seed)
     xyz = model.predict(q) + noise * rng.standard_normal((len(q), 3))
     return StaticSamples(np.asarray(q), xyz, np.arange(len(q)))
+
+
+def write_static_dataset(folder, samples: StaticSamples, robot: str, tool, source="simulated"):
+    """A static dataset folder of samples: poses.csv (rad, mm, their groups) and a dataset.yaml
+    for the robot (a name) with the declared tool point (m); the folder."""
+    io.write_poses(folder / "poses.csv", samples.q, samples.xyz, group=samples.group)
+    spec = {"name": folder.name, "kind": "static", "robot": robot, "source": source}
+    spec |= {"tool_offset_m": list(tool)}
+    spec |= {"poses": {"file": "poses.csv", "angle_unit": "rad", "length_unit": "mm"}}
+    io.write_dataset_yaml(folder, spec)
+    return folder

@@ -9,7 +9,7 @@ import numpy as np
 import papermill
 import pytest
 
-from calib_lib import config, io
+from calib_lib import config
 from calib_lib.simulate import simulate, write_recording
 from calib_lib.workbook import metrics_file, pipeline
 from calib_lib.workbook.steps import inputs
@@ -117,18 +117,13 @@ def test_default_run_equals_the_committed_expected_results(tmp_path, capfd, monk
 
 def test_thirty_poses_run_with_the_geometric_models_and_a_reported_mlssvr_skip(tmp_path, capsys):
     """Fewer poses than MLS-SVR's 40 regressors: every other model runs, MLS-SVR is skipped."""
-    from beyond_data import general_joints, measure, true_robot
+    from beyond_data import general_joints, measure, true_robot, write_static_dataset
 
     from calib_lib.workbook.cli import main
 
     robot, true_model = true_robot(seed=5)
     samples = measure(true_model, general_joints(np.random.default_rng(6), 30))
-    folder = tmp_path / "thirty"
-    io.write_poses(folder / "poses.csv", samples.q, samples.xyz, group=samples.group)
-    spec = {"name": "thirty", "kind": "static", "robot": "ur5", "source": "simulated"}
-    poses = {"file": "poses.csv", "angle_unit": "rad", "length_unit": "mm"}
-    spec |= {"tool_offset_m": list(robot.tool), "poses": poses}
-    io.write_dataset_yaml(folder, spec)
+    folder = write_static_dataset(tmp_path / "thirty", samples, "ur5", robot.tool)
     # 5 folds for 30 groups; without the simulated studies, which do not read the data
     quick = ["--cv", "5", "--protocol", "group-kfold", "--pose-counts", "", "--no-ablation"]
     assert main(["run", str(folder), *quick, "--out", str(tmp_path / "out")]) == 0

@@ -99,17 +99,13 @@ def planted_run(tmp_path_factory):
     """(dataset folder, run folder) of ``calib run`` on a static KR 6 dataset of 80 general
     poses, marked measured, whose dataset.yaml declares the tool TOOL_ERROR_M off in x (the
     tool-down recording above cannot identify its tool: no finding could name it)."""
-    from beyond_data import TOOL, general_joints, measure, true_robot
+    from beyond_data import TOOL, general_joints, measure, true_robot, write_static_dataset
 
     root = tmp_path_factory.mktemp("planted")
     _, true_model = true_robot(seed=31, name=ROBOT)
     samples = measure(true_model, general_joints(np.random.default_rng(32), 80))
-    folder = root / "kr6-planted"
-    io.write_poses(folder / "poses.csv", samples.q, samples.xyz, group=samples.group)
-    spec = {"name": folder.name, "kind": "static", "robot": ROBOT, "source": "measured"}
-    spec |= {"tool_offset_m": [TOOL[0] + TOOL_ERROR_M, TOOL[1], TOOL[2]]}
-    spec |= {"poses": {"file": "poses.csv", "angle_unit": "rad", "length_unit": "mm"}}
-    io.write_dataset_yaml(folder, spec)
+    tool = (TOOL[0] + TOOL_ERROR_M, TOOL[1], TOOL[2])
+    folder = write_static_dataset(root / "kr6-planted", samples, ROBOT, tool, "measured")
     quick = ["--cv", "5", "--pose-counts", "", "--no-ablation"]
     assert main(["run", str(folder), *quick, "--out", str(root / "reports")]) == 0
     return folder, root / "reports" / folder.name

@@ -5,9 +5,8 @@ calib run prints it on stderr."""
 import re
 
 import numpy as np
-from beyond_data import TOOL, general_joints, measure, true_robot
+from beyond_data import TOOL, general_joints, measure, true_robot, write_static_dataset
 
-from calib_lib import io
 from calib_lib.workbook import metrics_file
 from calib_lib.workbook.cli import main
 
@@ -17,12 +16,7 @@ QUICK = ["--cv", "5", "--protocol", "group-kfold", "--pose-counts", "", "--no-ab
 def test_a_tool_offset_15_mm_off_is_the_first_warning_of_the_report(tmp_path, capsys):
     _, true_model = true_robot(seed=16)
     samples = measure(true_model, general_joints(np.random.default_rng(17), 60))
-    folder = tmp_path / "tool-off"
-    io.write_poses(folder / "poses.csv", samples.q, samples.xyz, group=samples.group)
-    spec = {"name": "tool-off", "kind": "static", "robot": "ur5", "source": "simulated"}
-    spec |= {"tool_offset_m": [0.0, 0.0, TOOL[2] - 0.015]}
-    spec |= {"poses": {"file": "poses.csv", "angle_unit": "rad", "length_unit": "mm"}}
-    io.write_dataset_yaml(folder, spec)
+    folder = write_static_dataset(tmp_path / "tool-off", samples, "ur5", (0, 0, TOOL[2] - 0.015))
     assert main(["run", str(folder), *QUICK, "--out", str(tmp_path / "out")]) == 0
     console = capsys.readouterr().err.splitlines()
     run = tmp_path / "out" / "tool-off"

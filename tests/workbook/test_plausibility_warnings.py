@@ -9,9 +9,8 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-from beyond_data import TOOL, general_joints, measure, true_robot
+from beyond_data import TOOL, general_joints, measure, true_robot, write_static_dataset
 
-from calib_lib import io
 from calib_lib.evaluate import validation
 from calib_lib.workbook import describe, metrics_file, summary_page
 from calib_lib.workbook.cli import main
@@ -25,12 +24,7 @@ def _dataset(folder, tool_z: float):
     dataset.yaml declaring the tool point (0, 0, tool_z) m."""
     _, true_model = true_robot(seed=16)
     samples = measure(true_model, general_joints(np.random.default_rng(17), 60))
-    io.write_poses(folder / "poses.csv", samples.q, samples.xyz, group=samples.group)
-    spec = {"name": folder.name, "kind": "static", "robot": "ur5", "source": "simulated"}
-    spec |= {"tool_offset_m": [0.0, 0.0, tool_z]}
-    spec |= {"poses": {"file": "poses.csv", "angle_unit": "rad", "length_unit": "mm"}}
-    io.write_dataset_yaml(folder, spec)
-    return folder, true_model
+    return write_static_dataset(folder, samples, "ur5", (0.0, 0.0, tool_z)), true_model
 
 
 @pytest.mark.parametrize("wrong", [True, False])
